@@ -1,0 +1,13 @@
+"""gearlib component library (installed as ``gearlib.components``).
+
+Modules, one per family, in the spirit of the Modelica Standard Library:
+
+- :mod:`~gearlib.components.rotational`: Fixed, Inertia, Spring, Damper, SpringDamper, IdealGear,
+  torque sources and sensors;
+- :mod:`~gearlib.components.blocks`: signal sources (Constant, Step, Ramp, Sine, TimeTable) and
+  control blocks;
+- :mod:`~gearlib.components.friction`: Clutch, Brake, OneWayClutch (stick-slip with modes);
+- :mod:`~gearlib.components.electrical`: circuits, EMF and DCMotor;
+- :mod:`~gearlib.components.actuators`, :mod:`~gearlib.components.loads`: clutch coils and
+  dynamometers.
+"""

@@ -1,0 +1,222 @@
+"""Stick-slip friction elements: Clutch, Brake.
+
+True stick-slip with discrete modes (MSL codes): -1 sliding backward, 0 stuck, 1 sliding forward,
+2 free. While stuck, the element is a rigid constraint (``Hold`` of the slip angle): the
+flattener merges both sides into one state and computes the transmitted torque from the reduced
+equations. Invariants (conditions that must stay true in a mode):
+
+- forward: ``w_rel >= 0``, ``fn >= 0``; backward: ``w_rel <= 0``, ``fn >= 0``;
+- stuck: ``|tau| <= tau0_max = peak mu(0) cgeo fn``, ``fn >= 0``; free: ``fn <= 0``.
+
+Sliding torque ``tau = cgeo fn mu(|w_rel|) sign(w_rel)`` with, for ``w >= 0``:
+
+- Stribeck (paper Eq. 15): ``mu(w) = mu_k + (mu_s - mu_k) exp(-(w / w_stb)^delta)``
+  (``mu_s = mu_k`` gives Coulomb friction);
+- or an MSL-style table ``mu_table = [(w0, mu0), (w1, mu1), ...]`` (linear, held beyond the ends).
+
+Geometry: ``cgeo`` [m] directly (MSL), or the multi-disk form of the paper's Eq. 14,
+``cgeo = n_disks * 4 (r_outer^3 - r_inner^3) / (3 (r_outer^2 - r_inner^2))``.
+Normal force: ``fn = fn_max * f_normalized`` (MSL) or, with ``normal_force="absolute"``, the
+input ``fn_in`` in newtons.
+"""
+from __future__ import annotations
+
+import warnings
+
+import casadi as ca
+
+from gearlib import (Component, Flange, Hold, Invariant, Mode, ModeSet, Option, Parameter,
+                     RealInput, Support, Variable, der)
+from gearlib.errors import ParameterError
+
+BACKWARD, STUCK, FORWARD, FREE = -1, 0, 1, 2
+
+
+def multidisk_cgeo(n_disks, r_outer, r_inner):
+    """Effective friction radius times surfaces of a multi-disk pack (paper Eq. 14) [m]."""
+    return n_disks * 4.0 * (r_outer ** 3 - r_inner ** 3) / (3.0 * (r_outer ** 2 - r_inner ** 2))
+
+
+class FrictionElement(Component):
+    """Shared state machine of clutches and brakes (see module docstring).
+
+    Subclasses define the slip angle and speed (``slip_angle()``/``w_slip`` equations) and how
+    the friction torque ``tau`` acts on their flanges.
+    """
+
+    mu_k = Parameter(description="kinetic friction coefficient (at large slip)", nonnegative=True)
+    mu_s = Parameter(None, "1", "friction coefficient at zero slip (default mu_k)", nonnegative=True)
+    w_stb = Parameter(1.0, "rad/s", "Stribeck velocity", positive=True)
+    delta = Parameter(1.0, "1", "Stribeck exponent", positive=True)
+    peak = Parameter(1.0, "1", "static (breakaway) torque / sliding torque at zero slip",
+                     check=lambda v: None if v >= 1 else "must be >= 1 (a smaller breakaway torque "
+                                                          "than the sliding torque at zero slip chatters)")
+    mu_table = Option(None, "[(w, mu), ...] friction table for w >= 0 (replaces the Stribeck law)")
+    cgeo = Parameter(None, "m", "geometry constant: torque = cgeo * mu * fn", positive=True)
+    n_disks = Parameter(None, "1", "number of friction disks (Eq. 14)", positive=True)
+    r_outer = Parameter(None, "m", "outer disk radius (Eq. 14)", positive=True)
+    r_inner = Parameter(None, "m", "inner disk radius (Eq. 14)", nonnegative=True)
+    fn_max = Parameter(1.0, "N", "maximum normal force (scales f_normalized; nominal force)",
+                       nonnegative=True)
+    normal_force = Option("normalized", "'normalized': fn = fn_max * f_normalized; "
+                          "'absolute': fn = fn_in [N]", choices=("normalized", "absolute"))
+    w_nominal = Option(1.0, "nominal slip speed [rad/s] for event tolerances")
+    start_mode = Option(None, "mode to start in (default: found from the initial state)")
+
+    f_normalized = RealInput("1", "normalized normal force (0..1)",
+                             condition=lambda o: o["normal_force"] == "normalized")
+    fn_in = RealInput("N", "normal force", condition=lambda o: o["normal_force"] == "absolute")
+
+    w_rel = Variable("rad/s", "slip speed")
+    tau = Variable("N.m", "friction torque")
+    fn = Variable("N", "normal force")
+    tau0_max = Variable("N.m", "static (breakaway) torque capacity")
+
+    def __init__(self, name=None, **kw):
+        super().__init__(name, **kw)
+        P = self._params
+        have_cgeo = P["cgeo"].given
+        have_disks = all(P[k].given for k in ("n_disks", "r_outer", "r_inner"))
+        if have_cgeo == have_disks:
+            raise ParameterError(f"{self.describe()}: give either cgeo or all of n_disks, r_outer, "
+                                 f"r_inner (multi-disk geometry, Eq. 14)")
+        if have_disks:
+            ro, ri = P["r_outer"].value, P["r_inner"].value
+            if isinstance(ro, float) and isinstance(ri, float) and not ri < ro:
+                raise ParameterError(f"{self.describe()}: r_inner = {ri:g} m must be smaller than "
+                                     f"r_outer = {ro:g} m")
+        mk, ms = P["mu_k"].value, P["mu_s"].value
+        if isinstance(mk, float) and isinstance(ms, float) and ms < mk:
+            warnings.warn(f"{self.describe()}: mu_s = {ms:g} < mu_k = {mk:g}: friction rises with "
+                          f"slip speed (no Stribeck drop); is that intended?", stacklevel=2)
+        tab = self.mu_table
+        if tab is not None:
+            ws = [float(w) for w, _ in tab]
+            if not tab or ws[0] != 0.0 or any(b <= a for a, b in zip(ws, ws[1:])):
+                raise ParameterError(f"{self.describe()}: mu_table must start at w = 0 with "
+                                     f"increasing speeds, got {tab}")
+            if any(float(m) < 0 for _, m in tab):
+                raise ParameterError(f"{self.describe()}: mu_table has a negative coefficient")
+
+    # ---- friction law -----------------------------------------------------------------------
+    def geometry(self):
+        if self._params["cgeo"].given:
+            return self.cgeo
+        return multidisk_cgeo(self.n_disks, self.r_outer, self.r_inner)
+
+    def mu(self, w):
+        """Friction coefficient for a slip speed ``w >= 0``."""
+        tab = self.mu_table
+        if tab is not None:
+            ws = [float(a) for a, _ in tab]
+            ms = [float(b) for _, b in tab]
+            out = ca.SX(ms[-1])
+            for k in range(len(ws) - 2, -1, -1):
+                seg = ms[k] + (ms[k + 1] - ms[k]) * (w - ws[k]) / (ws[k + 1] - ws[k])
+                out = ca.if_else(w < ws[k + 1], seg, out)
+            return out
+        if not self._params["mu_s"].given:
+            return self.mu_k + 0 * w
+        return self.mu_k + (self.mu_s - self.mu_k) * ca.exp(-(w / self.w_stb) ** self.delta)
+
+    def mu0(self):
+        tab = self.mu_table
+        if tab is not None:
+            return ca.SX(float(tab[0][1]))
+        return self.mu_s if self._params["mu_s"].given else self.mu_k
+
+    def _nominal(self, *names):
+        try:
+            v = 1.0
+            for n in names:
+                p = self._params[n]
+                v *= float(p.value) if isinstance(p.value, float) else 1.0
+            return max(abs(v), 1e-12)
+        except (TypeError, ValueError):
+            return 1.0
+
+    def normal_force_equation(self):
+        if self.normal_force == "normalized":
+            return self.fn == self.fn_max * self.f_normalized
+        return self.fn == self.fn_in
+
+    def friction_equations(self):
+        return [self.normal_force_equation(),
+                self.tau0_max == self.peak * self.mu0() * self.geometry() * self.fn]
+
+    def modes(self):
+        w, tau, fn = self.w_rel, self.tau, self.fn
+        g = self.geometry()
+        wn = float(self.w_nominal)
+        fnom = self._nominal("fn_max") if self._params["fn_max"].value else 1.0
+        tnom = max(fnom * self._nominal("mu_k") * (self._nominal("cgeo") if self._params["cgeo"].given
+                                                   else self._nominal("r_outer", "n_disks")), 1e-9)
+        fn_ok = Invariant(fn, "fn >= 0", fnom)
+        return ModeSet({
+            FORWARD: Mode("forward", [tau == g * fn * self.mu(w)],
+                          [Invariant(w, "w_rel >= 0", wn), fn_ok], [STUCK, BACKWARD, FREE]),
+            BACKWARD: Mode("backward", [tau == -g * fn * self.mu(-w)],
+                           [Invariant(-w, "w_rel <= 0", wn), fn_ok], [STUCK, FORWARD, FREE]),
+            STUCK: Mode("stuck", [Hold(self.slip_angle(), "phi_lock")],
+                        [Invariant(self.tau0_max - tau, "tau <= tau0_max", tnom),
+                         Invariant(self.tau0_max + tau, "tau >= -tau0_max", tnom), fn_ok],
+                        [FORWARD, BACKWARD, FREE]),
+            FREE: Mode("free", [tau == 0], [Invariant(-fn, "fn <= 0", fnom)],
+                       [FORWARD, BACKWARD, STUCK]),
+        }, start_order=([self.start_mode] if self.start_mode is not None else [])
+            + [m for m in (FREE, FORWARD, BACKWARD, STUCK) if m != self.start_mode])
+
+    def dissipated_power(self):
+        return self.tau * self.w_rel
+
+    def slip_angle(self):
+        raise NotImplementedError
+
+
+class Clutch(FrictionElement):
+    """Friction clutch between two flanges (``w_rel = der(flange_b.phi - flange_a.phi)``,
+    ``flange_b.tau = tau``, ``flange_a.tau = -tau``)."""
+
+    flange_a = Flange("driving side")
+    flange_b = Flange("driven side")
+    phi_rel = Variable("rad", "relative angle flange_b.phi - flange_a.phi", nominal=1e-3)
+
+    def slip_angle(self):
+        return self.flange_b.phi - self.flange_a.phi
+
+    def equations(self):
+        return [
+            self.phi_rel == self.flange_b.phi - self.flange_a.phi,
+            self.w_rel == der(self.flange_b.phi) - der(self.flange_a.phi),
+            self.flange_b.tau == self.tau,
+            self.flange_a.tau == -self.tau,
+        ] + self.friction_equations()
+
+
+class Brake(FrictionElement):
+    """Brake: ``flange_a`` and ``flange_b`` are rigidly joined and rub against the support
+    (fixed frame without ``use_support``); ``w_rel`` is their speed relative to the support and
+    ``flange_a.tau + flange_b.tau = tau``."""
+
+    use_support = Option(False, "True: a support flange carries the reaction torque")
+    flange_a = Flange("braked flange")
+    flange_b = Flange("braked flange (other side)")
+    support = Support("housing", required=True, condition="use_support")
+    phi_rel = Variable("rad", "angle relative to the support", nominal=1e-3)
+
+    def phi_support(self):
+        return self.support.phi if self.use_support else 0
+
+    def slip_angle(self):
+        return self.flange_a.phi - self.phi_support()
+
+    def equations(self):
+        eqs = [
+            self.flange_b.phi == self.flange_a.phi,
+            self.phi_rel == self.flange_a.phi - self.phi_support(),
+            self.w_rel == der(self.flange_a.phi) - der(self.phi_support()),
+            self.flange_a.tau + self.flange_b.tau == self.tau,
+        ]
+        if self.use_support:
+            eqs.append(self.support.tau == -self.tau)
+        return eqs + self.friction_equations()

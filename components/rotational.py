@@ -1,0 +1,225 @@
+"""1-D rotational mechanics (Modelica.Mechanics.Rotational conventions).
+
+Sign conventions: a flange's ``tau`` is the cut torque acting *on the component* at that flange;
+``phi_rel = flange_b.phi - flange_a.phi``, ``w_rel = der(phi_rel)``; compliant elements transmit
+``tau`` with ``flange_b.tau = tau`` and ``flange_a.tau = -tau``.
+"""
+from __future__ import annotations
+
+from gearlib import (Component, Flange, Option, Parameter, RealInput, RealOutput, Support,
+                     Variable, der)
+
+
+# ---- partial classes ------------------------------------------------------------------------
+class PartialTwoFlanges(Component):
+    flange_a = Flange("left flange")
+    flange_b = Flange("right flange")
+
+
+class PartialCompliant(PartialTwoFlanges):
+    """Two flanges coupled by a torque ``tau`` that depends on the relative motion."""
+
+    phi_rel = Variable("rad", "relative angle flange_b.phi - flange_a.phi", nominal=1e-3)
+    w_rel = Variable("rad/s", "relative speed der(phi_rel)")
+    tau = Variable("N.m", "torque transmitted (flange_b.tau)")
+
+    def equations(self):
+        return [
+            self.phi_rel == self.flange_b.phi - self.flange_a.phi,
+            self.w_rel == der(self.flange_b.phi) - der(self.flange_a.phi),
+            self.flange_b.tau == self.tau,
+            self.flange_a.tau == -self.tau,
+        ]
+
+
+class PartialOneFlangeAndSupport(Component):
+    """A flange and an optional support; without ``use_support`` the support is the fixed frame."""
+
+    use_support = Option(False, "True: a support flange carries the reaction torque")
+    flange = Flange("driven flange")
+    support = Support("housing", required=True, condition="use_support")
+
+    def phi_support(self):
+        return self.support.phi if self.use_support else 0
+
+    def support_equations(self, tau_on_flange):
+        """Reaction on the support (zero net torque on the element)."""
+        return [self.support.tau == -tau_on_flange] if self.use_support else []
+
+
+# ---- components -----------------------------------------------------------------------------
+class Fixed(Component):
+    """Flange fixed in the housing at angle ``phi0``: ``flange.phi = phi0``."""
+
+    phi0 = Parameter(0.0, "rad", "fixed angle")
+    flange = Flange("fixed flange")
+
+    def equations(self):
+        return [self.flange.phi == self.phi0]
+
+
+class Inertia(PartialTwoFlanges):
+    """Rigid body with inertia ``J``: ``J der(w) = flange_a.tau + flange_b.tau``.
+
+    ``phi0``/``w0`` [rad, rad/s] fix the initial angle and speed when given.
+    """
+
+    J = Parameter(description="moment of inertia", unit="kg.m2", positive=True)
+    phi0 = Parameter(None, "rad", "initial angle (fixed if given)")
+    w0 = Parameter(None, "rad/s", "initial speed (fixed if given)")
+    phi = Variable("rad", "absolute rotation angle", start="phi0", state=2)
+    w = Variable("rad/s", "absolute angular velocity", start="w0", state=2, nominal=10.0)
+    a = Variable("rad/s2", "absolute angular acceleration")
+
+    def equations(self):
+        return [
+            self.phi == self.flange_a.phi,
+            self.phi == self.flange_b.phi,
+            self.w == der(self.phi),
+            self.a == der(self.w),
+            self.J * self.a == self.flange_a.tau + self.flange_b.tau,
+        ]
+
+    def stored_energy(self):
+        return 0.5 * self.J * self.w ** 2
+
+
+class Spring(PartialCompliant):
+    """Linear torsional spring: ``tau = c (phi_rel - phi_rel0)``."""
+
+    c = Parameter(description="spring constant", unit="N.m/rad", positive=True)
+    phi_rel0 = Parameter(0.0, "rad", "unstretched relative angle")
+
+    def equations(self):
+        return super().equations() + [self.tau == self.c * (self.phi_rel - self.phi_rel0)]
+
+    def stored_energy(self):
+        return 0.5 * self.c * (self.phi_rel - self.phi_rel0) ** 2
+
+
+class Damper(PartialCompliant):
+    """Linear torsional damper: ``tau = d w_rel``."""
+
+    d = Parameter(description="damping constant", unit="N.m.s/rad", nonnegative=True)
+
+    def equations(self):
+        return super().equations() + [self.tau == self.d * self.w_rel]
+
+    def dissipated_power(self):
+        return self.d * self.w_rel ** 2
+
+
+class SpringDamper(PartialCompliant):
+    """Spring and damper in parallel: ``tau = c (phi_rel - phi_rel0) + d w_rel``."""
+
+    c = Parameter(description="spring constant", unit="N.m/rad", positive=True)
+    d = Parameter(0.0, "N.m.s/rad", "damping constant", nonnegative=True)
+    phi_rel0 = Parameter(0.0, "rad", "unstretched relative angle")
+
+    def equations(self):
+        return super().equations() + [
+            self.tau == self.c * (self.phi_rel - self.phi_rel0) + self.d * self.w_rel]
+
+    def stored_energy(self):
+        return 0.5 * self.c * (self.phi_rel - self.phi_rel0) ** 2
+
+    def dissipated_power(self):
+        return self.d * self.w_rel ** 2
+
+
+class IdealGear(PartialTwoFlanges):
+    """Ideal gear, ``phi_a = ratio phi_b`` (relative to the support) and
+    ``0 = ratio flange_a.tau + flange_b.tau``. ``ratio = w_a / w_b``; an external mesh reverses
+    the direction (negative ratio, e.g. ``-Z2/Z1``). Without ``use_support`` the reaction goes to
+    the fixed frame."""
+
+    ratio = Parameter(description="transmission ratio w_a / w_b", unit="1", nonzero=True)
+    use_support = Option(False, "True: a support flange carries the reaction torque")
+    support = Support("housing", required=True, condition="use_support")
+
+    def equations(self):
+        ps = self.support.phi if self.use_support else 0
+        eqs = [
+            self.flange_a.phi - ps == self.ratio * (self.flange_b.phi - ps),
+            0 == self.ratio * self.flange_a.tau + self.flange_b.tau,
+        ]
+        if self.use_support:
+            eqs.append(self.support.tau == -self.flange_a.tau - self.flange_b.tau)
+        return eqs
+
+
+class Torque(PartialOneFlangeAndSupport):
+    """Torque ``tau`` [N.m] from a signal, driving the flange (``flange.tau = -tau``)."""
+
+    tau = RealInput("N.m", "driving torque")
+
+    def equations(self):
+        return [self.flange.tau == -self.tau] + self.support_equations(-self.tau)
+
+    def supplied_power(self):
+        return self.tau * (der(self.flange.phi) - der(self.phi_support()))
+
+
+class ConstantTorque(PartialOneFlangeAndSupport):
+    """Constant torque ``tau_constant`` [N.m] driving the flange."""
+
+    tau_constant = Parameter(description="driving torque", unit="N.m")
+    tau = Variable("N.m", "torque applied to the flange")
+
+    def equations(self):
+        return [self.tau == self.tau_constant, self.flange.tau == -self.tau] + \
+            self.support_equations(-self.tau)
+
+    def supplied_power(self):
+        return self.tau * (der(self.flange.phi) - der(self.phi_support()))
+
+
+# ---- sensors --------------------------------------------------------------------------------
+class AngleSensor(Component):
+    """Absolute angle of a flange [rad]."""
+
+    flange = Flange("measured flange")
+    phi = RealOutput("rad", "absolute angle")
+
+    def equations(self):
+        return [self.phi == self.flange.phi, self.flange.tau == 0]
+
+
+class SpeedSensor(Component):
+    """Absolute angular velocity of a flange [rad/s]."""
+
+    flange = Flange("measured flange")
+    w = RealOutput("rad/s", "absolute angular velocity")
+
+    def equations(self):
+        return [self.w == der(self.flange.phi), self.flange.tau == 0]
+
+
+class RelSpeedSensor(PartialTwoFlanges):
+    """Relative angular velocity ``der(flange_b.phi - flange_a.phi)`` [rad/s]."""
+
+    w_rel = RealOutput("rad/s", "relative angular velocity")
+
+    def equations(self):
+        return [self.w_rel == der(self.flange_b.phi) - der(self.flange_a.phi),
+                self.flange_a.tau == 0, self.flange_b.tau == 0]
+
+
+class RelAngleSensor(PartialTwoFlanges):
+    """Relative angle ``flange_b.phi - flange_a.phi`` [rad]."""
+
+    phi_rel = RealOutput("rad", "relative angle")
+
+    def equations(self):
+        return [self.phi_rel == self.flange_b.phi - self.flange_a.phi,
+                self.flange_a.tau == 0, self.flange_b.tau == 0]
+
+
+class TorqueSensor(PartialTwoFlanges):
+    """Torque in a rigid cut between ``flange_a`` and ``flange_b`` [N.m] (``tau = flange_a.tau``)."""
+
+    tau = RealOutput("N.m", "cut torque")
+
+    def equations(self):
+        return [self.flange_a.phi == self.flange_b.phi, self.flange_a.tau == self.tau,
+                self.flange_b.tau == -self.tau]

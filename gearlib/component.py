@@ -1,0 +1,282 @@
+"""Components, models and connections.
+
+A component declares, as class attributes, its parameters (``Parameter``), ports (``Flange``,
+``Pin``, ``RealInput`` ...) and variables (``Variable``), and returns its equations from
+``equations()``. Components nest: assigning a component to an attribute of another (``self.R =
+Resistor(R=4)``) makes it a named child, and ``self.connect(a, b)`` joins ports. A ``Model`` is a
+top-level component.
+
+Optional hooks, all returning CasADi expressions of the component's own symbols:
+
+- ``modes()``: a :class:`ModeSet` for components with discrete modes (friction elements);
+- ``time_events()``: times (expressions of parameters) at which an input is discontinuous or kinked;
+- ``stored_energy()``, ``dissipated_power()``, ``supplied_power()``: for the energy audit.
+"""
+from __future__ import annotations
+
+import casadi as ca
+
+from .connectors import Connector, ConnectorSpec
+from .errors import ModelError, ParameterError
+from .symbolic import (REQUIRED, OptionSpec, Param, ParameterSpec, Var, VariableSpec, lookup,
+                       residual)
+
+_DECL = (ParameterSpec, VariableSpec, ConnectorSpec, OptionSpec)
+
+
+class Hold:
+    """Mode equation: ``expr`` keeps the value it had when the mode was entered.
+
+    ``Hold(flange_b.phi - flange_a.phi)`` makes a stuck clutch a rigid constraint with an offset;
+    the flattener eliminates it like a gear (one state fewer).
+    """
+
+    def __init__(self, expr, label="hold"):
+        self.expr = ca.SX(expr)
+        self.label = label
+
+
+class Invariant:
+    """Condition ``expr >= 0`` that must hold while a mode is active.
+
+    When it is about to fail, the simulator stops and looks for the next consistent mode.
+    ``nominal`` is the size of ``expr`` in normal operation (for event tolerances).
+    """
+
+    def __init__(self, expr, label, nominal=1.0):
+        self.expr = ca.SX(expr)
+        self.label = label
+        self.nominal = nominal
+
+
+class Mode:
+    """One discrete mode: its equations (``==`` equations or :class:`Hold`), its invariants, and
+    the modes to try, in order, when one of its invariants fails."""
+
+    def __init__(self, name, equations, invariants=(), successors=()):
+        self.name = name
+        self.equations = list(equations)
+        self.invariants = list(invariants)
+        self.successors = list(successors)
+
+
+class ModeSet:
+    """The discrete modes of one component, keyed by integer code (MSL: -1, 0, 1, 2)."""
+
+    def __init__(self, modes: dict, start_order=None, variable="mode"):
+        self.modes = dict(modes)
+        self.start_order = list(start_order) if start_order is not None else list(self.modes)
+        self.variable = variable
+
+
+def _collect_declarations(cls):
+    decl = {}
+    for base in reversed(cls.__mro__):
+        for name, value in vars(base).items():
+            if isinstance(value, _DECL):
+                decl[name] = value
+            elif name in decl:
+                # an override with something else removes the declaration
+                del decl[name]
+    return decl
+
+
+class Component:
+    """Base class of all components (see module docstring)."""
+
+    _declarations: dict = {}
+
+    def __init_subclass__(cls, **kwargs):
+        super().__init_subclass__(**kwargs)
+        cls._declarations = _collect_declarations(cls)
+
+    def __init__(self, name=None, **params):
+        d = self.__dict__
+        d["_name"] = name
+        d["_parent"] = None
+        d["_children"] = {}
+        d["_ports"] = {}
+        d["_vars"] = {}
+        d["_params"] = {}
+        d["_options"] = {}
+        d["_connections"] = []
+        d["_equations"] = []
+        for key, spec in self._declarations.items():
+            if isinstance(spec, OptionSpec):
+                if key in params:
+                    value = params.pop(key)
+                elif spec.default is REQUIRED:
+                    raise ParameterError(f"{self.describe()}: option {key!r} is required "
+                                         f"({spec.description})")
+                else:
+                    value = spec.default
+                self._options[key] = spec.validate(f"{self.describe()}: option {key}", value)
+        for key, spec in self._declarations.items():
+            if isinstance(spec, OptionSpec):
+                continue
+            if isinstance(spec, ParameterSpec):
+                if key in params:
+                    value = params.pop(key)
+                elif spec.default is REQUIRED:
+                    raise ParameterError(f"{self.describe()}: parameter {key!r} is required "
+                                         f"({spec.description or spec.unit})")
+                else:
+                    value = spec.default
+                self._params[key] = Param(key, self, spec, value)
+            elif isinstance(spec, VariableSpec):
+                self._vars[key] = Var(key, self, spec)
+            elif isinstance(spec, ConnectorSpec):
+                if _condition_holds(spec.condition, self._options):
+                    self._ports[key] = spec.make(self, key)
+        if params:
+            names = sorted(k for k, s in self._declarations.items()
+                           if isinstance(s, (ParameterSpec, OptionSpec)))
+            raise ParameterError(f"{self.describe()}: unknown parameter(s) {sorted(params)}; "
+                                 f"{type(self).__name__} has {names}")
+        self.build()
+
+    # ---- structure -------------------------------------------------------------------------
+    def build(self):
+        """Create child components and internal connections (override in composite components)."""
+
+    def equations(self):
+        """Return this component's equations (``lhs == rhs`` expressions)."""
+        return []
+
+    def modes(self):
+        return None
+
+    def time_events(self):
+        return []
+
+    def stored_energy(self):
+        return 0
+
+    def dissipated_power(self):
+        return 0
+
+    def supplied_power(self):
+        return 0
+
+    # ---- naming ----------------------------------------------------------------------------
+    @property
+    def name(self):
+        return self._name
+
+    @property
+    def full_name(self):
+        if self._parent is None:
+            return ""  # the root model's name is not part of variable names
+        pn = self._parent.full_name
+        return f"{pn}.{self._name}" if pn else self._name
+
+    def describe(self):
+        fn = self.full_name if self._parent is not None else self._name
+        return f"{type(self).__name__} {fn!r}" if fn else type(self).__name__
+
+    def __setattr__(self, key, value):
+        if isinstance(value, Component):
+            self.add(key, value)
+        elif key in self._declarations:
+            raise ModelError(f"{self.describe()}: {key!r} is a declared parameter/port/variable; "
+                             f"set parameters when constructing the component")
+        else:
+            object.__setattr__(self, key, value)
+
+    def add(self, name, component):
+        """Add ``component`` as a child called ``name`` and return it."""
+        if not isinstance(component, Component):
+            raise ModelError(f"{self.describe()}: {name!r} is not a component")
+        if not name.isidentifier():
+            raise ModelError(f"{self.describe()}: component name {name!r} is not an identifier")
+        if name in self._children or name in self._declarations:
+            raise ModelError(f"{self.describe()}: duplicate name {name!r}; each component in a "
+                             f"model needs a unique name")
+        if component._parent is not None:
+            raise ModelError(f"{component.describe()} is already part of "
+                             f"{component._parent.describe()}; create a new instance")
+        component.__dict__["_parent"] = self
+        component.__dict__["_name"] = name
+        self._children[name] = component
+        object.__setattr__(self, name, component)
+        return component
+
+    def __getitem__(self, path):
+        """Child component or port by dotted path (``model["gearbox.clutch_low"]``)."""
+        obj = self
+        for part in path.split("."):
+            if isinstance(obj, Component) and part in obj._children:
+                obj = obj._children[part]
+            elif isinstance(obj, Component) and part in obj._ports:
+                obj = obj._ports[part]
+            else:
+                raise KeyError(f"{path!r}: no component or port {part!r} in {obj!r}")
+        return obj
+
+    # ---- connections -----------------------------------------------------------------------
+    def connect(self, a, b):
+        """Connect two ports (connector objects, or signal values ``block.y``)."""
+        pa, pb = _as_port(self, a), _as_port(self, b)
+        self._connections.append((pa, pb))
+
+    def add_equation(self, eq):
+        """Add an equation to this component (for ad-hoc models)."""
+        self._equations.append(eq)
+
+    # ---- iteration -------------------------------------------------------------------------
+    def walk(self):
+        """This component and all descendants, depth first."""
+        yield self
+        for child in self._children.values():
+            yield from child.walk()
+
+    def parameters(self):
+        return dict(self._params)
+
+    def param(self, name) -> Param:
+        return self._params[name]
+
+    def port(self, name) -> Connector:
+        return self._ports[name]
+
+    def __repr__(self):
+        return f"<{self.describe()}>"
+
+
+def _condition_holds(condition, options):
+    if condition is None:
+        return True
+    if callable(condition):
+        return bool(condition(options))
+    return bool(options[condition])
+
+
+def _as_port(owner, x):
+    if isinstance(x, Connector):
+        return x
+    if isinstance(x, (ca.SX, ca.MX)) and x.numel() == 1 and x.is_symbolic():
+        entry = lookup(x)
+        if isinstance(entry, Var) and isinstance(entry.owner, Connector):
+            return entry.owner
+    raise ModelError(f"{owner.describe()}: connect() takes ports (e.g. J1.flange_b, or a signal "
+                     f"such as source.y), got {x!r}")
+
+
+class Model(Component):
+    """A top-level model: ``m = Model("name"); m.J = Inertia(J=1); m.connect(...)``."""
+
+    def __init__(self, name="model", **params):
+        super().__init__(name, **params)
+
+    def parameter(self, name, value, unit="1", description="", **checks):
+        """Declare a model-level (free) parameter and return its symbol.
+
+        Component parameters can then be expressions of it (``Inertia(J=2 * m.parameter(...))``),
+        so one named value drives several components (``--set name=value``).
+        """
+        if name in self._params or name in self._children:
+            raise ModelError(f"{self.describe()}: duplicate parameter name {name!r}")
+        spec = ParameterSpec(value, unit, description, **checks)
+        spec.name = name
+        self._params[name] = Param(name, self, spec, value)
+        return self._params[name].sym

@@ -1,0 +1,141 @@
+"""Connectors (ports): Flange/Support (rotational), Pin (electrical), RealInput/RealOutput (signals).
+
+Connection semantics are Modelica's: in a connection set the potential variables are equal and the
+flow variables sum to zero; an unconnected connector carries zero flow. Signals: an input takes the
+value of the one output in its set; an input with no output is an error.
+"""
+from __future__ import annotations
+
+from .symbolic import Var, VariableSpec
+
+
+class ConnectorSpec:
+    """Class-level declaration of a port of a component."""
+
+    kind: type = None  # the Connector class
+
+    def __init__(self, description="", *, required=False, condition=None):
+        self.description = description
+        self.required = required
+        self.condition = condition  # name of an Option; the port exists only if it is true
+        self.name = None
+
+    def __set_name__(self, owner, name):
+        self.name = name
+
+    def __get__(self, obj, objtype=None):
+        if obj is None:
+            return self
+        port = obj._ports.get(self.name)
+        if port is None:
+            raise AttributeError(f"{obj.describe()} has no port {self.name!r} "
+                                 f"(it exists only with {self.condition}=True)")
+        return port.var("").sym if port.is_signal else port
+
+    def make(self, owner, name):
+        return self.kind(name, owner, self)
+
+
+class Connector:
+    """A port instance. Subclasses list ``potentials`` and ``flows`` as (name, unit, description)."""
+
+    domain = ""
+    potentials: tuple = ()
+    flows: tuple = ()
+    is_signal = False
+
+    def __init__(self, name, owner, spec):
+        self.name = name
+        self.owner = owner
+        self.spec = spec
+        self._vars = {}
+        for vname, unit, desc in self.potentials + self.flows:
+            self._vars[vname] = Var(vname, self, VariableSpec(unit, desc))
+
+    @property
+    def full_name(self):
+        return f"{self.owner.full_name}.{self.name}" if self.owner.full_name else self.name
+
+    def describe(self):
+        return f"{type(self).__name__} {self.full_name!r}"
+
+    def var(self, name) -> Var:
+        return self._vars[name]
+
+    def __getattr__(self, item):
+        vars_ = self.__dict__.get("_vars")
+        if vars_ and item in vars_:
+            return vars_[item].sym
+        raise AttributeError(f"{type(self).__name__} has no variable {item!r}")
+
+    def __repr__(self):
+        return f"<{type(self).__name__} {self.full_name}>"
+
+
+class _Rotational(Connector):
+    domain = "rotational"
+    potentials = (("phi", "rad", "absolute rotation angle"),)
+    flows = (("tau", "N.m", "cut torque, positive into the component"),)
+
+
+class FlangeConnector(_Rotational):
+    pass
+
+
+class SupportConnector(_Rotational):
+    pass
+
+
+class PinConnector(Connector):
+    domain = "electrical"
+    potentials = (("v", "V", "electric potential"),)
+    flows = (("i", "A", "current, positive into the component"),)
+
+
+class _Signal(Connector):
+    domain = "signal"
+    is_signal = True
+    direction = ""
+
+    def __init__(self, name, owner, spec):
+        super().__init__(name, owner, spec)
+        self._vars[""] = Var("", self, VariableSpec(spec.unit, spec.description))
+
+
+class RealInputConnector(_Signal):
+    direction = "input"
+
+
+class RealOutputConnector(_Signal):
+    direction = "output"
+
+
+class Flange(ConnectorSpec):
+    """Rotational flange: angle ``phi`` [rad] (potential), torque ``tau`` [N.m] (flow)."""
+    kind = FlangeConnector
+
+
+class Support(ConnectorSpec):
+    """Rotational support (housing) flange, connectable to any Flange."""
+    kind = SupportConnector
+
+
+class Pin(ConnectorSpec):
+    """Electrical pin: potential ``v`` [V], current ``i`` [A] (flow)."""
+    kind = PinConnector
+
+
+class _SignalSpec(ConnectorSpec):
+    def __init__(self, unit="1", description="", *, required=True, condition=None):
+        super().__init__(description, required=required, condition=condition)
+        self.unit = unit
+
+
+class RealInput(_SignalSpec):
+    """Real signal input. Accessing it in equations gives its value."""
+    kind = RealInputConnector
+
+
+class RealOutput(_SignalSpec):
+    """Real signal output. Accessing it in equations gives its value."""
+    kind = RealOutputConnector

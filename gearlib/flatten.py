@@ -1,0 +1,342 @@
+"""Flattening: from a component tree to one flat set of equations.
+
+``FlatSystem(model)`` walks the tree and collects variables, parameters (free and bound),
+equations (each tagged with the component it came from), connection equations (Modelica
+semantics, including inside/outside connectors of composite components), mode declarations,
+time events and the energy bookkeeping. It knows nothing of particular components.
+
+The reduction of a flat system for one mode combination, the general linear alias pass, lives
+in :mod:`gearlib.reduce`.
+"""
+from __future__ import annotations
+
+from dataclasses import dataclass, field
+
+import casadi as ca
+
+from .component import Component, Hold, ModeSet
+from .connectors import Connector
+from .errors import ConnectorError, ModelError, ParameterError
+from .symbolic import (Param, Var, residual, segment_time, substitute, time as TIME)
+
+
+@dataclass
+class Equation:
+    res: ca.SX  # residual, = 0
+    origin: str  # component (or connection set) it comes from
+    text: str = ""  # how it was written, for messages
+
+    def describe(self):
+        return f"{self.origin}: {self.text}" if self.text else self.origin
+
+
+@dataclass
+class ModeElement:
+    """A component with discrete modes, as the flattener sees it."""
+    index: int
+    name: str  # full component name
+    component: Component
+    modeset: ModeSet
+    holds: dict = field(default_factory=dict)  # label -> discrete SX symbol
+    # per code: list of Equation (holds already turned into residuals expr - d)
+    equations: dict = field(default_factory=dict)
+    hold_exprs: dict = field(default_factory=dict)  # label -> expression held
+
+    @property
+    def codes(self):
+        return list(self.modeset.modes)
+
+
+def pretty(expr, names):
+    """Render an SX expression with full variable names (``names``: hash -> name)."""
+    expr = ca.SX(expr)
+    syms = ca.symvar(expr)
+    if not syms:
+        return str(expr)
+    repl = [ca.SX.sym(names.get(s.element_hash(), s.name())) for s in syms]
+    return str(substitute(expr, ca.vertcat(*syms), ca.vertcat(*repl)))
+
+
+class FlatSystem:
+    """All equations of a model, flattened (see module docstring)."""
+
+    def __init__(self, model: Component):
+        if not isinstance(model, Component):
+            raise ModelError(f"expected a Model or Component, got {model!r}")
+        self.model = model
+        self.variables: list[Var] = []
+        self.equations: list[Equation] = []
+        self.mode_elements: list[ModeElement] = []
+        self.time_events = []  # SX expressions of parameters
+        self.names = {}  # symbol hash -> full name (variables, der symbols, parameters)
+        self._collect()
+        self._connections()
+        self._parameters()
+        self._substitute_bound()
+
+    # ------------------------------------------------------------------------------------------
+    def _collect(self):
+        stored, dissipated, supplied = [], [], []
+        self.components = list(self.model.walk())
+        for comp in self.components:
+            for v in comp._vars.values():
+                self._add_var(v)
+            for port in comp._ports.values():
+                for v in port._vars.values():
+                    self._add_var(v)
+        for comp in self.components:
+            try:
+                eqs = list(comp.equations()) + list(comp._equations)
+            except ModelError:
+                raise
+            except Exception as exc:  # an error in a component's own equation code
+                raise ModelError(f"{comp.describe()}: building its equations failed: {exc}") from exc
+            for k, eq in enumerate(eqs):
+                try:
+                    r = residual(eq)
+                except ModelError as exc:
+                    raise ModelError(f"{comp.describe()}: equation {k + 1}: {exc}") from None
+                self.equations.append(Equation(r, comp.describe(), _eq_text(eq)))
+            ms = comp.modes()
+            if ms is not None:
+                self._add_mode_element(comp, ms)
+            for te in comp.time_events():
+                self.time_events.append((ca.SX(te), comp.describe()))
+            stored.append(ca.SX(comp.stored_energy()))
+            dissipated.append(ca.SX(comp.dissipated_power()))
+            supplied.append(ca.SX(comp.supplied_power()))
+        self.stored_energy = ca.sum1(ca.vertcat(*stored)) if stored else ca.SX(0)
+        self.dissipated_power = ca.sum1(ca.vertcat(*dissipated)) if dissipated else ca.SX(0)
+        self.supplied_power = ca.sum1(ca.vertcat(*supplied)) if supplied else ca.SX(0)
+
+    def _add_var(self, v: Var):
+        self.variables.append(v)
+        self.names[v.sym.element_hash()] = v.full_name
+        self.names[v.der_sym.element_hash()] = f"der({v.full_name})"
+
+    def _add_mode_element(self, comp, ms: ModeSet):
+        if not isinstance(ms, ModeSet):
+            raise ModelError(f"{comp.describe()}: modes() must return a ModeSet")
+        el = ModeElement(len(self.mode_elements), comp.full_name, comp, ms)
+        for code, mode in ms.modes.items():
+            eqs = []
+            for k, eq in enumerate(mode.equations):
+                if isinstance(eq, Hold):
+                    if eq.label not in el.holds:
+                        d = ca.SX.sym(f"{comp.full_name}.{eq.label}")
+                        el.holds[eq.label] = d
+                        el.hold_exprs[eq.label] = eq.expr
+                        self.names[d.element_hash()] = f"{comp.full_name}.{eq.label}"
+                    eqs.append(Equation(eq.expr - el.holds[eq.label],
+                                        f"{comp.describe()} in mode {mode.name}",
+                                        f"{eq.label}: held constant"))
+                else:
+                    eqs.append(Equation(residual(eq), f"{comp.describe()} in mode {mode.name}",
+                                        _eq_text(eq)))
+            el.equations[code] = eqs
+        self.mode_elements.append(el)
+
+    # ------------------------------------------------------------------------------------------
+    def _connections(self):
+        """Connection-set equations with inside/outside connectors (Modelica semantics)."""
+        parent = {}
+
+        def find(k):
+            while parent[k] != k:
+                parent[k] = parent[parent[k]]
+                k = parent[k]
+            return k
+
+        ports = {}  # element key -> (connector, role)
+        for comp in self.components:
+            for a, b in comp._connections:
+                keys = []
+                for p in (a, b):
+                    if not _is_under(p.owner, comp):
+                        raise ConnectorError(
+                            f"{comp.describe()}: connect({a.full_name}, {b.full_name}): "
+                            f"{p.full_name} is not a port of {comp.describe()} or of its children")
+                    role = "outside" if p.owner is comp else "inside"
+                    key = (id(p), role)
+                    ports[key] = (p, role)
+                    parent.setdefault(key, key)
+                    keys.append(key)
+                if a is b:
+                    raise ConnectorError(f"{comp.describe()}: {a.full_name} is connected to itself")
+                self._check_compatible(comp, a, b)
+                ra, rb = find(keys[0]), find(keys[1])
+                if ra != rb:
+                    parent[ra] = rb
+        sets = {}
+        for key in ports:
+            sets.setdefault(find(key), []).append(ports[key])
+        inside_connected = set()
+        for members in sets.values():
+            self._set_equations(members)
+            for p, role in members:
+                if role == "inside":
+                    inside_connected.add(id(p))
+        # unconnected connectors: zero flow; required ports and signal inputs must be connected
+        for comp in self.components:
+            for port in comp._ports.values():
+                if id(port) in inside_connected:
+                    continue
+                is_root_port = comp is self.model
+                if port.spec.required and not is_root_port:
+                    raise ConnectorError(f"{port.describe()} must be connected"
+                                         f"{': ' + port.spec.description if port.spec.description else ''}")
+                if port.is_signal:
+                    if port.direction == "input" and not is_root_port:
+                        raise ConnectorError(f"signal input {port.full_name!r} is not connected; "
+                                             f"connect it to a signal source (e.g. a Constant block)")
+                    continue
+                for fname, _, _ in port.flows:
+                    v = port.var(fname)
+                    self.equations.append(Equation(v.sym, port.describe(), "unconnected: zero flow"))
+
+    def _check_compatible(self, comp, a: Connector, b: Connector):
+        if a.domain != b.domain:
+            raise ConnectorError(f"{comp.describe()}: cannot connect {a.describe()} "
+                                 f"({a.domain}) to {b.describe()} ({b.domain})")
+
+    def _set_equations(self, members):
+        first, _ = members[0]
+        where = "connection set {" + ", ".join(p.full_name for p, _ in members) + "}"
+        if first.is_signal:
+            sources = [p for p, role in members if (p.direction == "output") == (role == "inside")]
+            sinks = [p for p, role in members if (p.direction == "output") != (role == "inside")]
+            if len(sources) > 1:
+                raise ConnectorError(f"{where}: more than one signal drives it "
+                                     f"({', '.join(p.full_name for p in sources)})")
+            if not sources:
+                if all(p.owner is self.model for p in sinks):
+                    return
+                raise ConnectorError(f"{where}: signal input(s) "
+                                     f"{', '.join(p.full_name for p in sinks)} have no source")
+            src = sources[0].var("").sym
+            for p in sinks:
+                self.equations.append(Equation(p.var("").sym - src, where, "signal"))
+            return
+        for vname, _, _ in first.potentials:
+            s0 = first.var(vname).sym
+            for p, _ in members[1:]:
+                self.equations.append(Equation(p.var(vname).sym - s0, where, f"equal {vname}"))
+        for fname, _, _ in first.flows:
+            total = 0
+            for p, role in members:
+                total = total + (p.var(fname).sym if role == "inside" else -p.var(fname).sym)
+            self.equations.append(Equation(ca.SX(total), where, f"sum of {fname} = 0"))
+
+    # ------------------------------------------------------------------------------------------
+    def _parameters(self):
+        """Free parameters (numbers, settable by name) and bound ones (expressions of others)."""
+        self.free = []  # (name, sym, value or None, Param)
+        self.bound = []  # (name, sym, expr, Param)
+        self.param_index = {}
+        for comp in self.components:
+            for p in comp._params.values():
+                for name, sym, value in p.scalars():
+                    self.names[sym.element_hash()] = name
+                    if isinstance(value, ca.SX):
+                        self.bound.append((name, sym, value, p))
+                    else:
+                        self.param_index[name] = len(self.free)
+                        self.free.append((name, sym, value, p))
+        self.p = ca.vertcat(*[e[1] for e in self.free]) if self.free else ca.SX(0, 1)
+
+    def _substitute_bound(self):
+        if not self.bound:
+            self.bound_values = {}
+            return
+        syms = ca.vertcat(*[b[1] for b in self.bound])
+        exprs = ca.vertcat(*[b[2] for b in self.bound])
+        free_hashes = {e[1].element_hash() for e in self.free}
+        bound_hashes = {b[1].element_hash() for b in self.bound}
+        for _ in range(len(self.bound) + 1):
+            if not ca.depends_on(exprs, syms):
+                break
+            exprs = substitute(exprs, syms, exprs)
+        else:
+            raise ParameterError("parameters are bound to each other in a cycle: "
+                                 + ", ".join(b[0] for b in self.bound))
+        for k, (name, sym, _, p) in enumerate(self.bound):
+            for s in ca.symvar(exprs[k]):
+                h = s.element_hash()
+                if h not in free_hashes and h not in bound_hashes:
+                    raise ParameterError(f"parameter {name} is bound to an expression containing "
+                                         f"{s.name()!r}, which is not a parameter of the model")
+        self.bound_exprs = exprs
+        self.bound_syms = syms
+
+        def sub(x):
+            return substitute(x, syms, exprs)
+
+        for eq in self.equations:
+            eq.res = sub(eq.res)
+        for el in self.mode_elements:
+            for eqs in el.equations.values():
+                for eq in eqs:
+                    eq.res = sub(eq.res)
+            for mode in el.modeset.modes.values():
+                for inv in mode.invariants:
+                    inv.expr = sub(inv.expr)
+            el.hold_exprs = {k: sub(v) for k, v in el.hold_exprs.items()}
+        self.time_events = [(sub(te), who) for te, who in self.time_events]
+        self.stored_energy = sub(self.stored_energy)
+        self.dissipated_power = sub(self.dissipated_power)
+        self.supplied_power = sub(self.supplied_power)
+        self._bound_sub = sub
+
+    def substitute_bound(self, expr):
+        """Replace bound parameters in ``expr`` by expressions of the free ones."""
+        if not self.bound:
+            return ca.SX(expr)
+        return self._bound_sub(ca.SX(expr))
+
+    # ------------------------------------------------------------------------------------------
+    def parameter_values(self, overrides=None):
+        """Numeric values of the free parameters, with ``overrides`` ({name: value}) applied and
+        every value (including the bound ones, evaluated) validated."""
+        import numpy as np
+        values = [0.0 if v is None else float(v) for _, _, v, _ in self.free]
+        given = [v is not None for _, _, v, _ in self.free]
+        for name, value in (overrides or {}).items():
+            if name not in self.param_index:
+                if any(b[0] == name for b in self.bound):
+                    raise ParameterError(f"parameter {name!r} is computed from other parameters "
+                                         f"and cannot be set; set the ones it depends on")
+                raise ParameterError(f"unknown parameter {name!r}" + _suggest(name, self.param_index))
+            i = self.param_index[name]
+            pname, _, _, par = self.free[i]
+            par.spec.validate(f"parameter {pname}", value)
+            values[i] = float(value)
+            given[i] = True
+        pv = np.array(values, dtype=float)
+        if self.bound:
+            f = ca.Function("bound", [self.p], [self.bound_exprs])
+            bv = np.array(f(pv)).ravel()
+            for k, (name, _, _, par) in enumerate(self.bound):
+                par.spec.validate(f"parameter {name} (computed)", float(bv[k]))
+        return pv, given
+
+
+def _suggest(name, candidates):
+    import difflib
+    close = difflib.get_close_matches(name, list(candidates), n=3)
+    return f"; did you mean {', '.join(close)}?" if close else ""
+
+
+def _is_under(owner, comp):
+    c = owner
+    while c is not None:
+        if c is comp:
+            return True
+        c = c._parent if isinstance(c, Component) else getattr(c, "owner", None)
+    return False
+
+
+def _eq_text(eq):
+    try:
+        return str(eq)
+    except Exception:
+        return ""

@@ -1,0 +1,240 @@
+"""Mode combinations and their reduced DAEs.
+
+A model with friction elements has one DAE per combination of element modes (4^n at most). Each is
+derived on first use by adding the elements' mode equations to the flat equations and running the
+same reduction (:mod:`gearlib.reduce`); a stuck element's ``Hold`` becomes a rigid constraint and
+removes a state. Results are cached per combination.
+
+Every mode DAE is written in the same symbols:
+
+- ``x``: its own states (a subset of the model's variables),
+- ``z``: implicit algebraic unknowns (usually none: linear blocks are solved symbolically),
+- ``c = [p; h]``: free parameters ``p`` and the held values ``h`` of all elements,
+- ``t`` (time) and ``ts`` (segment time, selects pieces of piecewise inputs).
+"""
+from __future__ import annotations
+
+import casadi as ca
+import numpy as np
+
+from .errors import SimulationError, StructureError
+from .flatten import FlatSystem, pretty
+from .reduce import AliasState
+from .symbolic import DerMarker, lookup, segment_time, substitute, time as TIME
+
+
+class ModeDAE:
+    """The reduced DAE of one mode combination."""
+
+    def __init__(self, manager: "ModeManager", combo: tuple):
+        self.manager = manager
+        self.combo = combo
+        flat = manager.flat
+        eqs = []
+        for el, code in zip(flat.mode_elements, combo):
+            eqs.extend(el.equations[code])
+        base, base_pending = manager.base()
+        what = f"{flat.model.describe()}" + (f" in mode {manager.describe(combo)}" if combo else "")
+        st = base.clone(what)
+        red = st.finish(st.eliminate(eqs + base_pending))
+        self.red = red
+        self.x = red.x
+        self.z = red.z
+        self.nx = red.x.numel()
+        self.nz = red.z.numel()
+        self.state_vars = red.states
+        self.state_names = [v.full_name for v in red.states]
+        self.z_names = red.z_names
+        self.xdot = red.xdot
+        self.alg = red.alg
+        # values of all model variables (global order)
+        self.V = ca.vertcat(*[red.value[v] for v in flat.variables])
+        self._var_values = {v.sym.element_hash(): red.value[v] for v in flat.variables}
+        # invariants of each element in its current code
+        inv, nominal, owner, labels = [], [], [], []
+        for k, (el, code) in enumerate(zip(flat.mode_elements, combo)):
+            for iv in el.modeset.modes[code].invariants:
+                inv.append(self._to_mode(iv.expr))
+                nominal.append(float(iv.nominal))
+                owner.append(k)
+                labels.append(iv.label)
+        self.inv = ca.vertcat(*inv) if inv else ca.SX(0, 1)
+        self.inv_nominal = np.array(nominal)
+        self.inv_owner = owner
+        self.inv_labels = labels
+        self.energy = ca.vertcat(self._to_mode(flat.stored_energy),
+                                 self._to_mode(flat.supplied_power),
+                                 self._to_mode(flat.dissipated_power))
+        self._fns = {}
+
+    def _to_mode(self, expr):
+        """Express a model expression (variables, their derivatives, parameters) in this mode."""
+        expr = ca.SX(expr)
+        syms = ca.symvar(expr)
+        if not syms:
+            return expr
+        src, dst = [], []
+        for s in syms:
+            h = s.element_hash()
+            if h in self._var_values:
+                src.append(s)
+                dst.append(self._var_values[h])
+                continue
+            entry = lookup(s)
+            if isinstance(entry, DerMarker):
+                val = self.red.der_value.get(entry.var)
+                if val is None:
+                    val = self.time_derivative(self._var_values[entry.var.sym.element_hash()])
+                src.append(s)
+                dst.append(val)
+        if not src:
+            return expr
+        return substitute(expr, ca.vertcat(*src), ca.vertcat(*dst))
+
+    # ---- CasADi functions (built on first use) ---------------------------------------------
+    def args(self):
+        m = self.manager
+        return [self.x, self.z, m.c, TIME, segment_time]
+
+    def fn(self, key):
+        f = self._fns.get(key)
+        if f is None:
+            f = self._build(key)
+            self._fns[key] = f
+        return f
+
+    def _build(self, key):
+        a = self.args()
+        names = ["x", "z", "c", "t", "ts"]
+        if key == "ode":
+            return ca.Function("ode", a, [self.xdot, self.alg], names, ["xdot", "alg"])
+        if key == "outputs":
+            return ca.Function("outputs", a, [self.V], names, ["V"])
+        if key == "inv":
+            g = self.inv
+            gdot = self.time_derivative(g)
+            return ca.Function("inv", a, [g, gdot], names, ["g", "gdot"])
+        if key == "energy":
+            return ca.Function("energy", a, [self.energy], names, ["e"])
+        if key == "zsolve":
+            return self._zsolver()
+        raise KeyError(key)
+
+    def time_derivative(self, expr):
+        """d/dt of an expression of (x, z, c, t) along this mode's solution."""
+        expr = ca.SX(expr)
+        d = ca.jacobian(expr, TIME) + ca.mtimes(ca.jacobian(expr, self.x), self.xdot)
+        if self.nz:
+            gz = ca.jacobian(self.alg, self.z)
+            rhs = ca.mtimes(ca.jacobian(self.alg, self.x), self.xdot) + ca.jacobian(self.alg, TIME)
+            zdot = -ca.solve(gz, rhs)
+            d = d + ca.mtimes(ca.jacobian(expr, self.z), zdot)
+        return d
+
+    def _zsolver(self):
+        if not self.nz:
+            return None
+        m = self.manager
+        other = ca.vertcat(self.x, m.c, TIME, segment_time)
+        g = ca.Function("g", [self.z, other], [self.alg])
+        return ca.rootfinder("zsolve", "newton", g, {"abstol": 1e-12, "max_iter": 50,
+                                                       "error_on_fail": False})
+
+    # ---- numeric helpers --------------------------------------------------------------------
+    def consistent_z(self, x, c, t, ts, z_guess):
+        if not self.nz:
+            return np.zeros(0)
+        rf = self.fn("zsolve")
+        other = np.concatenate([x, c, [t, ts]])
+        return np.array(rf(z_guess, other)).ravel()
+
+    def state_from_values(self, V):
+        """This mode's state vector from values of all model variables (global order)."""
+        return V[self.manager.index_of_states(self)]
+
+    def z_guess_from_values(self, V):
+        return self.manager.z_guess(self, V)
+
+
+class ModeManager:
+    """Owns the flat system, the constant vector ``c`` and the cache of mode DAEs."""
+
+    def __init__(self, flat: FlatSystem):
+        self.flat = flat
+        self.elements = flat.mode_elements
+        hold_syms, hold_names = [], []
+        for el in self.elements:
+            for label, d in el.holds.items():
+                hold_syms.append(d)
+                hold_names.append(f"{el.name}.{label}")
+        self.hold_names = hold_names
+        self.nh = len(hold_syms)
+        self.np = flat.p.numel()
+        self.c = ca.vertcat(flat.p, *hold_syms) if hold_syms else flat.p
+        pv, _ = flat.parameter_values()
+        self.c_nominal = np.concatenate([pv, np.zeros(self.nh)])
+        self.var_syms = ca.vertcat(*[v.sym for v in flat.variables])
+        self.var_index = {v.sym.element_hash(): k for k, v in enumerate(flat.variables)}
+        self.var_names = [v.full_name for v in flat.variables]
+        self._cache = {}
+        self._base = None
+        self._state_index = {}
+        hold_exprs = []
+        for el in self.elements:
+            for label in el.holds:
+                hold_exprs.append(el.hold_exprs[label])
+        # held expressions as functions of all variable values (and parameters)
+        self.hold_fn = ca.Function("holds", [self.var_syms, flat.p],
+                                   [ca.vertcat(*hold_exprs) if hold_exprs else ca.SX(0, 1)])
+        self.hold_slices = []
+        k = 0
+        for el in self.elements:
+            n = len(el.holds)
+            self.hold_slices.append(slice(self.np + k, self.np + k + n))
+            k += n
+
+    def base(self):
+        """Alias elimination of the mode-independent equations, done once."""
+        if self._base is None:
+            flat = self.flat
+            st = AliasState(flat.variables, self.c, self.c_nominal, flat.names, flat.model.describe())
+            pending = st.eliminate(flat.equations)
+            self._base = (st, pending)
+        return self._base
+
+    def describe(self, combo):
+        if not combo:
+            return "(no modes)"
+        parts = []
+        for el, code in zip(self.elements, combo):
+            parts.append(f"{el.name}={el.modeset.modes[code].name}")
+        return "[" + ", ".join(parts) + "]"
+
+    def dae(self, combo) -> ModeDAE:
+        combo = tuple(combo)
+        d = self._cache.get(combo)
+        if d is None:
+            d = ModeDAE(self, combo)
+            self._cache[combo] = d
+        return d
+
+    @property
+    def built(self):
+        return dict(self._cache)
+
+    def index_of_states(self, dae: ModeDAE):
+        idx = self._state_index.get(dae.combo)
+        if idx is None:
+            idx = np.array([self.var_index[v.sym.element_hash()] for v in dae.state_vars], dtype=int)
+            self._state_index[dae.combo] = idx
+        return idx
+
+    def z_guess(self, dae: ModeDAE, V):
+        out = []
+        for s in ca.vertsplit(dae.z):
+            k = self.var_index.get(s.element_hash())
+            out.append(V[k] if k is not None else 0.0)
+        return np.array(out)
+
+    def hold_values(self, V, p):
+        return np.array(self.hold_fn(V, p)).ravel()

@@ -1,0 +1,441 @@
+"""Reduction of a flat equation system to semi-explicit index-1 form.
+
+1. **Linear alias pass.** Every equation that, after substituting the aliases found so far, is
+   linear in at most two unknowns with time-constant coefficients (expressions of parameters and
+   held mode values) is consumed: one unknown is expressed as ``u = a * root + b``. Gears
+   (``phi_a = ratio * phi_b``), connections, sign flips and stuck clutches (``phi_b = phi_a +
+   offset``) are all the same case. Derivatives follow: if ``u = a * r + b`` with constant
+   ``a, b`` then ``der(u) = a * der(r)``, which may merge further classes; the pass repeats to a
+   fixed point.
+2. **State selection.** A root variable whose derivative appears is a state.
+3. **Structure.** The remaining equations must match the remaining unknowns one to one
+   (maximum bipartite matching); otherwise the error names the unmatched equations/variables.
+4. **Block-triangular solve.** Strongly connected blocks in dependency order; a block that is
+   linear in its unknowns is solved symbolically, a nonlinear one stays implicit (an algebraic
+   variable for IDAS).
+
+The result is ``x' = f(x, z, c, t)``, ``0 = g(x, z, c, t)`` plus an expression for every variable.
+"""
+from __future__ import annotations
+
+import casadi as ca
+import numpy as np
+
+from .errors import StructureError
+from .flatten import Equation, pretty
+from .structure import maximum_matching, strongly_connected_blocks
+from .symbolic import DerMarker, Var, lookup, substitute
+
+#: largest linear block solved symbolically; larger ones stay implicit
+MAX_SYMBOLIC_BLOCK = 60
+
+
+_ONE = ca.SX(1)
+_ZERO = ca.SX(0)
+
+
+def _mul(a, b):
+    if a.is_one():
+        return b
+    if b.is_one():
+        return a
+    return ca.simplify(a * b)
+
+
+def _axpb(a, x, b):
+    """a * x + b with shortcuts for the common 1 and 0."""
+    if x.is_zero():
+        return b
+    ax = x if a.is_one() else a * x
+    return ax if b.is_zero() else ca.simplify(ax + b)
+
+
+class Reduced:
+    """Result of :func:`reduce_equations` (see module docstring)."""
+
+    def __init__(self):
+        self.states = []  # Var of each state, in order
+        self.x = None  # SX vector of state symbols
+        self.xdot = None  # SX vector, derivative of each state
+        self.z = None  # SX vector of implicit algebraic unknowns
+        self.alg = None  # SX vector of residuals for z
+        self.z_names = []
+        self.value = {}  # Var -> SX expression of the variable (in x, z, constants, time)
+        self.der_value = {}  # Var -> SX expression of its derivative, where known
+        self.alias_of = {}  # Var -> (root Var or None, a, b)
+        self.position_states = []  # indices of states whose derivative is another state
+
+
+def reduce_equations(equations, variables, constants, const_values, names, what="model"):
+    """Reduce ``equations`` (list of :class:`Equation`) in the unknowns ``variables`` (Vars).
+
+    ``constants`` is an SX vector of the time-constant symbols (free parameters and held mode
+    values), ``const_values`` their numeric values (used only to decide whether a coefficient is
+    zero), ``names`` maps symbol hashes to full names for messages.
+    """
+    R = AliasState(variables, constants, const_values, names, what)
+    pending = R.eliminate(equations)
+    return R.finish(pending)
+
+
+class AliasState:
+    """Union-find of affine aliases over the unknowns; can be cloned, so the mode-independent
+    equations are eliminated once and each mode continues from there."""
+
+    def __init__(self, variables, constants, const_values, names, what):
+        self.what = what
+        self.names = names
+        self.const_hashes = {s.element_hash() for s in ca.vertsplit(constants)}
+        self.consts = constants
+        self.const_values = np.asarray(const_values, dtype=float)
+        # unknowns: variables and their derivative symbols (as they appear)
+        self.usym = []
+        self.parent = []
+        self.uvar = []  # Var for variables; DerMarker for derivative symbols
+        self.uprio = []
+        self.uid = {}
+        self.der_id = {}  # var id -> id of its derivative symbol
+        self.der_of = {}  # der id -> var id
+        self.propagated = set()
+        self.verdict = {}  # id(Equation) -> roots tuple for which it is known not to be an alias
+        for v in variables:
+            self._add_unknown(v.sym, v, v.spec.state)
+
+    def clone(self, what=None):
+        c = object.__new__(AliasState)
+        c.__dict__.update(self.__dict__)
+        for k in ("usym", "parent", "uvar", "uprio"):
+            setattr(c, k, list(getattr(self, k)))
+        for k in ("uid", "der_id", "der_of", "verdict"):
+            setattr(c, k, dict(getattr(self, k)))
+        c.propagated = set(self.propagated)
+        if what is not None:
+            c.what = what
+        return c
+
+    def register(self, equations):
+        """Add the derivative symbols that ``equations`` use to the unknowns."""
+        for eq in equations:
+            for s in ca.symvar(eq.res):
+                h = s.element_hash()
+                if h not in self.uid and h not in self.const_hashes:
+                    entry = lookup(s)
+                    if isinstance(entry, DerMarker) and entry.var.sym.element_hash() in self.uid:
+                        self._add_der(self.uid[entry.var.sym.element_hash()])
+
+    def eliminate(self, equations):
+        """Alias pass and derivative propagation to a fixed point; returns the equations left."""
+        self.register(equations)
+        pending = self.alias_pass(list(equations))
+        while True:
+            new = self.propagate_derivatives(self.propagated)
+            if not new:
+                return pending
+            pending = self.alias_pass(new + pending)
+
+    def _add_unknown(self, sym, entry, prio):
+        i = len(self.usym)
+        self.usym.append(sym)
+        self.parent.append(None)
+        self.uvar.append(entry)
+        self.uprio.append(prio)
+        self.uid[sym.element_hash()] = i
+        return i
+
+    def _add_der(self, vid):
+        if vid in self.der_id:
+            return self.der_id[vid]
+        var = self.uvar[vid]
+        d = self._add_unknown(var.der_sym, DerMarker(var), -1)
+        self.der_id[vid] = d
+        self.der_of[d] = vid
+        return d
+
+    def name(self, i):
+        return self.names.get(self.usym[i].element_hash(), str(self.usym[i]))
+
+    # ---- union-find with affine maps ---------------------------------------------------------
+    def find(self, i):
+        """(root, a, b) with u_i = a * u_root + b; root -1 means u_i = b (a constant)."""
+        path = []
+        j = i
+        while True:
+            p = self.parent[j]
+            if p is None or p[0] == -1:
+                break
+            path.append(j)
+            j = p[0]
+        acc = self.parent[j] if self.parent[j] is not None else (j, _ONE, _ZERO)
+        for k in reversed(path):
+            _, a1, b1 = self.parent[k]
+            r, a2, b2 = acc
+            b = _axpb(a1, b2, b1)
+            acc = (-1, _ZERO, b) if r == -1 else (r, _mul(a1, a2), b)
+            self.parent[k] = acc
+        return acc
+
+    def num(self, expr):
+        expr = ca.SX(expr)
+        if expr.is_constant():
+            return float(ca.evalf(expr))
+        v = ca.evalf(substitute(expr, self.consts, ca.DM(self.const_values)))
+        return float(v)
+
+    def only_constants(self, expr):
+        for s in ca.symvar(expr):
+            if s.element_hash() not in self.const_hashes:
+                return False
+        return True
+
+    def unknown_ids(self, expr):
+        out = []
+        for s in ca.symvar(expr):
+            i = self.uid.get(s.element_hash())
+            if i is not None:
+                out.append(i)
+        return out
+
+    # ---- the alias pass ----------------------------------------------------------------------
+    def alias_pass(self, pending):
+        """Consume alias equations from ``pending`` (list of Equation); return the rest."""
+        changed = True
+        while changed:
+            changed = False
+            rest = []
+            for eq in pending:
+                if self.try_alias(eq):
+                    changed = True
+                else:
+                    rest.append(eq)
+            pending = rest
+        return pending
+
+    def try_alias(self, eq):
+        ids = self.unknown_ids(eq.res)
+        found = [self.find(i) for i in ids]
+        roots = sorted({f[0] for f in found if f[0] != -1})
+        if len(roots) > 2:
+            return False
+        key = tuple(roots)
+        if self.verdict.get(id(eq)) == key:
+            return False  # already known not to be an alias in these roots
+        # express the residual in the roots
+        moved = [(i, f) for i, f in zip(ids, found) if f[0] != i]
+        if moved:
+            subs_from = ca.vertcat(*[self.usym[i] for i, _ in moved])
+            subs_to = ca.vertcat(*[(f[1] * self.usym[f[0]] + f[2]) if f[0] != -1 else f[2]
+                                   for _, f in moved])
+            r = substitute(eq.res, subs_from, subs_to)
+        else:
+            r = eq.res
+        rsyms = [self.usym[k] for k in roots]
+        if rsyms:
+            rv = ca.vertcat(*rsyms)
+            J = ca.jacobian(r, rv)
+            c0 = substitute(r, rv, ca.DM.zeros(len(rsyms)))
+            if not (self.only_constants(J) and self.only_constants(c0)):
+                self.verdict[id(eq)] = key
+                return False
+            coef = [J[k] for k in range(len(rsyms))]
+        else:
+            c0 = r
+            if not self.only_constants(c0):
+                self.verdict[id(eq)] = key
+                return False
+            coef = []
+        nz = [k for k in range(len(coef)) if abs(self.num(coef[k])) > 1e-300]
+        if not nz:
+            self.redundant(eq, c0)
+        if len(nz) == 1:
+            k = nz[0]
+            others = [m for m in range(len(coef)) if m != k]
+            if others:
+                # the other root has a zero coefficient: not an alias of it
+                self.verdict[id(eq)] = key
+                return False
+            self.parent[roots[k]] = (-1, ca.SX(0), ca.simplify(-c0 / coef[k]))
+            return True
+        # two roots: keep the one preferred as state (higher priority, then earlier)
+        r0, r1 = roots
+        keep, drop = (r0, r1) if (self.uprio[r0], -r0) >= (self.uprio[r1], -r1) else (r1, r0)
+        ck, cd = (coef[0], coef[1]) if keep == r0 else (coef[1], coef[0])
+        a = ca.simplify(-ck / cd)
+        b = ca.simplify(-c0 / cd)
+        self.parent[drop] = (keep, a, b)
+        return True
+
+    def redundant(self, eq, c0):
+        """An equation left with no unknown: redundant or contradictory."""
+        text = pretty(eq.res, self.names)
+        raise StructureError(
+            f"{self.what}: over-determined: the equation from {eq.origin} ({text} = 0) is implied "
+            f"by the others or contradicts them. Typical causes: a rigid loop (gears or stuck "
+            f"clutches closing a kinematic loop), two sources fixing the same speed or angle, or "
+            f"a connection made twice.")
+
+    # ---- derivative propagation --------------------------------------------------------------
+    def propagate_derivatives(self, done):
+        new = []
+        for vid, did in list(self.der_id.items()):
+            if vid in done:
+                continue
+            r, a, b = self.find(vid)
+            if r == vid:
+                continue
+            done.add(vid)
+            if r == -1:
+                new.append(Equation(self.usym[did], f"derivative of constant {self.name(vid)}", ""))
+                continue
+            if not isinstance(self.uvar[r], Var):
+                raise StructureError(f"{self.what}: {self.name(vid)} is an alias of a derivative; "
+                                     f"its derivative would be a second derivative")
+            dr = self._add_der(r)
+            new.append(Equation(self.usym[did] - a * self.usym[dr],
+                                f"derivative of {self.name(vid)} = {self.name(r)} relation", ""))
+        return new
+
+    # ---- main --------------------------------------------------------------------------------
+    def finish(self, pending):
+        """State selection, structural check and block-triangular solve of ``pending``."""
+        n = len(self.usym)
+        info = [self.find(i) for i in range(n)]
+        roots = [i for i in range(n) if info[i][0] == i]
+        # states: root variables with a derivative symbol
+        state_ids = [i for i in roots if isinstance(self.uvar[i], Var) and i in self.der_id]
+        state_set = set(state_ids)
+        unknown_ids = [i for i in roots if i not in state_set]
+        # substitute aliases into the remaining equations
+        nonroot = [i for i in range(n) if info[i][0] != i]
+        if pending:
+            res = ca.vertcat(*[e.res for e in pending])
+            if nonroot:
+                res = substitute(res, ca.vertcat(*[self.usym[i] for i in nonroot]),
+                                    ca.vertcat(*[(info[i][1] * self.usym[info[i][0]] + info[i][2])
+                                                 if info[i][0] != -1 else info[i][2]
+                                                 for i in nonroot]))
+            residuals = ca.vertsplit(res)
+        else:
+            residuals = []
+        col = {i: k for k, i in enumerate(unknown_ids)}
+        incidence = []
+        for r in residuals:
+            incidence.append(sorted({col[j] for j in self.unknown_ids(r) if j in col}))
+        self.check_structure(pending, residuals, unknown_ids, incidence, state_ids)
+        eq_to_var, var_to_eq = maximum_matching(len(residuals), len(unknown_ids), incidence)
+        if any(v == -1 for v in eq_to_var) or any(e == -1 for e in var_to_eq):
+            self.structure_error(pending, residuals, unknown_ids, eq_to_var, var_to_eq, state_ids)
+        # dependency graph between equations: eq i needs the unknown solved by eq j
+        succ = [[var_to_eq[c] for c in incidence[i] if var_to_eq[c] != i] for i in range(len(residuals))]
+        blocks = strongly_connected_blocks(len(residuals), succ)
+        solved = {}  # unknown id -> expression
+        z_syms, z_names, alg = [], [], []
+        for block in blocks:
+            cols = [eq_to_var[i] for i in block]
+            uids = [unknown_ids[c] for c in cols]
+            rs = [self._subst_solved(residuals[i], solved) for i in block]
+            usyms = [self.usym[u] for u in uids]
+            uv = ca.vertcat(*usyms)
+            rv = ca.vertcat(*rs)
+            A = ca.jacobian(rv, uv)
+            linear = not ca.depends_on(A, uv)
+            if linear and len(uids) <= MAX_SYMBOLIC_BLOCK:
+                b = substitute(rv, uv, ca.DM.zeros(len(uids)))
+                if len(uids) == 1:
+                    sol = [-b / A]
+                else:
+                    self._check_nonsingular(A, block, pending, uids)
+                    sol = ca.vertsplit(ca.solve(A, -b))
+                for u, s in zip(uids, sol):
+                    solved[u] = ca.SX(s)
+            else:
+                for u, r in zip(uids, rs):
+                    z_syms.append(self.usym[u])
+                    z_names.append(self.name(u))
+                    alg.append(r)
+        out = Reduced()
+        out.x = ca.vertcat(*[self.usym[i] for i in state_ids]) if state_ids else ca.SX(0, 1)
+        out.states = [self.uvar[i] for i in state_ids]
+        out.z = ca.vertcat(*z_syms) if z_syms else ca.SX(0, 1)
+        out.z_names = z_names
+        out.alg = ca.vertcat(*alg) if alg else ca.SX(0, 1)
+
+        def root_value(i):
+            if i in solved:
+                return solved[i]
+            return self.usym[i]  # state or implicit unknown
+
+        def value(i):
+            r, a, b = info[i]
+            if r == -1:
+                return b
+            return a * root_value(r) + b
+
+        xdot = []
+        for i in state_ids:
+            xdot.append(value(self.der_id[i]))
+        out.xdot = ca.vertcat(*xdot) if xdot else ca.SX(0, 1)
+        for i in range(n):
+            ent = self.uvar[i]
+            if isinstance(ent, Var):
+                out.value[ent] = value(i)
+                r, a, b = info[i]
+                out.alias_of[ent] = (self.uvar[r] if r != -1 else None, a, b)
+                if i in self.der_id:
+                    out.der_value[ent] = value(self.der_id[i])
+        state_index = {self.usym[i].element_hash(): k for k, i in enumerate(state_ids)}
+        for k, i in enumerate(state_ids):
+            d = out.xdot[k]
+            if d.is_symbolic() and d.element_hash() in state_index:
+                out.position_states.append(k)
+        return out
+
+    def _subst_solved(self, r, solved):
+        ids = [i for i in self.unknown_ids(r) if i in solved]
+        if not ids:
+            return r
+        return substitute(r, ca.vertcat(*[self.usym[i] for i in ids]),
+                             ca.vertcat(*[solved[i] for i in ids]))
+
+    def _check_nonsingular(self, A, block, pending, uids):
+        if not self.only_constants(A):
+            return
+        An = np.array(ca.evalf(substitute(A, self.consts, ca.DM(self.const_values))))
+        if np.linalg.matrix_rank(An) < An.shape[0]:
+            eqs = "; ".join(pending[i].describe() for i in block[:6])
+            raise StructureError(
+                f"{self.what}: the linear system for {', '.join(self.name(u) for u in uids[:8])} is "
+                f"singular (e.g. torques in a rigid loop are statically indeterminate). "
+                f"Equations: {eqs}")
+
+    # ---- diagnostics -------------------------------------------------------------------------
+    def members(self, root):
+        return [self.name(i) for i in range(len(self.usym)) if self.find(i)[0] == root]
+
+    def check_structure(self, pending, residuals, unknown_ids, incidence, state_ids):
+        for k, inc in enumerate(incidence):
+            if not inc:
+                text = pretty(residuals[k], self.names)
+                st = [self.name(i) for i in state_ids if ca.depends_on(residuals[k], self.usym[i])]
+                if st:
+                    raise StructureError(
+                        f"{self.what}: the equation from {pending[k].origin} ({text} = 0) "
+                        f"constrains the states {', '.join(st)} (a high-index constraint). "
+                        f"gearlib eliminates rigid constraints only when they are linear with "
+                        f"constant coefficients (gears, stuck clutches); otherwise connect the "
+                        f"bodies through a compliance or use such a constraint.")
+                self.redundant(pending[k], residuals[k])
+
+    def structure_error(self, pending, residuals, unknown_ids, eq_to_var, var_to_eq, state_ids):
+        n_eq, n_var = len(residuals), len(unknown_ids)
+        lines = [f"{self.what}: the equations do not determine the unknowns one to one "
+                 f"({n_eq} equations, {n_var} unknowns after alias elimination)."]
+        free_vars = [unknown_ids[c] for c in range(n_var) if var_to_eq[c] == -1]
+        extra_eqs = [i for i in range(n_eq) if eq_to_var[i] == -1]
+        if free_vars:
+            lines.append("Under-determined: no equation left for " + "; ".join(
+                " = ".join(self.members(u)[:4]) for u in free_vars[:10])
+                + ". Is a port or input unconnected, a reference (ground, support) missing?")
+        if extra_eqs:
+            lines.append("Over-determined: too many equations among " + "; ".join(
+                f"{pending[i].origin}: {pretty(residuals[i], self.names)} = 0" for i in extra_eqs[:10]))
+        raise StructureError("\n".join(lines))
