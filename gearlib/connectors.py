@@ -88,6 +88,7 @@ class SupportConnector(_Rotational):
 
 class PinConnector(Connector):
     domain = "electrical"
+    needs_reference = True  # every circuit needs a ground (gearlib.checks)
     potentials = (("v", "V", "electric potential"),)
     flows = (("i", "A", "current, positive into the component"),)
 

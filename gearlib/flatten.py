@@ -14,6 +14,7 @@ from dataclasses import dataclass, field
 
 import casadi as ca
 
+from .checks import check_references
 from .component import Component, Hold, ModeSet
 from .connectors import Connector
 from .errors import ConnectorError, ModelError, ParameterError
@@ -71,6 +72,7 @@ class FlatSystem:
         self.names = {}  # symbol hash -> full name (variables, der symbols, parameters)
         self._collect()
         self._connections()
+        check_references(self)
         self._parameters()
         self._substitute_bound()
 

@@ -1,0 +1,215 @@
+"""Analog electrical circuits and the electromechanical converter (Modelica.Electrical.Analog).
+
+Sign conventions (MSL): a pin's current ``i`` is positive *into* the component; a two-pin element
+has ``v = p.v - n.v`` [V], ``i = p.i`` [A] and ``p.i + n.i = 0``, so ``v i`` is the power it
+absorbs. Every circuit needs a reference potential (a :class:`Ground`); the flattener reports a
+floating circuit as a structural error naming its components.
+
+``EMF`` follows Modelica.Electrical.Analog.Basic.RotationalEMF: ``v = k_emf w`` and
+``flange.tau = -k_t i`` with ``w`` the flange speed relative to the support. ``DCMotor`` is the
+armature circuit R + L + EMF driving a rotor inertia (paper Eq. 12a).
+"""
+from __future__ import annotations
+
+from gearlib import (Component, Flange, Option, Parameter, Pin, RealInput, RealOutput, Support,
+                     Variable, der)
+
+from .rotational import Inertia
+
+__all__ = [
+    "Ground", "OnePort", "Resistor", "Inductor", "SignalVoltage", "VoltageSource",
+    "ConstantVoltage", "CurrentSensor", "VoltageSensor", "EMF", "DCMotor",
+]
+
+
+class Ground(Component):
+    """Reference potential: ``p.v = 0`` [V]. Every circuit needs one."""
+
+    provides_reference = True  # read by gearlib.checks (floating-circuit check)
+    p = Pin("grounded pin")
+
+    def equations(self):
+        return [self.p.v == 0]
+
+
+class OnePort(Component):
+    """Two pins with ``v = p.v - n.v``, ``i = p.i``, ``p.i + n.i = 0``."""
+
+    p = Pin("positive pin")
+    n = Pin("negative pin")
+    v = Variable("V", "voltage drop p.v - n.v")
+    i = Variable("A", "current from p to n through the element")
+
+    def port_equations(self):
+        return [self.v == self.p.v - self.n.v,
+                0 == self.p.i + self.n.i,
+                self.i == self.p.i]
+
+
+class Resistor(OnePort):
+    """Ideal resistor: ``v = R i``, R [Ohm] > 0; dissipates ``R i^2`` [W]."""
+
+    R = Parameter(description="resistance", unit="Ohm", positive=True)
+
+    def equations(self):
+        return self.port_equations() + [self.v == self.R * self.i]
+
+    def dissipated_power(self):
+        return self.R * self.i ** 2
+
+
+class Inductor(OnePort):
+    """Ideal inductor: ``L der(i) = v``, L [H] > 0; stores ``L i^2 / 2`` [J].
+
+    ``i0`` [A] fixes the initial current when given.
+    """
+
+    L = Parameter(description="inductance", unit="H", positive=True)
+    i0 = Parameter(None, "A", "initial current (fixed if given)")
+    i = Variable("A", "current from p to n", start="i0", state=1)
+
+    def equations(self):
+        return self.port_equations() + [self.L * der(self.i) == self.v]
+
+    def stored_energy(self):
+        return 0.5 * self.L * self.i ** 2
+
+
+class SignalVoltage(OnePort):
+    """Voltage source driven by a signal: ``v = p.v - n.v = v_in`` [V].
+
+    The current ``i`` flows from p to n *inside* the source, so the power it delivers to the
+    circuit is ``-v i`` [W] (declared as supplied power).
+    """
+
+    v_in = RealInput("V", "source voltage")
+
+    def equations(self):
+        return self.port_equations() + [self.v == self.v_in]
+
+    def supplied_power(self):
+        return -self.v * self.i
+
+
+#: Alias of :class:`SignalVoltage` (the name used in the issue).
+VoltageSource = SignalVoltage
+
+
+class ConstantVoltage(OnePort):
+    """Constant voltage source ``v = V`` [V]; delivers ``-v i`` [W]."""
+
+    V = Parameter(description="source voltage", unit="V")
+
+    def equations(self):
+        return self.port_equations() + [self.v == self.V]
+
+    def supplied_power(self):
+        return -self.v * self.i
+
+
+class CurrentSensor(Component):
+    """Ideal ammeter in series: ``p.v = n.v``, output ``i = p.i`` [A] (from p to n)."""
+
+    p = Pin("positive pin")
+    n = Pin("negative pin")
+    i = RealOutput("A", "current from p to n")
+
+    def equations(self):
+        return [self.p.v == self.n.v, 0 == self.p.i + self.n.i, self.i == self.p.i]
+
+
+class VoltageSensor(Component):
+    """Ideal voltmeter: no current, output ``v = p.v - n.v`` [V]."""
+
+    # No current flows through it, so it does not join the circuits at its pins into one (a
+    # floating circuit measured against a grounded one is still floating).
+    pin_groups = (("p",), ("n",))
+    p = Pin("positive pin")
+    n = Pin("negative pin")
+    v = RealOutput("V", "voltage p.v - n.v")
+
+    def equations(self):
+        return [self.p.i == 0, self.n.i == 0, self.v == self.p.v - self.n.v]
+
+
+class EMF(OnePort):
+    """Electromechanical converter (MSL RotationalEMF, with separate constants).
+
+    ``v = k_emf w`` [V], ``flange.tau = -k_t i`` [N.m], ``w = der(flange.phi - support.phi)``
+    [rad/s]. The support (fixed frame without ``use_support``) takes ``support.tau = k_t i``.
+    It absorbs ``k_emf w i`` electrically and delivers ``k_t i w`` mechanically; with
+    ``k_t != k_emf`` the difference ``(k_t - k_emf) i w`` is declared as supplied power so that
+    the energy audit closes (``k_t = k_emf`` in SI is the power-conserving ideal converter).
+    """
+
+    k_emf = Parameter(description="back-EMF constant", unit="V.s/rad", positive=True)
+    k_t = Parameter(None, "N.m/A", "torque constant (default: k_emf)", positive=True)
+    use_support = Option(False, "True: a support flange carries the reaction torque")
+    flange = Flange("rotor flange")
+    support = Support("stator (housing)", required=True, condition="use_support")
+    w = Variable("rad/s", "rotor speed relative to the support")
+    tau = Variable("N.m", "electrical torque on the rotor, k_t i")
+
+    def torque_constant(self):
+        return self.k_t if self._params["k_t"].given else self.k_emf
+
+    def phi_support(self):
+        return self.support.phi if self.use_support else 0
+
+    def equations(self):
+        eqs = self.port_equations() + [
+            self.w == der(self.flange.phi) - der(self.phi_support()),
+            self.v == self.k_emf * self.w,
+            self.tau == self.torque_constant() * self.i,
+            self.flange.tau == -self.tau,
+        ]
+        if self.use_support:
+            eqs.append(self.support.tau == self.tau)
+        return eqs
+
+    def supplied_power(self):
+        return (self.torque_constant() - self.k_emf) * self.i * self.w
+
+
+class DCMotor(Component):
+    """Permanent-magnet DC motor (paper Eq. 12a): ``L di/dt + R i + k_emf w = v``,
+    ``tau = k_t i`` on the rotor of inertia ``J``.
+
+    Built from :class:`Resistor` ``resistor``, :class:`Inductor` ``inductor``, :class:`EMF`
+    ``emf`` and an :class:`~gearlib.components.rotational.Inertia` ``rotor``; pins ``p``/``n``
+    (``v = p.v - n.v``), shaft ``flange`` (the rotor), optional ``support`` (stator).
+    Units: R [Ohm], L [H], k_emf [V.s/rad], k_t [N.m/A] (default k_emf), J [kg.m2];
+    ``i0`` [A], ``w0`` [rad/s], ``phi0`` [rad] fix initial values when given.
+    """
+
+    R = Parameter(description="armature resistance", unit="Ohm", positive=True)
+    L = Parameter(description="armature inductance", unit="H", positive=True)
+    k_emf = Parameter(description="back-EMF constant", unit="V.s/rad", positive=True)
+    k_t = Parameter(None, "N.m/A", "torque constant (default: k_emf)", positive=True)
+    J = Parameter(description="rotor inertia", unit="kg.m2", positive=True)
+    i0 = Parameter(None, "A", "initial armature current (fixed if given)")
+    w0 = Parameter(None, "rad/s", "initial rotor speed (fixed if given)")
+    phi0 = Parameter(None, "rad", "initial rotor angle (fixed if given)")
+    use_support = Option(False, "True: a support flange carries the stator reaction torque")
+    p = Pin("positive terminal")
+    n = Pin("negative terminal")
+    flange = Flange("motor shaft")
+    support = Support("stator (housing)", required=True, condition="use_support")
+
+    def _opt(self, name):
+        par = self._params[name]
+        return par.sym if par.given else None
+
+    def build(self):
+        self.resistor = Resistor(R=self.R)
+        self.inductor = Inductor(L=self.L, i0=self._opt("i0"))
+        self.emf = EMF(k_emf=self.k_emf, k_t=self._opt("k_t"), use_support=self.use_support)
+        self.rotor = Inertia(J=self.J, w0=self._opt("w0"), phi0=self._opt("phi0"))
+        self.connect(self.p, self.resistor.p)
+        self.connect(self.resistor.n, self.inductor.p)
+        self.connect(self.inductor.n, self.emf.p)
+        self.connect(self.emf.n, self.n)
+        self.connect(self.emf.flange, self.rotor.flange_a)
+        self.connect(self.rotor.flange_b, self.flange)
+        if self.use_support:
+            self.connect(self.emf.support, self.support)
