@@ -29,6 +29,9 @@ from gearlib import (Component, Flange, Hold, Invariant, Mode, ModeSet, Option, 
                      RealInput, Support, Variable, der)
 from gearlib.errors import ParameterError
 
+__all__ = ["BACKWARD", "STUCK", "FORWARD", "FREE", "multidisk_cgeo", "FrictionElement", "Clutch",
+           "Brake"]
+
 BACKWARD, STUCK, FORWARD, FREE = -1, 0, 1, 2
 
 

@@ -9,6 +9,10 @@ from __future__ import annotations
 from gearlib import (Component, Flange, Option, Parameter, RealInput, RealOutput, Support,
                      Variable, der)
 
+__all__ = ["PartialTwoFlanges", "PartialCompliant", "PartialOneFlangeAndSupport", "Fixed",
+           "Inertia", "Spring", "Damper", "SpringDamper", "IdealGear", "Torque", "ConstantTorque",
+           "AngleSensor", "SpeedSensor", "RelSpeedSensor", "RelAngleSensor", "TorqueSensor"]
+
 
 # ---- partial classes ------------------------------------------------------------------------
 class PartialTwoFlanges(Component):

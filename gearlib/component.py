@@ -101,6 +101,11 @@ class Component:
         d["_options"] = {}
         d["_connections"] = []
         d["_equations"] = []
+        settable = [k for k, s in self._declarations.items() if isinstance(s, (ParameterSpec, OptionSpec))]
+        unknown = sorted(set(params) - set(settable))
+        if unknown:
+            raise ParameterError(f"{self.describe()}: unknown parameter(s) {unknown}; "
+                                 f"{type(self).__name__} has {sorted(settable)}")
         for key, spec in self._declarations.items():
             if isinstance(spec, OptionSpec):
                 if key in params:
@@ -128,11 +133,6 @@ class Component:
             elif isinstance(spec, ConnectorSpec):
                 if _condition_holds(spec.condition, self._options):
                     self._ports[key] = spec.make(self, key)
-        if params:
-            names = sorted(k for k, s in self._declarations.items()
-                           if isinstance(s, (ParameterSpec, OptionSpec)))
-            raise ParameterError(f"{self.describe()}: unknown parameter(s) {sorted(params)}; "
-                                 f"{type(self).__name__} has {names}")
         self.build()
 
     # ---- structure -------------------------------------------------------------------------

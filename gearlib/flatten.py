@@ -184,14 +184,15 @@ class FlatSystem:
                 if id(port) in inside_connected:
                     continue
                 is_root_port = comp is self.model
-                if port.spec.required and not is_root_port:
-                    raise ConnectorError(f"{port.describe()} must be connected"
-                                         f"{': ' + port.spec.description if port.spec.description else ''}")
+                desc = f" ({port.spec.description})" if port.spec.description else ""
                 if port.is_signal:
                     if port.direction == "input" and not is_root_port:
-                        raise ConnectorError(f"signal input {port.full_name!r} is not connected; "
-                                             f"connect it to a signal source (e.g. a Constant block)")
+                        raise ConnectorError(f"signal input {port.full_name!r}{desc} is not "
+                                             f"connected; connect it to a signal source (e.g. a "
+                                             f"Constant block)")
                     continue
+                if port.spec.required and not is_root_port:
+                    raise ConnectorError(f"{port.describe()}{desc} must be connected")
                 for fname, _, _ in port.flows:
                     v = port.var(fname)
                     self.equations.append(Equation(v.sym, port.describe(), "unconnected: zero flow"))
@@ -302,6 +303,9 @@ class FlatSystem:
         import numpy as np
         values = [0.0 if v is None else float(v) for _, _, v, _ in self.free]
         given = [v is not None for _, _, v, _ in self.free]
+        for (pname, _, v, par) in self.free:
+            if v is not None and pname not in (overrides or {}):
+                par.spec.validate(f"parameter {pname} ({par.owner.describe()})", v)
         for name, value in (overrides or {}).items():
             if name not in self.param_index:
                 if any(b[0] == name for b in self.bound):
@@ -310,7 +314,7 @@ class FlatSystem:
                 raise ParameterError(f"unknown parameter {name!r}" + _suggest(name, self.param_index))
             i = self.param_index[name]
             pname, _, _, par = self.free[i]
-            par.spec.validate(f"parameter {pname}", value)
+            par.spec.validate(f"parameter {pname} ({par.owner.describe()})", value)
             values[i] = float(value)
             given[i] = True
         pv = np.array(values, dtype=float)

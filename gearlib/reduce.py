@@ -97,6 +97,7 @@ class AliasState:
         self.der_id = {}  # var id -> id of its derivative symbol
         self.der_of = {}  # der id -> var id
         self.propagated = set()
+        self.const_origin = {}  # id of a constant unknown -> origin of the equation fixing it
         self.verdict = {}  # id(Equation) -> roots tuple for which it is known not to be an alias
         for v in variables:
             self._add_unknown(v.sym, v, v.spec.state)
@@ -106,7 +107,7 @@ class AliasState:
         c.__dict__.update(self.__dict__)
         for k in ("usym", "parent", "uvar", "uprio"):
             setattr(c, k, list(getattr(self, k)))
-        for k in ("uid", "der_id", "der_of", "verdict"):
+        for k in ("uid", "der_id", "der_of", "verdict", "const_origin"):
             setattr(c, k, dict(getattr(self, k)))
         c.propagated = set(self.propagated)
         if what is not None:
@@ -166,6 +167,10 @@ class AliasState:
             path.append(j)
             j = p[0]
         acc = self.parent[j] if self.parent[j] is not None else (j, _ONE, _ZERO)
+        if acc[0] == -1 and path:
+            origin = self.const_origin.get(j)
+            for k in path:
+                self.const_origin[k] = origin
         for k in reversed(path):
             _, a1, b1 = self.parent[k]
             r, a2, b2 = acc
@@ -254,6 +259,9 @@ class AliasState:
                 self.verdict[id(eq)] = key
                 return False
             self.parent[roots[k]] = (-1, ca.SX(0), ca.simplify(-c0 / coef[k]))
+            # report the source of the value, not the connection that carried it
+            inherited = [self.const_origin.get(i) for i, f in zip(ids, found) if f[0] == -1]
+            self.const_origin[roots[k]] = next((o for o in inherited if o), eq.origin)
             return True
         # two roots: keep the one preferred as state (higher priority, then earlier)
         r0, r1 = roots
@@ -267,9 +275,16 @@ class AliasState:
     def redundant(self, eq, c0):
         """An equation left with no unknown: redundant or contradictory."""
         text = pretty(eq.res, self.names)
+        fixed_by = []
+        for i in self.unknown_ids(eq.res):
+            if self.find(i)[0] == -1:
+                o = self.const_origin.get(i)
+                if o and o not in fixed_by and o != eq.origin:
+                    fixed_by.append(o)
+        by = (f" Its variables are already fixed by {' and '.join(fixed_by)}." if fixed_by else "")
         raise StructureError(
             f"{self.what}: over-determined: the equation from {eq.origin} ({text} = 0) is implied "
-            f"by the others or contradicts them. Typical causes: a rigid loop (gears or stuck "
+            f"by the others or contradicts them.{by} Typical causes: a rigid loop (gears or stuck "
             f"clutches closing a kinematic loop), two sources fixing the same speed or angle, or "
             f"a connection made twice.")
 

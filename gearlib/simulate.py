@@ -15,7 +15,11 @@ analysis differentiates (see :mod:`gearlib.sensitivity`).
 """
 from __future__ import annotations
 
+import contextlib
 import math
+import os
+import sys
+import tempfile
 import time as _time
 from collections import Counter, deque
 
@@ -47,9 +51,10 @@ class Simulator:
 
     def __init__(self, model, *, rtol=1e-8, atol=1e-10, dt=1e-3, grid=200, event_tol=1e-10,
                  max_events=20000, energy=False, solver_options=None, jit=False,
-                 zeno_window=1e-9, zeno_count=200):
+                 zeno_window=1e-9, zeno_count=200, max_steps=20000):
         self.flat = model if isinstance(model, FlatSystem) else FlatSystem(model)
         self.modes = ModeManager(self.flat)
+        self.modes.base()  # structural errors of the mode-independent equations surface here
         self.rtol, self.atol, self.dt, self.grid = rtol, atol, dt, int(grid)
         self.event_tol = event_tol
         self.max_events = max_events
@@ -57,6 +62,7 @@ class Simulator:
         self.solver_options = dict(solver_options or {})
         self.jit = jit
         self.zeno_window, self.zeno_count = zeno_window, zeno_count
+        self.max_steps = int(max_steps)
         self._integrators = {}
         self._outmaps = {}
         self._start_info = None
@@ -113,7 +119,7 @@ class Simulator:
         if nz:
             d["z"] = Z
             d["alg"] = alg
-        opts = {"reltol": self.rtol, "abstol": self.atol, "max_num_steps": 500000,
+        opts = {"reltol": self.rtol, "abstol": self.atol, "max_num_steps": self.max_steps,
                 "calc_ic": True, "disable_internal_warnings": True}
         nominal = [float(v.spec.nominal) for v in dae.state_vars] + [1.0] * ne + [1.0, 1.0, 1.0]
         opts["abstolv"] = [self.atol * max(n, 1e-12) for n in nominal]
@@ -136,8 +142,8 @@ class Simulator:
             opts.update(jit=True, compiler="shell", jit_options={"flags": ["-O2"], "verbose": False})
         opts.update(self.solver_options)
         grid = np.linspace(0.0, 1.0, self.grid + 1)[1:]
-        import contextlib, io, os, sys
-        F = ca.integrator(f"mode_{len(self._integrators)}", "idas", d, 0.0, list(grid), opts)
+        with quiet_stderr():  # CasADi warns that event support is experimental
+            F = ca.integrator(f"mode_{len(self._integrators)}", "idas", d, 0.0, list(grid), opts)
         return F
 
     def outputs_map(self, dae):
@@ -374,7 +380,9 @@ class _Run:
             try:
                 dae = self.m.dae(C)
             except StructureError as exc:
-                conflict = str(exc)
+                if not elements:
+                    raise
+                conflict = exc
                 bad = {k for k in range(len(C))}
                 dae = None
             if dae is not None:
@@ -407,6 +415,8 @@ class _Run:
         if isinstance(conflict, tuple):
             raise ModelError(f"fixed start values conflict in every consistent mode: {conflict[0]} "
                              f"and {conflict[1]}")
+        if isinstance(conflict, StructureError):
+            raise conflict
         raise SimulationError(f"no consistent initial mode at t = {t:g} s"
                               + (f": {conflict}" if conflict else ""), time=t)
 
@@ -465,22 +475,33 @@ class _Run:
         V = self.values(dae, x, c, t, ts)
         self.record(t, V, combo, self._energy_row(dae, x, z, c, t, ts, E_int))
         ne = sim.n_energy()
+        h_limit, failures = math.inf, 0
         while t < self.t1 - 1e-15 * max(1.0, abs(self.t1)):
             seg_end = pieces[piece + 1]
-            H = min(seg_end - t, sim.grid * self.dt)
+            H = min(seg_end - t, sim.grid * self.dt, h_limit)
             if seg_end - (t + H) < 1e-12 * max(1.0, abs(seg_end)):
                 H = seg_end - t
             F = sim.integrator(dae)
             X0 = np.concatenate([x, E_int[:ne], [1.0, 0.0, -1.0]])
             P = np.concatenate([c, [t, H, ts]])
             try:
-                out = F(x0=X0, z0=z if dae.nz else ca.DM(0, 1), p=P)
+                with quiet_stderr() as captured:
+                    out = F(x0=X0, z0=z if dae.nz else ca.DM(0, 1), p=P)
             except RuntimeError as exc:
-                raise SimulationError(
-                    f"integration failed in mode {m.describe(combo)} after t = {t:.9g} s: "
-                    f"{str(exc).splitlines()[-1]}", time=t, mode=m.describe(combo),
-                    state=self.state_dict(V),
-                    result=self.results(False, "integration failed")) from None
+                exc.sundials = captured.text()
+                # shorten the span to get as close to the failure as possible, then report
+                failures += 1
+                if failures > 40 or H < 1e-7 * max(1.0, abs(t)):
+                    raise SimulationError(
+                        f"integration failed in mode {m.describe(combo)} at t = {t:.9g} s (the "
+                        f"last good state; no progress beyond t + {H:.3g} s): "
+                        f"{_sundials_message(exc)}{exc.sundials}", time=t, mode=m.describe(combo),
+                        state=self.state_dict(V),
+                        result=self.results(False, "integration failed")) from None
+                h_limit = 0.5 * H
+                continue
+            if h_limit < math.inf:
+                h_limit *= 2.0
             sim.stats["integrator_calls"] += 1
             Xf = np.array(out["xf"])
             Zf = np.array(out["zf"]) if dae.nz else np.zeros((0, sim.grid))
@@ -590,6 +611,51 @@ class _Run:
             dae._fns["energy_map"] = f
         e = np.array(f(Xf[:dae.nx, :], Zf, c, tt, ts))
         return np.vstack([e[0], Xf[dae.nx:dae.nx + ne, :]])
+
+
+class _Captured:
+    def __init__(self):
+        self.data = b""
+
+    def text(self):
+        lines = [ln.strip() for ln in self.data.decode(errors="replace").splitlines()
+                 if ln.strip() and "experimental" not in ln]
+        return (" (" + "; ".join(lines[-2:]) + ")") if lines else ""
+
+
+_SINK = None
+
+
+@contextlib.contextmanager
+def quiet_stderr():
+    """Capture what SUNDIALS/CasADi print on the C-level stderr during a call."""
+    cap = _Captured()
+    try:
+        fd = sys.stderr.fileno()
+    except (AttributeError, ValueError, OSError):
+        yield cap
+        return
+    global _SINK
+    if _SINK is None:
+        _SINK = tempfile.TemporaryFile()
+    sys.stderr.flush()
+    saved = os.dup(fd)
+    _SINK.seek(0)
+    _SINK.truncate()
+    os.dup2(_SINK.fileno(), fd)
+    try:
+        yield cap
+    finally:
+        os.dup2(saved, fd)
+        os.close(saved)
+        if os.fstat(_SINK.fileno()).st_size:
+            _SINK.seek(0)
+            cap.data = _SINK.read()
+
+
+def _sundials_message(exc):
+    lines = [ln for ln in str(exc).splitlines() if ln.strip()]
+    return lines[-1] if lines else repr(exc)
 
 
 def simulate(model, t_end, *, t_start=0.0, params=None, initial_mode=None, initial_state=None,

@@ -268,9 +268,8 @@ def _convert_value(where, spec, value):
     if isinstance(value, bool) or not isinstance(value, numbers.Real):
         raise ParameterError(f"{where} must be a number, a Quantity or an expression of other "
                              f"parameters, got {value!r}")
-    value = float(value)
-    spec.validate(where, value)
-    return value
+    # range checks happen when the model is flattened, where the full name is known
+    return float(value)
 
 
 def der(expr):

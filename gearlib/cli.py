@@ -1,0 +1,252 @@
+"""Command line: ``gearlib list | params | run`` (and the analysis commands of later modules).
+
+    gearlib run SYSTEM [--scenario NAME] [--set NAME=VALUE ...] --out DIR
+    gearlib list
+    gearlib params SYSTEM [--json]
+
+``--set`` takes a parameter name as ``gearlib params`` lists it and a value in the parameter's
+unit, or with an explicit unit in brackets: ``--set J_L=96.06[ozf.in.s2]``.
+"""
+from __future__ import annotations
+
+import argparse
+import json
+import math
+import os
+import re
+import sys
+
+from .errors import GearlibError, ParameterError, SimulationError
+
+_SET = re.compile(r"^\s*([A-Za-z_][\w.\[\]]*)\s*=\s*([^\[\]]+?)\s*(?:\[([^\]]*)\])?\s*$")
+
+
+def parse_sets(items, flat=None):
+    """{name: SI value} from ``NAME=VALUE[unit]`` strings; units are converted to the unit the
+    parameter declares."""
+    from . import units
+    out = {}
+    for item in items or []:
+        m = _SET.match(item)
+        if not m:
+            raise ParameterError(f"--set {item!r}: expected NAME=VALUE or NAME=VALUE[unit], "
+                                 f"e.g. --set k_mc1=3.2e4")
+        name, text, unit = m.group(1), m.group(2), m.group(3)
+        try:
+            value = float(text)
+        except ValueError:
+            raise ParameterError(f"--set {item!r}: {text!r} is not a number") from None
+        if not math.isfinite(value):
+            raise ParameterError(f"--set {item!r}: the value must be finite")
+        if unit is not None:
+            declared = _declared_unit(flat, name)
+            try:
+                value = units.convert(value, unit, declared)
+            except ValueError as exc:
+                raise ParameterError(f"--set {item!r}: {exc}") from None
+        out[name] = value
+    return out
+
+
+def _declared_unit(flat, name):
+    if flat is not None:
+        for pname, _, _, par in flat.free:
+            if pname == name:
+                return par.spec.unit
+    raise ParameterError(f"--set {name}: unknown parameter (gearlib params SYSTEM lists them)")
+
+
+def _writable(out):
+    try:
+        os.makedirs(out, exist_ok=True)
+    except OSError as exc:
+        raise GearlibError(f"cannot create the output directory {out!r}: {exc.strerror}") from None
+    probe = os.path.join(out, ".gearlib_write_test")
+    try:
+        with open(probe, "w") as fh:
+            fh.write("")
+        os.remove(probe)
+    except OSError as exc:
+        raise GearlibError(f"cannot write to the output directory {out!r}: {exc.strerror}") from None
+
+
+def cmd_list(args):
+    from .registry import systems
+    for name, spec in sorted(systems().items()):
+        print(f"{name}: {spec.description}")
+        for sname, sc in spec.scenarios.items():
+            mark = " (default)" if sname == spec.default_scenario else ""
+            print(f"    --scenario {sname}{mark}: {sc.description}")
+    return 0
+
+
+def parameter_table(spec, model=None):
+    from .flatten import FlatSystem
+    flat = FlatSystem(model if model is not None else spec.build())
+    rows = []
+    for name, _, value, par in flat.free:
+        rows.append({
+            "name": name,
+            "value": value,
+            "unit": spec.units.get(name, par.spec.unit),
+            "description": par.spec.description,
+            "source": spec.sources.get(name, ""),
+        })
+    return rows, flat
+
+
+def cmd_params(args):
+    from .registry import get
+    spec = get(args.system)
+    rows, _ = parameter_table(spec)
+    if args.json:
+        json.dump(rows, sys.stdout, indent=1)
+        print()
+        return 0
+    w = max(len(r["name"]) for r in rows) if rows else 4
+    for r in rows:
+        v = "(not set)" if r["value"] is None else f"{r['value']:.6g}"
+        src = f"  [{r['source']}]" if r["source"] else ""
+        print(f"{r['name']:<{w}}  {v:>12} {r['unit']:<10} {r['description']}{src}")
+    return 0
+
+
+def run_system(spec, scenario, sets, out, sim_options=None, extra=None):
+    """Build, simulate and write ``DIR/<name>.csv``, ``<name>_events.csv``, ``<name>.png``."""
+    from .simulate import Simulator
+    _writable(out)
+    model = spec.build()
+    opts = dict(spec.simulator_options)
+    opts.update(sim_options or {})
+    sim = Simulator(model, **opts)
+    params = parse_sets(sets, sim.flat)
+    sim.flat.parameter_values(params)  # validates names and values before running
+    name = scenario.name
+    paths = {}
+    try:
+        res = scenario.run(sim, params, **(extra or {}))
+    except SimulationError as exc:
+        if exc.result is not None and len(exc.result.time):
+            paths = _write(exc.result, scenario, out, name, spec)
+            note = os.path.join(out, f"{name}_FAILED.txt")
+            with open(note, "w") as fh:
+                fh.write(f"{exc}\n\nThe files {', '.join(sorted(paths.values()))} hold the results "
+                         f"up to t = {exc.result.t_end:.9g} s.\n")
+            paths["note"] = note
+        exc.paths = paths
+        raise
+    paths = _write(res, scenario, out, name, spec)
+    return res, paths
+
+
+def _write(res, scenario, out, name, spec):
+    paths = {}
+    cols = scenario.columns(res) if scenario.columns else None
+    csv_path = os.path.join(out, f"{name}.csv")
+    if cols is None:
+        res.to_csv(csv_path)
+    else:
+        _write_columns(csv_path, res.time, cols)
+    paths["csv"] = csv_path
+    paths["events"] = res.events_to_csv(os.path.join(out, f"{name}_events.csv"))
+    png = os.path.join(out, f"{name}.png")
+    if scenario.figure:
+        scenario.figure(res, png)
+    else:
+        import matplotlib
+        matplotlib.use("Agg")
+        fig = res.plot(*list(cols or res.names)[:6])
+        fig.suptitle(f"{spec.name}: {scenario.name}", fontsize=10)
+        fig.savefig(png, dpi=120)
+        import matplotlib.pyplot as plt
+        plt.close(fig)
+    paths["png"] = png
+    return paths
+
+
+def _write_columns(path, time, cols):
+    import csv
+    import numpy as np
+    with open(path, "w", newline="") as fh:
+        w = csv.writer(fh)
+        w.writerow(["time_s"] + list(cols))
+        data = [np.asarray(time)] + [np.asarray(v) for v in cols.values()]
+        for row in zip(*data):
+            w.writerow([_num(v) for v in row])
+
+
+def _num(v):
+    f = float(v)
+    if f.is_integer() and abs(f) < 1e15:
+        return str(int(f))
+    return repr(f)
+
+
+def cmd_run(args):
+    from .registry import get
+    spec = get(args.system)
+    scenario = spec.scenario(args.scenario)
+    extra = {}
+    if getattr(args, "profile", None):
+        extra["profile"] = args.profile
+    try:
+        res, paths = run_system(spec, scenario, args.set, args.out, extra=extra)
+    except SimulationError as exc:
+        print(f"error: {exc}", file=sys.stderr)
+        for k, p in sorted(getattr(exc, "paths", {}).items()):
+            print(f"partial {k}: {p}", file=sys.stderr)
+        return 1
+    print(f"{spec.name} / {scenario.name}: {len(res.time)} samples to t = {res.t_end:g} s, "
+          f"{len(res.events)} mode switches")
+    for k in ("csv", "events", "png"):
+        print(f"wrote {paths[k]}")
+    return 0
+
+
+def build_parser():
+    p = argparse.ArgumentParser(prog="gearlib", description="Acausal drivetrain simulation on CasADi")
+    sub = p.add_subparsers(dest="command", required=True)
+    r = sub.add_parser("run", help="simulate a system scenario and write CSV, events and a PNG")
+    r.add_argument("system")
+    r.add_argument("--scenario", default=None)
+    r.add_argument("--set", action="append", default=[], metavar="NAME=VALUE")
+    r.add_argument("--out", required=True, metavar="DIR")
+    r.add_argument("--profile", default=None, metavar="JSON",
+                   help="clutch schedule from gearlib optimise (optimal_profile.json)")
+    r.set_defaults(func=cmd_run)
+    lst = sub.add_parser("list", help="list systems and scenarios")
+    lst.set_defaults(func=cmd_list)
+    pa = sub.add_parser("params", help="list the settable parameters of a system")
+    pa.add_argument("system")
+    pa.add_argument("--json", action="store_true")
+    pa.set_defaults(func=cmd_params)
+    for hook in _extensions():
+        hook(sub)
+    return p
+
+
+def _extensions():
+    """Sub-commands contributed by analysis modules (sensitivity, optimise), if present."""
+    hooks = []
+    for mod in ("gearlib.sensitivity", "gearlib.optimise"):
+        try:
+            m = __import__(mod, fromlist=["add_cli"])
+        except ImportError:
+            continue
+        if hasattr(m, "add_cli"):
+            hooks.append(m.add_cli)
+    return hooks
+
+
+def main(argv=None):
+    parser = build_parser()
+    args = parser.parse_args(argv)
+    try:
+        return args.func(args)
+    except GearlibError as exc:
+        print(f"error: {exc}", file=sys.stderr)
+        return 2
+
+
+if __name__ == "__main__":
+    sys.exit(main())

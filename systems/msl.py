@@ -1,0 +1,64 @@
+"""Examples of the Modelica Standard Library, Rotational package, rebuilt with gearlib.
+
+- ``coupled_clutches``: Modelica.Mechanics.Rotational.Examples.CoupledClutches (MSL 4.0): four
+  inertias coupled by three clutches that engage and release; the reference result (Dymola,
+  DASSL 1e-6) is in ``shared/reference/msl/CoupledClutches``.
+- ``friction``: Modelica.Mechanics.Rotational.Examples.Friction: a drive with a clutch and a brake.
+
+Column names follow MSL (``J1.w``, ``clutch1.w_rel``, ``clutch1.mode``).
+"""
+from __future__ import annotations
+
+import math
+
+from gearlib import Model
+from gearlib.components.blocks import Constant, Sine, Step
+from gearlib.components.friction import Brake, Clutch
+from gearlib.components.rotational import Fixed, Inertia, SpringDamper, Torque
+from gearlib.registry import Scenario, SystemSpec, register
+
+
+def coupled_clutches(freq_hz=0.2, T2=0.4, T3=0.9):
+    """J1 (w0 = 10 rad/s) - clutch1 - J2 - clutch2 - J3 - clutch3 - J4, driven by 10 sin(2 pi 5 t)
+    on J1; clutch1 normal force 20 cos(2 pi 0.2 t) N, clutch2/3 steps to 20 N at T2/T3."""
+    m = Model("CoupledClutches")
+    m.sin1 = Sine(amplitude=10.0, f=5.0)
+    m.sin2 = Sine(amplitude=1.0, f=freq_hz, phase=math.pi / 2)
+    m.step1 = Step(start_time=T2)
+    m.step2 = Step(start_time=T3)
+    m.fixed = Fixed()
+    m.torque = Torque(use_support=True)
+    m.J1 = Inertia(J=1.0, phi0=0.0, w0=10.0)
+    for k in (2, 3, 4):
+        m.add(f"J{k}", Inertia(J=1.0, phi0=0.0, w0=0.0))
+    for k in (1, 2, 3):
+        m.add(f"clutch{k}", Clutch(mu_k=0.5, cgeo=1.0, fn_max=20.0, peak=1.1))
+    m.connect(m.sin1.y, m.torque.tau)
+    m.connect(m.torque.flange, m.J1.flange_a)
+    m.connect(m.torque.support, m.fixed.flange)
+    chain = [m.J1, m.clutch1, m.J2, m.clutch2, m.J3, m.clutch3, m.J4]
+    for a, b in zip(chain, chain[1:]):
+        m.connect(a.flange_b, b.flange_a)
+    m.connect(m.sin2.y, m.clutch1.f_normalized)
+    m.connect(m.step1.y, m.clutch2.f_normalized)
+    m.connect(m.step2.y, m.clutch3.f_normalized)
+    return m
+
+
+CC_COLUMNS = (["J1.phi", "J1.w", "J2.w", "J3.w", "J4.w"]
+              + [f"clutch{k}.{v}" for k in (1, 2, 3) for v in ("phi_rel", "w_rel", "tau", "mode")])
+
+
+def _cc_run(sim, params):
+    return sim.run(1.5, params=params)
+
+
+register(SystemSpec(
+    name="coupled_clutches",
+    description="MSL Rotational.Examples.CoupledClutches: 4 inertias, 3 clutches engaging/releasing",
+    build=coupled_clutches,
+    scenarios={"default": Scenario("coupled_clutches", "MSL experiment, 0 to 1.5 s", _cc_run,
+                                   lambda res: {c: res[c] for c in CC_COLUMNS})},
+    default_scenario="default",
+    simulator_options={"dt": 5e-4, "rtol": 1e-9, "atol": 1e-11},
+))
