@@ -1,0 +1,63 @@
+"""Dynamometer loads: speed-dependent braking torques on one flange (optional support).
+
+Both oppose the motion: with ``w = der(flange.phi - support.phi)`` [rad/s] and the braking
+torque ``tau(w)`` (odd in ``w``), the flange carries ``flange.tau = tau`` (the torque the load
+takes from the shaft) and dissipates ``tau w >= 0`` [W]; the support takes ``-tau``.
+
+- :class:`TanhDynamometer`, paper Eq. 13: ``tau = T_set tanh(V_d w)``, an eddy-current dyno in
+  constant-torque mode that fades to zero at standstill.
+- :class:`EddyCurrentBrake`, MSL Rotational.Sources.EddyCurrentTorque (without temperature):
+  ``tau = 2 tau_nom (w / w_nom) / (1 + (w / w_nom)^2)``, peak ``tau_nom`` at ``w = w_nom``.
+"""
+from __future__ import annotations
+
+import casadi as ca
+
+from gearlib import Parameter, Variable, der
+
+from .rotational import PartialOneFlangeAndSupport
+
+__all__ = ["SpeedDependentLoad", "TanhDynamometer", "EddyCurrentBrake"]
+
+
+class SpeedDependentLoad(PartialOneFlangeAndSupport):
+    """A braking torque ``tau = braking_torque(w)`` on the flange (see module docstring)."""
+
+    w = Variable("rad/s", "flange speed relative to the support")
+    tau = Variable("N.m", "braking torque (opposes w)")
+
+    def braking_torque(self, w):
+        raise NotImplementedError
+
+    def equations(self):
+        return [
+            self.w == der(self.flange.phi) - der(self.phi_support()),
+            self.tau == self.braking_torque(self.w),
+            self.flange.tau == self.tau,
+        ] + self.support_equations(self.tau)
+
+    def dissipated_power(self):
+        return self.tau * self.w
+
+
+class TanhDynamometer(SpeedDependentLoad):
+    """Paper Eq. 13: ``tau = T_set tanh(V_d w)``; T_set [N.m] >= 0, V_d [s/rad] > 0."""
+
+    T_set = Parameter(description="load torque setting", unit="N.m", nonnegative=True)
+    V_d = Parameter(description="tanh speed scaling (the paper's 'scaling voltage')",
+                    unit="s/rad", positive=True)
+
+    def braking_torque(self, w):
+        return self.T_set * ca.tanh(self.V_d * w)
+
+
+class EddyCurrentBrake(SpeedDependentLoad):
+    """MSL eddy-current torque: ``tau = 2 tau_nom (w/w_nom) / (1 + (w/w_nom)^2)``;
+    tau_nom [N.m] >= 0 is the peak, reached at w_nom [rad/s] > 0."""
+
+    tau_nom = Parameter(description="peak braking torque", unit="N.m", nonnegative=True)
+    w_nom = Parameter(description="speed of the peak torque", unit="rad/s", positive=True)
+
+    def braking_torque(self, w):
+        x = w / self.w_nom
+        return 2 * self.tau_nom * x / (1 + x ** 2)
