@@ -157,9 +157,9 @@ class FrictionElement(Component):
         fn_ok = Invariant(fn, "fn >= 0", fnom)
         return ModeSet({
             FORWARD: Mode("forward", [tau == g * fn * self.mu(w)],
-                          [Invariant(w, "w_rel >= 0", wn), fn_ok], [STUCK, BACKWARD, FREE]),
+                          [Invariant(w, "w_rel >= 0", wn, strict=True), fn_ok], [STUCK, BACKWARD, FREE]),
             BACKWARD: Mode("backward", [tau == -g * fn * self.mu(-w)],
-                           [Invariant(-w, "w_rel <= 0", wn), fn_ok], [STUCK, FORWARD, FREE]),
+                           [Invariant(-w, "w_rel <= 0", wn, strict=True), fn_ok], [STUCK, FORWARD, FREE]),
             STUCK: Mode("stuck", [Hold(self.slip_angle(), "phi_lock")],
                         [Invariant(self.tau0_max - tau, "tau <= tau0_max", tnom),
                          Invariant(self.tau0_max + tau, "tau >= -tau0_max", tnom), fn_ok],

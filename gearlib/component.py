@@ -40,13 +40,16 @@ class Invariant:
     """Condition ``expr >= 0`` that must hold while a mode is active.
 
     When it is about to fail, the simulator stops and looks for the next consistent mode.
-    ``nominal`` is the size of ``expr`` in normal operation (for event tolerances).
+    ``nominal`` is the size of ``expr`` in normal operation (for event tolerances). A mode is
+    consistent on the boundary ``expr = 0`` if ``der(expr) >= 0``; with ``strict`` only if
+    ``der(expr) > 0`` (a sliding element at zero slip must actually start to slide).
     """
 
-    def __init__(self, expr, label, nominal=1.0):
+    def __init__(self, expr, label, nominal=1.0, strict=False):
         self.expr = ca.SX(expr)
         self.label = label
         self.nominal = nominal
+        self.strict = strict
 
 
 class Mode:

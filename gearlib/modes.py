@@ -51,13 +51,15 @@ class ModeDAE:
         self.V = ca.vertcat(*[red.value[v] for v in flat.variables])
         self._var_values = {v.sym.element_hash(): red.value[v] for v in flat.variables}
         # invariants of each element in its current code
-        inv, nominal, owner, labels = [], [], [], []
+        inv, nominal, owner, labels, strict = [], [], [], [], []
         for k, (el, code) in enumerate(zip(flat.mode_elements, combo)):
             for iv in el.modeset.modes[code].invariants:
                 inv.append(self._to_mode(iv.expr))
                 nominal.append(float(iv.nominal))
                 owner.append(k)
                 labels.append(iv.label)
+                strict.append(bool(iv.strict))
+        self.inv_strict = np.array(strict, dtype=bool)
         self.inv = ca.vertcat(*inv) if inv else ca.SX(0, 1)
         self.inv_nominal = np.array(nominal)
         self.inv_owner = owner

@@ -293,8 +293,8 @@ class _Run:
                 bad.add(dae.inv_owner[i])
             elif g[i] > tol[i]:
                 continue
-            elif g[i] >= -tol[i] and gd[i] >= -tol[i]:
-                continue
+            elif g[i] >= -tol[i] and (gd[i] > tol[i] if dae.inv_strict[i] else gd[i] >= -tol[i]):
+                continue  # on the boundary and moving inside
             else:
                 bad.add(dae.inv_owner[i])
         return bad, x, z, c
@@ -319,7 +319,8 @@ class _Run:
         frontier = deque([start])
         seen = {start}
         tried = 0
-        last_bad = None
+        structural = {}  # combination -> why it cannot be formed
+        rejected = Counter()  # element -> how often its invariants failed
         while frontier:
             C = frontier.popleft()
             tried += 1
@@ -329,13 +330,12 @@ class _Run:
             try:
                 bad, x, z, c = self.evaluate(C, t, ts, V, h)
             except StructureError as exc:
-                last_bad = str(exc)
-                changed = [k for k in range(len(C)) if C[k] != start[k]] or list(range(len(C)))
-                bad = set(changed)
-                x = None
-            if not bad:
-                return C, x, z, c, h
-            last_bad = last_bad if x is None else bad
+                structural[C] = str(exc)
+                bad = {k for k in range(len(C)) if C[k] != start[k]} or set(range(len(C)))
+            else:
+                if not bad:
+                    return C, x, z, c, h
+                rejected.update(bad)
             for k in sorted(bad):
                 mode = elements[k].modeset.modes[C[k]]
                 if phase == "initial":
@@ -350,11 +350,15 @@ class _Run:
                     if C2 not in seen:
                         seen.add(C2)
                         frontier.append(C2)
-        names = ", ".join(elements[k].name for k in sorted(last_bad)) if isinstance(last_bad, set) else ""
-        detail = last_bad if isinstance(last_bad, str) else f"elements that could not be made consistent: {names}"
+        parts = []
+        if rejected:
+            parts.append("invariants fail for " + ", ".join(
+                f"{elements[k].name} ({n}x)" for k, n in rejected.most_common()))
+        for C, msg in list(structural.items())[:2]:
+            parts.append(f"{self.m.describe(C)} cannot be formed: {msg}")
         raise SimulationError(
             f"no consistent mode at t = {t:.9g} s after trying {tried} combinations starting from "
-            f"{self.m.describe(start)}; {detail}", time=t, mode=self.m.describe(start),
+            f"{self.m.describe(start)}; " + "; ".join(parts), time=t, mode=self.m.describe(start),
             state=self.state_dict(V), result=self.results(complete=False, message="no consistent mode"))
 
     def initial(self, t, ts):
@@ -470,6 +474,7 @@ class _Run:
         t = self.t0
         ts = 0.5 * (pieces[0] + pieces[1])
         combo, x, z, c, h = self.initial(t, ts)
+        self.current = combo
         dae = m.dae(combo)
         E_int = np.zeros(2)
         V = self.values(dae, x, c, t, ts)
@@ -548,7 +553,6 @@ class _Run:
             z_e = dae.consistent_z(x_e, c, t_e, ts, Zf[:, -1] if dae.nz else np.zeros(0))
             V_e = np.array(dae.fn("outputs")(x_e, z_e, c, t_e, ts)).ravel()
             self.record(t_e, V_e, combo, self._energy_row(dae, x_e, z_e, c, t_e, ts, E_int))
-            self.check_budget(t_e, dae, idx)
             t = t_e
             combo, x, z, c, h, V = self.switch(t, ts, dae, combo, x_e, z_e, c, h, V_e, E_int,
                                                phase="event", trigger=idx)
@@ -568,35 +572,38 @@ class _Run:
         new, x2, z2, c2, h2 = self.resolve(t, ts, Vnow, combo, h, phase)
         dae2 = m.dae(new)
         V2 = np.array(dae2.fn("outputs")(x2, z2, c2, t, ts)).ravel()
+        self.record(t, V2, new, self._energy_row(dae2, x2, z2, c2, t, ts, E_int))
+        self.current = new
         for k, (a, b) in enumerate(zip(combo, new)):
             if a != b:
                 self.events.append(Event(t, m.elements[k].name, int(a), int(b)))
-                self.switch_count[k] += 1
-        self.record(t, V2, new, self._energy_row(dae2, x2, z2, c2, t, ts, E_int))
+                self.check_budget(t, k)
         return new, x2, z2, c2, h2, V2
 
-    def check_budget(self, t, dae, idx):
+    def check_budget(self, t, k):
+        """Count a mode switch of element ``k``; stop chatter and Zeno behaviour with a clear error."""
         self.n_events += 1
+        self.switch_count[k] += 1
         self.recent.append(t)
         while self.recent and t - self.recent[0] > self.sim.zeno_window:
             self.recent.popleft()
-        owner = dae.inv_owner[idx] if 0 <= idx < len(dae.inv_owner) else None
-        who = self.m.elements[owner].name if owner is not None else "?"
+        name = self.m.elements[k].name
         if len(self.recent) > self.sim.zeno_count:
             raise EventBudgetError(
-                f"Zeno behaviour: {len(self.recent)} events within {self.sim.zeno_window:g} s before "
-                f"t = {t:.9g} s, last triggered by {who} ({dae.inv_labels[idx] if owner is not None else ''}); "
-                f"the mode switches accumulate. Check the friction parameters of {who}.",
-                time=t, mode=self.m.describe(dae.combo), result=self.results(False, "Zeno"))
+                f"Zeno behaviour: {len(self.recent)} mode switches within {self.sim.zeno_window:g} s "
+                f"before t = {t:.9g} s, the last of {name}; the switches accumulate. Check the "
+                f"friction and normal-force parameters of {name}.",
+                time=t, mode=self.m.describe(self.current), result=self.results(False, "Zeno"))
         if self.n_events > self.sim.max_events:
-            top = self.switch_count.most_common(1)
-            name = self.m.elements[top[0][0]].name if top else who
-            t_first = self.events[-min(len(self.events), 50)].time if self.events else t
+            top, _ = self.switch_count.most_common(1)[0]
+            top_name = self.m.elements[top].name
+            times = [e.time for e in self.events if e.component == top_name][-50:]
             raise EventBudgetError(
-                f"event budget of {self.sim.max_events} exhausted at t = {t:.9g} s: {name} chatters "
-                f"(the last 50 switches span {t_first:.6g} to {t:.6g} s). Raise max_events or "
-                f"check the friction/normal-force parameters of {name}.", time=t,
-                mode=self.m.describe(dae.combo), result=self.results(False, "event budget exhausted"))
+                f"event budget of {self.sim.max_events} mode switches exhausted at t = {t:.9g} s: "
+                f"{top_name} chatters ({self.switch_count[top]} switches, the last {len(times)} "
+                f"between {times[0]:.6g} and {times[-1]:.6g} s). Raise max_events or check the "
+                f"friction and normal-force parameters of {top_name}.", time=t,
+                mode=self.m.describe(self.current), result=self.results(False, "event budget exhausted"))
 
     def _energy_row(self, dae, x, z, c, t, ts, E_int):
         if not self.sim.energy:

@@ -1,0 +1,246 @@
+"""Stick-slip friction: closed forms, event times, energy, MSL CoupledClutches reference."""
+import math
+import warnings
+
+import numpy as np
+import pytest
+
+import gearlib
+from gearlib import Model
+from gearlib.components.blocks import Constant, Ramp, Step
+from gearlib.components.friction import BACKWARD, FORWARD, FREE, STUCK, Brake, Clutch
+from gearlib.components.rotational import (ConstantTorque, Fixed, IdealGear, Inertia, Torque)
+from gearlib.errors import EventBudgetError, ParameterError, SimulationError
+from gearlib.systems.msl import coupled_clutches
+
+REF = "/work/shared/reference/msl/CoupledClutches/CoupledClutches.csv"
+
+
+def two_inertias(J1=1.0, J2=2.0, w0=10.0, mu=0.5, fn=10.0, peak=1.1):
+    m = Model("lockup")
+    m.J1 = Inertia(J=J1, phi0=0.0, w0=w0)
+    m.J2 = Inertia(J=J2, phi0=0.0, w0=0.0)
+    m.c = Clutch(mu_k=mu, cgeo=1.0, fn_max=fn, peak=peak)
+    m.f = Constant(k=1.0)
+    m.connect(m.J1.flange_b, m.c.flange_a)
+    m.connect(m.c.flange_b, m.J2.flange_a)
+    m.connect(m.f.y, m.c.f_normalized)
+    return m
+
+
+def test_lock_time_and_final_speed_of_two_inertias():
+    J1, J2, w0, T = 1.0, 2.0, 10.0, 0.5 * 10.0
+    res = gearlib.simulate(two_inertias(J1, J2, w0), 3.0, rtol=1e-10, atol=1e-12)
+    locks = [e for e in res.events if e.to_mode == STUCK]
+    assert len(res.events) == 1 and len(locks) == 1
+    assert locks[0].from_mode == BACKWARD  # J2 slower than J1: w_rel = w2 - w1 < 0
+    assert locks[0].time == pytest.approx(w0 * J1 * J2 / (T * (J1 + J2)), abs=1e-8)
+    w_final = J1 * w0 / (J1 + J2)
+    assert res.final("J1.w") == pytest.approx(w_final, rel=1e-8)
+    assert res.final("J2.w") == pytest.approx(w_final, rel=1e-8)
+    assert res["c.mode"][-1] == STUCK
+    # while sliding the friction torque opposes the slip and has the kinetic magnitude
+    sliding = res["c.mode"] == BACKWARD
+    np.testing.assert_allclose(res["c.tau"][sliding], -T)
+
+
+def test_stuck_clutch_transmits_the_analytic_reaction_torque():
+    J1, J2, T = 0.5, 1.5, 2.0
+    m = Model("stuck")
+    m.src = ConstantTorque(tau_constant=T)
+    m.J1 = Inertia(J=J1, phi0=0.0, w0=0.0)
+    m.c = Clutch(mu_k=0.5, cgeo=1.0, fn_max=100.0)
+    m.J2 = Inertia(J=J2, phi0=0.0, w0=0.0)
+    m.f = Constant(k=1.0)
+    m.connect(m.src.flange, m.J1.flange_a)
+    m.connect(m.J1.flange_b, m.c.flange_a)
+    m.connect(m.c.flange_b, m.J2.flange_a)
+    m.connect(m.f.y, m.c.f_normalized)
+    sim = gearlib.Simulator(m, rtol=1e-10, atol=1e-12)
+    res = sim.run(1.0)
+    assert np.all(res["c.mode"] == STUCK) and not res.events
+    # stuck: one state (the hold merges both sides)
+    assert len(sim.modes.dae((STUCK,)).state_vars) == 2
+    # J2 is dragged along by -tau (flange_b.tau = tau acts on the clutch)
+    np.testing.assert_allclose(res["c.tau"], -J2 * T / (J1 + J2), rtol=1e-12)
+    np.testing.assert_allclose(res["J2.w"], T / (J1 + J2) * res.time, rtol=1e-9, atol=1e-12)
+
+
+def test_breakaway_under_ramped_torque_at_the_exact_capacity():
+    mu, fn, peak, slope = 0.4, 50.0, 1.3, 20.0  # capacity 26 N m, reached at 1.3 s
+    m = Model("breakaway")
+    m.ramp = Ramp(height=slope * 3.0, duration=3.0)
+    m.torque = Torque()
+    m.J = Inertia(J=0.8, phi0=0.0, w0=0.0)
+    m.brake = Brake(mu_k=mu, cgeo=1.0, fn_max=fn, peak=peak)
+    m.f = Constant(k=1.0)
+    m.connect(m.ramp.y, m.torque.tau)
+    m.connect(m.torque.flange, m.J.flange_a)
+    m.connect(m.J.flange_b, m.brake.flange_a)
+    m.connect(m.f.y, m.brake.f_normalized)
+    res = gearlib.simulate(m, 2.0, rtol=1e-10, atol=1e-12)
+    assert [(e.from_mode, e.to_mode) for e in res.events] == [(STUCK, FORWARD)]
+    t_b = peak * mu * fn / slope
+    assert res.events[0].time == pytest.approx(t_b, abs=1e-8)
+    # after breakaway: J a = slope t - mu fn, starting from rest at t_b
+    t = res.time[res.time > t_b + 1e-6]
+    w = (slope / 2 * (t ** 2 - t_b ** 2) - mu * fn * (t - t_b)) / 0.8
+    np.testing.assert_allclose(res["J.w"][res.time > t_b + 1e-6], w, rtol=1e-7, atol=1e-9)
+    # stuck: the brake holds exactly the applied torque
+    stuck = res.time < t_b - 1e-6
+    np.testing.assert_allclose(res["brake.tau"][stuck], slope * res.time[stuck], rtol=1e-10, atol=1e-12)
+
+
+def test_energy_balance_across_many_events():
+    sim = gearlib.Simulator(coupled_clutches(), rtol=1e-10, atol=1e-12, energy=True, dt=5e-4)
+    res = sim.run(1.5)
+    assert len(res.events) >= 9
+    E, S, D = res["energy.stored"], res["energy.supplied"], res["energy.dissipated"]
+    throughput = E[0] + np.max(np.abs(S)) + D[-1]
+    assert np.max(np.abs(E - E[0] - S + D)) / throughput < 1e-6
+    assert np.all(np.diff(D) >= -1e-12)  # friction only dissipates
+
+
+def test_coupled_clutches_closed_form_before_clutch2_engages():
+    res = gearlib.simulate(coupled_clutches(), 0.4, rtol=1e-11, atol=1e-13)
+    t = res.time
+    np.testing.assert_allclose(res["J2.w"], 25 / math.pi * np.sin(0.4 * math.pi * t), atol=1e-9)
+    # J1 = 10 + (10 sin(10 pi t) integral) - J2 motion
+    w1 = 10 + (1 - np.cos(10 * math.pi * t)) / math.pi - 25 / math.pi * np.sin(0.4 * math.pi * t)
+    np.testing.assert_allclose(res["J1.w"], w1, atol=1e-9)
+    assert np.all(res["J3.w"] == 0) and np.all(res["clutch2.mode"] == FREE)
+
+
+def _reference():
+    ref = np.genfromtxt(REF, delimiter=",", names=True)
+    t = ref["time"]
+    keep = np.r_[np.diff(t) > 0, True]  # events are stored twice: keep the value after
+    ref = ref[keep]
+    w = {"J1.w": ref["J1w"]}
+    w["J2.w"] = w["J1.w"] + ref["clutch1w_rel"]
+    w["J3.w"] = w["J2.w"] + ref["clutch2w_rel"]
+    w["J4.w"] = w["J3.w"] + ref["clutch3w_rel"]
+    events = []
+    for k in (1, 2, 3):
+        mode = ref[f"clutch{k}mode"]
+        for i in np.nonzero(np.diff(mode) != 0)[0]:
+            events.append((f"clutch{k}", ref["time"][i + 1], int(mode[i]), int(mode[i + 1])))
+    return ref["time"], w, ref, events
+
+
+@pytest.fixture(scope="module")
+def cc_result():
+    sim = gearlib.Simulator(coupled_clutches(), rtol=1e-11, atol=1e-13, dt=5e-4)
+    return sim.run(1.5)
+
+
+def test_coupled_clutches_speeds_within_the_msl_tube(cc_result):
+    t, w, _, _ = _reference()
+    for name, ref_w in w.items():
+        ours = np.array([cc_result.at(name, x) for x in t])
+        tube = 2e-3 * max(np.ptp(ref_w), 1e-12)
+        assert np.max(np.abs(ours - ref_w)) < tube, name
+
+
+def test_coupled_clutches_mode_sequence_and_event_times(cc_result):
+    t, _, ref, ref_events = _reference()
+    ours = [(e.component, e.time, e.from_mode, e.to_mode) for e in cc_result.events]
+    assert [(c, a, b) for c, _, a, b in ours] == [(c, a, b) for c, _, a, b in sorted(ref_events, key=lambda e: e[1])]
+    for (c, t_ours, a, b), (_, t_ref, _, _) in zip(ours, sorted(ref_events, key=lambda e: e[1])):
+        if b != STUCK:
+            # engage, release and breakaway depend on inputs and torques: direct comparison
+            assert abs(t_ours - t_ref) < 1e-6, (c, a, b, t_ours, t_ref)
+        else:
+            # a lock happens when w_rel reaches zero; the reference's own speed error (DASSL,
+            # tolerance 1e-6) shifts it by dw/a_rel. Compare after removing that shift, measured
+            # 2 ms before the lock.
+            i = int(np.searchsorted(t, t_ref - 2e-3))
+            dw = ref[f"{c}w_rel"][i] - cc_result.at(f"{c}.w_rel", t[i])
+            a_rel = (cc_result.at(f"{c}.w_rel", t_ours - 1e-4) - cc_result.at(f"{c}.w_rel", t_ours - 2e-4)) / 1e-4
+            assert abs(t_ours - (t_ref + dw / a_rel)) < 1e-6, (c, t_ours, t_ref, dw, a_rel)
+
+
+# ---- bad input ----------------------------------------------------------------------------------
+def test_negative_normal_force_parameter():
+    m = two_inertias(fn=-5.0)
+    with pytest.raises(ParameterError, match=r"c\.fn_max .* must be >= 0"):
+        gearlib.Simulator(m)
+
+
+def test_peak_below_one_is_rejected():
+    with pytest.raises(ParameterError, match=r"c\.peak.*must be >= 1"):
+        gearlib.Simulator(two_inertias(peak=0.9))
+
+
+def test_mu_s_below_mu_k_warns():
+    with pytest.warns(UserWarning, match=r"mu_s = 0.1 < mu_k = 0.2"):
+        Clutch(mu_k=0.2, mu_s=0.1, cgeo=1.0)
+
+
+def test_geometry_must_be_given_once():
+    with pytest.raises(ParameterError, match="either cgeo or all of n_disks"):
+        Clutch(mu_k=0.2)
+    with pytest.raises(ParameterError, match="r_inner .* must be smaller"):
+        Clutch(mu_k=0.2, n_disks=4, r_outer=0.02, r_inner=0.05)
+
+
+def test_event_budget_names_the_chattering_component():
+    sim = gearlib.Simulator(coupled_clutches(), max_events=6, dt=5e-4)
+    with pytest.raises(EventBudgetError, match=r"budget of 6 mode switches .* clutch1 chatters "
+                                               r"\(4 switches") as info:
+        sim.run(1.5)
+    err = info.value
+    assert err.result is not None and 1.0 < err.result.t_end < 1.01
+    assert len(err.result.events) == 7  # the seventh switch exceeds the budget
+
+
+def _geared_loop(ratio=2.0, T=0.1):
+    """J1 and J2 geared (housing fixed); clutches A (J1-J3) and B (J2-J3) close a loop."""
+    m = Model("loop")
+    m.src = ConstantTorque(tau_constant=T)
+    m.J1 = Inertia(J=1.0, phi0=0.0, w0=0.0)
+    m.g = IdealGear(ratio=ratio)
+    m.J2 = Inertia(J=1.0)
+    m.J3 = Inertia(J=1.0, phi0=0.0, w0=0.0)
+    m.cA = Clutch(mu_k=0.5, cgeo=1.0, fn_max=100.0)
+    m.cB = Clutch(mu_k=0.5, cgeo=1.0, fn_max=100.0)
+    m.f = Constant(k=1.0)
+    m.connect(m.src.flange, m.J1.flange_a)
+    m.connect(m.J1.flange_b, m.g.flange_a)
+    m.connect(m.g.flange_b, m.J2.flange_a)
+    m.connect(m.J1.flange_b, m.cA.flange_a)
+    m.connect(m.cA.flange_b, m.J3.flange_a)
+    m.connect(m.J2.flange_b, m.cB.flange_a)
+    m.connect(m.cB.flange_b, m.J3.flange_b)
+    m.connect(m.f.y, m.cA.f_normalized)
+    m.connect(m.f.y, m.cB.f_normalized)
+    return m
+
+
+def test_two_stuck_clutches_in_a_geared_loop_brake_the_mechanism():
+    """Both clutches applied act as a brake (paper): the loop stalls, statics give the torques."""
+    r, T = 2.0, 0.1
+    res = gearlib.simulate(_geared_loop(r, T), 1.0)
+    assert not res.events
+    assert np.all(res["cA.mode"] == STUCK) and np.all(res["cB.mode"] == STUCK)
+    assert np.all(res["J1.w"] == 0) and np.all(res["J3.w"] == 0)
+    np.testing.assert_allclose(res["cA.tau"], -r * T / (r - 1), rtol=1e-12)
+    np.testing.assert_allclose(res["cB.tau"], r * T / (r - 1), rtol=1e-12)
+
+
+def test_parallel_stuck_clutches_are_statically_indeterminate():
+    """Two clutches between the same inertias: when both stick, the split of the torque between
+    them is not determined by rigid-body mechanics (MSL: a structurally singular loop)."""
+    m = Model("parallel")
+    m.J1 = Inertia(J=1.0, phi0=0.0, w0=5.0)
+    m.J2 = Inertia(J=1.0, phi0=0.0, w0=0.0)
+    m.cA = Clutch(mu_k=0.5, cgeo=1.0, fn_max=10.0)
+    m.cB = Clutch(mu_k=0.5, cgeo=1.0, fn_max=10.0)
+    m.f = Constant(k=1.0)
+    for c in (m.cA, m.cB):
+        m.connect(m.J1.flange_b, c.flange_a)
+        m.connect(c.flange_b, m.J2.flange_a)
+        m.connect(m.f.y, c.f_normalized)
+    with pytest.raises(SimulationError, match=r"no consistent mode at t = 0.25\d* s.*cA=stuck, cB=stuck.*over-determined.*rigid loop") as info:
+        gearlib.simulate(m, 1.0)
+    assert info.value.result.t_end == pytest.approx(0.25, abs=1e-8)  # results up to the lock kept
