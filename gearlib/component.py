@@ -195,6 +195,9 @@ class Component:
         if name in self._children or name in self._declarations:
             raise ModelError(f"{self.describe()}: duplicate name {name!r}; each component in a "
                              f"model needs a unique name")
+        if hasattr(type(self), name):
+            raise ModelError(f"{self.describe()}: component name {name!r} would hide the "
+                             f"{type(self).__name__} attribute or method {name!r}; choose another")
         if component._parent is not None:
             raise ModelError(f"{component.describe()} is already part of "
                              f"{component._parent.describe()}; create a new instance")
