@@ -222,11 +222,11 @@ class Derivative(Component):
         if t is not None:
             _freeze_structure(self, "T", t, "with T = 0 (ideal derivative)" if self.ideal
                               else f"with T = {t:g} s > 0 (filtered derivative)")
+
+    def equations(self):
         if self.ideal and self._params["x_start"].given:
             raise ParameterError(f"{self.describe()}: x_start is the filter state's start value; "
                                  f"an ideal derivative (T = 0) has no filter state")
-
-    def equations(self):
         if self.ideal:
             return [self.y == self.k * der(self.u), self.x == self.u]  # no filter: x is u
         return [self.T * der(self.x) == self.u - self.x,
@@ -241,13 +241,11 @@ class Limiter(Component):
     u = RealInput("1", "input")
     y = RealOutput("1", "limited input")
 
-    def build(self):
-        _check_limits(self, "u_max", "u_min")
-
     def lower(self):
         return self.u_min if self._params["u_min"].given else -self.u_max
 
     def equations(self):
+        _check_limits(self, "u_max", "u_min")
         return [self.y == ca.fmin(ca.fmax(self.u, self.lower()), self.u_max)]
 
 
@@ -299,7 +297,6 @@ class PID(Component):
     y_unsat = Variable("V", "output before the limits")
 
     def build(self):
-        _check_limits(self, "u_max", "u_min")
         P = self._params
         kd, tf = _number(self, "kd"), _number(self, "Tf")
         self.has_derivative = kd != 0.0
@@ -311,9 +308,12 @@ class PID(Component):
             _freeze_structure(self, "Tf", tf, "with an ideal derivative (Tf = 0)"
                               if not self.filtered else f"with a derivative filter (Tf > 0)")
         self.limited = P["u_max"].given or P["u_min"].given
-        if self.limited and self.anti_windup and not P["Tt"].given:
-            kp = _number(self, "kp")
-            if not self.has_derivative and kp == 0.0:
+
+    def check(self):
+        """Cross-parameter checks (run when the model is flattened, so errors name the block)."""
+        _check_limits(self, "u_max", "u_min")
+        if self.limited and self.anti_windup and not self._params["Tt"].given:
+            if not self.has_derivative and _number(self, "kp") == 0.0:
                 raise ParameterError(f"{self.describe()}: a pure integral controller with limits "
                                      f"needs the anti-windup time constant Tt [s]")
 
@@ -341,6 +341,7 @@ class PID(Component):
         return self.D == self.kd * der(src)
 
     def equations(self):
+        self.check()
         integral = self.kI * self.e
         if self.limited and self.anti_windup:
             integral = integral + (self.y - self.y_unsat) / self.tracking_time()
