@@ -297,7 +297,6 @@ class PID(Component):
     y_unsat = Variable("V", "output before the limits")
 
     def build(self):
-        P = self._params
         kd, tf = _number(self, "kd"), _number(self, "Tf")
         self.has_derivative = kd != 0.0
         if kd is not None:
@@ -307,7 +306,7 @@ class PID(Component):
         if tf is not None:
             _freeze_structure(self, "Tf", tf, "with an ideal derivative (Tf = 0)"
                               if not self.filtered else f"with a derivative filter (Tf > 0)")
-        self.limited = P["u_max"].given or P["u_min"].given
+        self.limited = self._params["u_max"].given or self._params["u_min"].given
 
     def check(self):
         """Cross-parameter checks (run when the model is flattened, so errors name the block)."""
@@ -325,10 +324,9 @@ class PID(Component):
         return ca.fabs(self.kp / self.kI)
 
     def saturate(self, u):
-        P = self._params
-        if P["u_min"].given:
+        if self._params["u_min"].given:
             u = ca.fmax(u, self.u_min)
-        if P["u_max"].given:
+        if self._params["u_max"].given:
             u = ca.fmin(u, self.u_max)
         return u
 
