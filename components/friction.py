@@ -111,6 +111,7 @@ class FrictionElement(Component):
         """Friction coefficient for a slip speed ``w >= 0``."""
         tab = self.mu_table
         if tab is not None:
+            w = ca.fmax(w, 0)
             ws = [float(a) for a, _ in tab]
             ms = [float(b) for _, b in tab]
             out = ca.SX(ms[-1])
@@ -120,6 +121,7 @@ class FrictionElement(Component):
             return out
         if not self._params["mu_s"].given:
             return self.mu_k + 0 * w
+        w = ca.fmax(w, 0)  # robust just outside the mode's domain (before an event is located)
         return self.mu_k + (self.mu_s - self.mu_k) * ca.exp(-(w / self.w_stb) ** self.delta)
 
     def mu0(self):

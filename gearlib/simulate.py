@@ -2,16 +2,20 @@
 
 Each mode combination gets its own CasADi IDAS integrator (built on first use, then cached) over
 a normalised time ``tau in [0, 1]``, ``t = t0 + H tau``, so one integrator serves segments of any
-start and length. The invariants of the active mode are zero-crossing functions; when one is
-about to fail, IDAS's root finding locates the instant and a transition freezes the solution there
-(an extra state ``alive`` goes to 0 and the event time is stored), so one call returns the
-trajectory up to the event. The loop then looks for the next consistent mode combination, maps the
-state and restarts. Breakpoints of inputs (``time_events``) end segments exactly.
+start and length. Each call integrates a chunk and returns the solution on a dense grid; the
+invariants of the active mode (``g >= 0``) and their time derivatives are evaluated on that grid,
+a sign change (or a dip between two samples, from the cubic Hermite interpolant of ``g`` and
+``dg/dt``) brackets the first event, and the event time is refined by re-integrating from the
+sample before it to Hermite/secant estimates of the root until ``g`` is zero within its
+tolerance. The loop then looks for the next consistent mode combination, maps the state and
+restarts. Breakpoints of inputs (``time_events``) end segments exactly.
 
-Why not CasADi's built-in event transitions for the whole run: per-mode DAEs have different
-dimensions (a stuck clutch removes a state), which one fixed-structure integrator cannot express,
-and the own loop keeps every segment a plain smooth IDAS problem, which is what the sensitivity
-analysis differentiates (see :mod:`gearlib.sensitivity`).
+Why not CasADi's built-in event transitions: per-mode DAEs have different dimensions (a stuck
+clutch removes a state), which one fixed-structure integrator cannot express, and CasADi 3.8's
+event iteration (a Newton projection of the crossing time) can aim behind IDAS's last internal
+step, which IDAS rejects (``IDA_ILL_INPUT``): this happens in the Chariot downshift's stick-slip.
+Every IDAS call here is a plain smooth problem, which is also what the sensitivity analysis
+differentiates (see :mod:`gearlib.sensitivity`).
 """
 from __future__ import annotations
 
@@ -83,12 +87,14 @@ class Simulator:
         return run.execute()
 
     # ---- integrators ------------------------------------------------------------------------
-    def integrator(self, dae):
-        key = dae.combo
+    def integrator(self, dae, grid=None):
+        """Cached IDAS integrator of a mode with ``grid`` output samples (default: the grid)."""
+        grid = self.grid if grid is None else grid
+        key = (dae.combo, grid)
         F = self._integrators.get(key)
         if F is None:
             tic = _time.perf_counter()
-            F = self._build_integrator(dae)
+            F = self._build_integrator(dae, grid)
             self._integrators[key] = F
             self.stats["integrators_built"] += 1
             self.stats["build_s"] += _time.perf_counter() - tic
@@ -97,62 +103,48 @@ class Simulator:
     def n_energy(self):
         return 2 if self.energy else 0
 
-    def _build_integrator(self, dae):
+    def _build_integrator(self, dae, grid):
+        """IDAS over ``tau in [0, 1]`` with ``t = t0 + H tau``; p = [c; t0; H; ts]."""
         m = self.modes
         nx, nz, nc = dae.nx, dae.nz, m.c.numel()
         ne = self.n_energy()
-        X = ca.SX.sym("X", nx + ne + 3)
+        # one extra constant state, so that a mode without states (all stuck) still integrates
+        X = ca.SX.sym("X", nx + ne + 1)
         Z = ca.SX.sym("Z", nz)
         P = ca.SX.sym("P", nc + 3)
         tau = ca.SX.sym("tau")
         c, t0, H, ts = P[:nc], P[nc], P[nc + 1], P[nc + 2]
         t = t0 + H * tau
         x = X[:nx]
-        alive = X[nx + ne]
         xdot, alg = dae.fn("ode")(x, Z, c, t, ts)
-        rhs = [alive * H * xdot]
+        rhs = [H * xdot]
         if ne:
             e = dae.fn("energy")(x, Z, c, t, ts)
-            rhs.append(alive * H * e[1:3])
-        rhs.append(ca.SX.zeros(3))
-        d = {"x": X, "p": P, "t": tau, "ode": ca.vertcat(*rhs)}
+            rhs.append(H * e[1:3])
+        rhs.append(ca.SX(1, 1))
+        d = {"x": X, "p": P, "t": tau, "ode": ca.densify(ca.vertcat(*rhs))}
         if nz:
             d["z"] = Z
             d["alg"] = alg
         opts = {"reltol": self.rtol, "abstol": self.atol, "max_num_steps": self.max_steps,
                 "calc_ic": True, "disable_internal_warnings": True}
-        nominal = [float(v.spec.nominal) for v in dae.state_vars] + [1.0] * ne + [1.0, 1.0, 1.0]
+        nominal = [float(v.spec.nominal) for v in dae.state_vars] + [1.0] * (ne + 1)
         opts["abstolv"] = [self.atol * max(n, 1e-12) for n in nominal]
-        ninv = dae.inv.numel()
-        if ninv:
-            g, _ = dae.fn("inv")(x, Z, c, t, ts)
-            tol = 2.0 * self.event_tol * dae.inv_nominal
-            d["zero"] = alive * (g + ca.DM(tol)) + (1 - alive)
-            idx = ca.SX.sym("index")
-            tt = ca.SX.sym("t")
-            xin = ca.SX.sym("xin", X.numel())
-            zin = ca.SX.sym("zin", nz)
-            pin = ca.SX.sym("pin", P.numel())
-            uin = ca.SX(0, 1)
-            post = ca.vertcat(xin[:nx + ne], 0, tt, idx)
-            tr = ca.Function("freeze", [idx, tt, xin, zin, pin, uin], [post, zin],
-                             ca.event_in(), ca.event_out())
-            opts.update(transition=tr, max_events=2, max_event_iter=50, event_tol=1e-15)
         if self.jit:
             opts.update(jit=True, compiler="shell", jit_options={"flags": ["-O2"], "verbose": False})
         opts.update(self.solver_options)
-        grid = np.linspace(0.0, 1.0, self.grid + 1)[1:]
-        with quiet_stderr():  # CasADi warns that event support is experimental
-            F = ca.integrator(f"mode_{len(self._integrators)}", "idas", d, 0.0, list(grid), opts)
-        return F
+        with quiet_stderr():
+            return ca.integrator(f"mode_{len(self._integrators)}_{grid}", "idas", d, 0.0,
+                                 list(np.linspace(0.0, 1.0, grid + 1)[1:]), opts)
 
-    def outputs_map(self, dae):
-        f = self._outmaps.get(dae.combo)
+    def mapped(self, dae, key):
+        """``dae.fn(key)`` mapped over the output grid."""
+        k = (dae.combo, key)
+        f = self._outmaps.get(k)
         if f is None:
-            f = dae.fn("outputs").map(self.grid)
-            self._outmaps[dae.combo] = f
+            f = dae.fn(key).map(self.grid)
+            self._outmaps[k] = f
         return f
-
 
 class _Run:
     """State of one simulation run."""
@@ -291,8 +283,8 @@ class _Run:
         for i in range(len(g)):
             if not np.isfinite(g[i]):
                 bad.add(dae.inv_owner[i])
-            elif g[i] > tol[i]:
-                continue
+            elif g[i] > 4.0 * tol[i]:
+                continue  # clearly inside (events are located at g = -2 tol, so |g| <= 3 tol there)
             elif g[i] >= -tol[i] and (gd[i] > tol[i] if dae.inv_strict[i] else gd[i] >= -tol[i]):
                 continue  # on the boundary and moving inside
             else:
@@ -424,9 +416,11 @@ class _Run:
         raise SimulationError(f"no consistent initial mode at t = {t:g} s"
                               + (f": {conflict}" if conflict else ""), time=t)
 
-    def values(self, dae, x, c, t, ts, V_guess=None):
-        z = dae.consistent_z(x, c, t, ts, dae.z_guess_from_values(V_guess) if V_guess is not None
-                             else np.zeros(dae.nz))
+    def values(self, dae, x, c, t, ts, V_guess=None, z=None):
+        """All variable values at a state (z solved if not given)."""
+        if z is None or len(z) != dae.nz:
+            z = dae.consistent_z(x, c, t, ts, dae.z_guess_from_values(V_guess) if V_guess is not None
+                                 else np.zeros(dae.nz))
         return np.array(dae.fn("outputs")(x, z, c, t, ts)).ravel()
 
     def state_dict(self, V):
@@ -480,84 +474,173 @@ class _Run:
         V = self.values(dae, x, c, t, ts)
         self.record(t, V, combo, self._energy_row(dae, x, z, c, t, ts, E_int))
         ne = sim.n_energy()
+        chunk_max = sim.grid * self.dt
+        chunk = chunk_max
         h_limit, failures = math.inf, 0
+        t_last_event = None
         while t < self.t1 - 1e-15 * max(1.0, abs(self.t1)):
             seg_end = pieces[piece + 1]
-            H = min(seg_end - t, sim.grid * self.dt, h_limit)
+            H = min(seg_end - t, chunk, h_limit)
             if seg_end - (t + H) < 1e-12 * max(1.0, abs(seg_end)):
                 H = seg_end - t
-            F = sim.integrator(dae)
-            X0 = np.concatenate([x, E_int[:ne], [1.0, 0.0, -1.0]])
-            P = np.concatenate([c, [t, H, ts]])
+            X0 = np.concatenate([x, E_int[:ne], [0.0]])
             try:
-                with quiet_stderr() as captured:
-                    out = F(x0=X0, z0=z if dae.nz else ca.DM(0, 1), p=P)
+                Xf, Zf = self.integrate(dae, t, H, X0, z, c, ts)
             except RuntimeError as exc:
-                exc.sundials = captured.text()
                 # shorten the span to get as close to the failure as possible, then report
                 failures += 1
                 if failures > 40 or H < 1e-7 * max(1.0, abs(t)):
                     raise SimulationError(
                         f"integration failed in mode {m.describe(combo)} at t = {t:.9g} s (the "
                         f"last good state; no progress beyond t + {H:.3g} s): "
-                        f"{_sundials_message(exc)}{exc.sundials}", time=t, mode=m.describe(combo),
-                        state=self.state_dict(V),
+                        f"{_sundials_message(exc)}{getattr(exc, 'sundials', '')}", time=t,
+                        mode=m.describe(combo), state=self.state_dict(V),
                         result=self.results(False, "integration failed")) from None
                 h_limit = 0.5 * H
                 continue
             if h_limit < math.inf:
                 h_limit *= 2.0
-            sim.stats["integrator_calls"] += 1
-            Xf = np.array(out["xf"])
-            Zf = np.array(out["zf"]) if dae.nz else np.zeros((0, sim.grid))
-            alive = Xf[dae.nx + ne, -1]
             taus = np.linspace(0.0, 1.0, sim.grid + 1)[1:]
-            if alive < 0.5:
-                tau_e = float(Xf[dae.nx + ne + 1, -1])
-                idx = int(round(Xf[dae.nx + ne + 2, -1]))
-                keep = taus < tau_e
-            else:
-                tau_e, idx = None, -1
-                keep = np.ones(sim.grid, dtype=bool)
-            nk = int(keep.sum())
-            if not np.all(np.isfinite(Xf[:, :max(nk, 1)])):
-                raise SimulationError(f"non-finite state in mode {m.describe(combo)} after t = {t:.9g} s",
-                                      time=t, mode=m.describe(combo), state=self.state_dict(V),
-                                      result=self.results(False, "non-finite state"))
-            if nk:
-                Vs = np.array(sim.outputs_map(dae)(Xf[:dae.nx, :], Zf, c, t + H * taus, ts))
-                Tk = t + H * taus[:nk]
-                Ek = None
-                if sim.energy:
-                    Ek = self._energy_cols(dae, Xf, Zf, c, t + H * taus, ts, ne)[:, :nk].T
-                self.record(Tk, Vs[:, :nk].T, combo, Ek)
-            if tau_e is None:
-                t_new = t + H
+            T = t + H * taus
+            k, g_prev = self.first_crossing(dae, t, x, z, c, ts, Xf, Zf, T)
+            if k is None:
+                V = self.record_columns(dae, combo, Xf, Zf, c, T, ts, sim.grid)
                 x = Xf[:dae.nx, -1]
                 z = Zf[:, -1] if dae.nz else z
                 E_int = Xf[dae.nx:dae.nx + ne, -1] if ne else E_int
-                V = Vs[:, -1] if nk else V
-                t = t_new
+                t = T[-1]
+                chunk = min(chunk_max, 4.0 * chunk)
                 if seg_end < self.t1 and abs(t - seg_end) <= 1e-12 * max(1.0, abs(seg_end)):
                     t = seg_end
+                    V = self.values(dae, x, c, t, ts, None, z)
                     piece += 1
                     ts = 0.5 * (pieces[piece] + pieces[piece + 1])
                     combo, x, z, c, h, V = self.switch(t, ts, dae, combo, x, z, c, h, V, E_int,
                                                        phase="breakpoint")
                     dae = m.dae(combo)
                 continue
-            # an invariant is about to fail: the state is frozen at the event
-            t_e = t + H * tau_e
-            x_e = Xf[:dae.nx, -1]
-            E_int = Xf[dae.nx:dae.nx + ne, -1] if ne else E_int
-            z_e = dae.consistent_z(x_e, c, t_e, ts, Zf[:, -1] if dae.nz else np.zeros(0))
-            V_e = np.array(dae.fn("outputs")(x_e, z_e, c, t_e, ts)).ravel()
+            # an invariant fails inside sample interval k: keep the samples before, locate it
+            self.record_columns(dae, combo, Xf, Zf, c, T, ts, k)
+            if k == 0:
+                ta, Xa, za = t, X0, z
+            else:
+                ta, Xa, za = T[k - 1], Xf[:, k - 1], (Zf[:, k - 1] if dae.nz else z)
+            t_e, Xe, z_e = self.locate(dae, ta, Xa, za, T[k], c, ts)
+            x_e = Xe[:dae.nx]
+            E_int = Xe[dae.nx:dae.nx + ne] if ne else E_int
+            V_e = self.values(dae, x_e, c, t_e, ts, None, z_e)
             self.record(t_e, V_e, combo, self._energy_row(dae, x_e, z_e, c, t_e, ts, E_int))
-            t = t_e
+            if t_last_event is not None:
+                chunk = min(chunk_max, max(8.0 * (t_e - t_last_event), 1e-9 * max(1.0, t_e)))
+            t_last_event = t = t_e
             combo, x, z, c, h, V = self.switch(t, ts, dae, combo, x_e, z_e, c, h, V_e, E_int,
-                                               phase="event", trigger=idx)
+                                               phase="event")
             dae = m.dae(combo)
         return self.results()
+
+    # ---- integration and event location -----------------------------------------------------
+    def integrate(self, dae, t, H, X0, z, c, ts, grid=None):
+        """Integrate ``dae`` from ``t`` over ``H``; returns the states (and z) on the grid."""
+        sim = self.sim
+        F = sim.integrator(dae, grid)
+        P = np.concatenate([c, [t, H, ts]])
+        try:
+            with quiet_stderr() as captured:
+                out = F(x0=X0, z0=z if dae.nz else ca.DM(0, 1), p=P)
+        except RuntimeError as exc:
+            exc.sundials = captured.text()
+            raise
+        sim.stats["integrator_calls"] += 1
+        Xf = np.array(out["xf"])
+        Zf = np.array(out["zf"]) if dae.nz else np.zeros((0, Xf.shape[1]))
+        if not np.all(np.isfinite(Xf)):
+            err = RuntimeError("non-finite state")
+            err.sundials = ""
+            raise err
+        return Xf, Zf
+
+    def inv_values(self, dae, X, Z, c, T, ts):
+        """Invariants shifted by their tolerance (``h = g + 2 tol``, positive inside) and their
+        time derivatives at the columns of ``X``."""
+        n = X.shape[1]
+        if n == self.sim.grid:
+            g, gd = self.sim.mapped(dae, "inv")(X[:dae.nx, :], Z, c, T, ts)
+        else:
+            g, gd = dae.fn("inv").map(n)(X[:dae.nx, :], Z, c, T, ts)
+        shift = (2.0 * self.tol * dae.inv_nominal)[:, None]
+        return np.array(g) + shift, np.array(gd)
+
+    def first_crossing(self, dae, t, x, z, c, ts, Xf, Zf, T):
+        """Index of the first sample interval in which an invariant fails (``None`` if none)."""
+        if not dae.inv.numel():
+            return None, None
+        G, Gd = self.inv_values(dae, Xf, Zf, c, T, ts)
+        g0, gd0 = self.inv_values(dae, x.reshape(-1, 1), z.reshape(-1, 1), c, np.array([t]), ts)
+        G = np.hstack([g0, G])
+        Gd = np.hstack([gd0, Gd])
+        tt = np.concatenate([[t], T])
+        neg = G[:, 1:] < 0
+        dip = _hermite_dips(G, Gd, np.diff(tt))
+        bad = np.any(neg | dip, axis=0)
+        if not np.any(bad):
+            return None, None
+        return int(np.argmax(bad)), G
+
+    def locate(self, dae, ta, Xa, za, tb, c, ts, max_iter=30):
+        """Time and state where the first invariant reaches zero in ``[ta, tb]``.
+
+        The state at ``ta`` is known; the root of the cubic Hermite interpolant of the shifted
+        invariants is the next estimate; each estimate is checked by integrating from ``ta``.
+        The bracket shrinks from whichever side the sign says."""
+        tol = (self.tol * dae.inv_nominal)
+        ha, hda = self.inv_values(dae, Xa.reshape(-1, 1), za.reshape(-1, 1), c, np.array([ta]), ts)
+        ha, hda = ha[:, 0], hda[:, 0]
+        Xb, zb = self._step(dae, ta, tb - ta, Xa, za, c, ts)
+        hb, hdb = self.inv_values(dae, Xb.reshape(-1, 1), zb.reshape(-1, 1), c, np.array([tb]), ts)
+        hb, hdb = hb[:, 0], hdb[:, 0]
+        t0, X0, z0 = ta, Xa, za  # integration always restarts from the known sample
+        best = None
+        for it in range(max_iter):
+            L = tb - ta
+            tstar = ta + L * _earliest_root(ha, hda * L, hb, hdb * L, it)
+            Xs, zs = self._step(dae, t0, tstar - t0, X0, z0, c, ts)
+            hs, hds = self.inv_values(dae, Xs.reshape(-1, 1), zs.reshape(-1, 1), c, np.array([tstar]), ts)
+            hs, hds = hs[:, 0], hds[:, 0]
+            if np.any(hs < -tol):
+                tb, hb, hdb = tstar, hs, hds  # crossed before tstar
+                best = (tstar, Xs, zs)
+            elif np.any(hs <= 0.5 * tol):
+                return tstar, Xs, zs  # on the boundary (within tolerance)
+            else:
+                ta, ha, hda = tstar, hs, hds
+                t0, X0, z0 = tstar, Xs, zs
+            if tb - ta <= 1e-15 * max(1.0, abs(tb)):
+                break
+        if best is not None and tb - ta <= 1e-9 * max(1.0, abs(tb)):
+            return best
+        raise SimulationError(
+            f"could not locate an event in mode {self.m.describe(dae.combo)} between t = {ta:.12g} "
+            f"and {tb:.12g} s", time=ta, mode=self.m.describe(dae.combo),
+            result=self.results(False, "event location failed"))
+
+    def _step(self, dae, t, H, X0, z, c, ts):
+        if H <= 0:
+            return np.array(X0, dtype=float), np.array(z, dtype=float)
+        Xf, Zf = self.integrate(dae, t, H, X0, z, c, ts, grid=1)
+        return Xf[:, -1], (Zf[:, -1] if dae.nz else np.zeros(0))
+
+    def record_columns(self, dae, combo, Xf, Zf, c, T, ts, n):
+        """Record the first ``n`` grid samples of a chunk."""
+        if n <= 0:
+            return None
+        sim = self.sim
+        Vs = np.array(sim.mapped(dae, "outputs")(Xf[:dae.nx, :], Zf, c, T, ts))
+        E = None
+        if sim.energy:
+            e = np.array(sim.mapped(dae, "energy")(Xf[:dae.nx, :], Zf, c, T, ts))
+            E = np.vstack([e[0], Xf[dae.nx:dae.nx + 2, :]])[:, :n].T
+        self.record(T[:n], Vs[:, :n].T, combo, E)
+        return Vs[:, n - 1]
 
     def switch(self, t, ts, dae, combo, x, z, c, h, V, E_int, phase, trigger=None):
         """Re-resolve the mode at a breakpoint or an event; record the post-switch sample."""
@@ -611,14 +694,6 @@ class _Run:
         e = np.array(dae.fn("energy")(x, z, c, t, ts)).ravel()
         return np.array([e[0], E_int[0], E_int[1]])
 
-    def _energy_cols(self, dae, Xf, Zf, c, tt, ts, ne):
-        f = dae._fns.get("energy_map")
-        if f is None:
-            f = dae.fn("energy").map(self.sim.grid)
-            dae._fns["energy_map"] = f
-        e = np.array(f(Xf[:dae.nx, :], Zf, c, tt, ts))
-        return np.vstack([e[0], Xf[dae.nx:dae.nx + ne, :]])
-
 
 class _Captured:
     def __init__(self):
@@ -658,6 +733,47 @@ def quiet_stderr():
         if os.fstat(_SINK.fileno()).st_size:
             _SINK.seek(0)
             cap.data = _SINK.read()
+
+
+def _hermite_dips(G, Gd, dt):
+    """For each invariant and sample interval: does the cubic Hermite interpolant of ``g`` (values
+    ``G``, derivatives ``Gd`` at the samples, spacing ``dt``) dip below zero although both ends
+    are positive? Catches a crossing and return between two samples."""
+    g0, g1 = G[:, :-1], G[:, 1:]
+    d0, d1 = Gd[:, :-1] * dt, Gd[:, 1:] * dt
+    # p(s) = g0 + d0 s + a s^2 + b s^3 on s in [0, 1]
+    a = 3 * (g1 - g0) - 2 * d0 - d1
+    b = 2 * (g0 - g1) + d0 + d1
+    out = np.zeros(g0.shape, dtype=bool)
+    with np.errstate(invalid="ignore", divide="ignore"):
+        # roots of p'(s) = d0 + 2 a s + 3 b s^2
+        disc = (2 * a) ** 2 - 12 * b * d0
+        sq = np.sqrt(np.maximum(disc, 0))
+        for sign in (-1.0, 1.0):
+            s = np.where(np.abs(b) > 1e-300, (-2 * a + sign * sq) / (6 * b),
+                         np.where(np.abs(a) > 1e-300, -d0 / (2 * a), -1.0))
+            inside = (disc >= 0) & (s > 0) & (s < 1)
+            p = g0 + d0 * s + a * s ** 2 + b * s ** 3
+            out |= inside & (p < 0)
+    return out & (g0 > 0) & (g1 > 0)
+
+
+def _earliest_root(h0, d0, h1, d1, it):
+    """Earliest s in (0, 1) where any cubic Hermite interpolant (ends h0, h1, slopes d0, d1 over
+    the unit interval) reaches zero; bisection when none is found or on every fourth try."""
+    if it % 4 == 3:
+        return 0.5
+    best = 1.0
+    for i in range(len(h0)):
+        a = 3 * (h1[i] - h0[i]) - 2 * d0[i] - d1[i]
+        b = 2 * (h0[i] - h1[i]) + d0[i] + d1[i]
+        roots = np.roots([b, a, d0[i], h0[i]]) if abs(b) > 0 else np.roots([a, d0[i], h0[i]])
+        for r in roots:
+            if abs(r.imag) < 1e-12 and 0.0 < r.real < best:
+                best = r.real
+    if best >= 1.0:
+        return 0.5
+    return min(max(best, 1e-6), 1 - 1e-6)
 
 
 def _sundials_message(exc):

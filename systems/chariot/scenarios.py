@@ -1,0 +1,139 @@
+"""Chariot scenarios (paper "Results and Discussion"): 1-s cross-ramp up- and downshifts at 3 s
+from a steady state at 800 rpm motor speed, simulated to 8 s.
+
+The CSV columns the CLI writes (paper units at this boundary, converted explicitly):
+``time_s, v_clutch_low_V, v_clutch_high_V, output_speed_rpm, output_torque_lbin,
+motor_current_A, motor_speed_rpm, mode``, then further signals. Output speed is positive in the
+driving direction (the output turns opposite to the motors, Eq. 3); output torque is the torque
+in the output shaft k_c2L (the torque meter), positive when driving the dynamometer; current and
+speed are per motor; ``mode`` is the paper's I-IV (Eq. 19) as 1-4.
+"""
+from __future__ import annotations
+
+import math
+from collections import OrderedDict
+
+import numpy as np
+
+from gearlib.components.friction import STUCK, FREE
+from gearlib.steady import steady_state
+from gearlib.units import convert
+
+from .parameters import chariot_parameters
+
+RPM = convert(1.0, "rad/s", "rpm")
+LBIN = convert(1.0, "N.m", "lb.in")
+
+#: (initial gear, clutch modes at the start, voltages before/after the shift)
+SCENARIOS = {
+    "upshift": dict(gear="low", mode={"clutch_low": STUCK, "clutch_high": FREE},
+                    description="low -> high gear, 1 s cross-ramp at 3 s (paper Fig. 9)"),
+    "downshift": dict(gear="high", mode={"clutch_low": FREE, "clutch_high": STUCK},
+                      description="high -> low gear, 1 s cross-ramp at 3 s (paper Fig. 10)"),
+}
+
+
+def schedule_params(name, p):
+    """Voltage schedule of a scenario as model parameters."""
+    V = p["V_cmax"]
+    if name == "upshift":
+        return {"V_low_0": V, "V_low_1": 0.0, "V_high_0": 0.0, "V_high_1": V}
+    return {"V_low_0": 0.0, "V_low_1": V, "V_high_0": V, "V_high_1": 0.0}
+
+
+def model_params(sim, sets):
+    """Values of the model parameters from ``--set`` names of the parameter table.
+
+    Names of the model are set directly; other table names (geometry inputs such as ``b_g12``)
+    are applied to the table, whose derived entries then follow."""
+    model_names = {e[0] for e in sim.flat.free}
+    table_sets = {k: v for k, v in sets.items() if k not in model_names}
+    try:
+        p = chariot_parameters(table_sets)
+    except KeyError as exc:
+        from gearlib.errors import ParameterError
+        raise ParameterError(str(exc).strip('"')) from None
+    out = {k: p[k] for k in model_names if k in p}
+    out.update({k: v for k, v in sets.items() if k in model_names})
+    return out, p
+
+
+def run(name, sim, sets=None, t_end=None):
+    """Steady state in the initial gear, then the shift; returns Results with the paper's
+    signals attached (see module docstring)."""
+    sets = dict(sets or {})
+    params, p = model_params(sim, sets)
+    for k, v in schedule_params(name, p).items():
+        params.setdefault(k, v)
+    sc = SCENARIOS[name]
+    w = p["Omega_set"]
+    ss = steady_state(sim, sc["mode"], 0.0, guess={"motor1.rotor.w": w}, params=params)
+    res = sim.run(t_end or p["t_end"], params=params, initial_mode=sc["mode"], initial_state=ss)
+    attach_signals(res)
+    return res
+
+
+def paper_mode(low, high):
+    """Paper's mode I-IV (Eq. 19) as 1-4 from the clutch mode codes."""
+    low_locked = np.asarray(low) == STUCK
+    high_locked = np.asarray(high) == STUCK
+    return np.where(low_locked & high_locked, 4,
+                    np.where(low_locked, 2, np.where(high_locked, 3, 1)))
+
+
+def attach_signals(res):
+    res.add_signal("v_clutch_low_V", res["coil_supply_low.v"], "V", "low-speed clutch coil voltage")
+    res.add_signal("v_clutch_high_V", res["coil_supply_high.v"], "V", "high-speed clutch coil voltage")
+    res.add_signal("output_speed_rpm", -res["load.w"] * RPM, "rpm",
+                   "output (dynamometer) speed, positive in the driving direction")
+    res.add_signal("output_torque_lbin", res["shaft_c2L.tau"] * LBIN, "lb.in",
+                   "output shaft (torque meter) torque, positive driving the dynamometer")
+    res.add_signal("motor_current_A", res["motor1.inductor.i"], "A", "armature current per motor")
+    res.add_signal("motor_speed_rpm", res["motor1.rotor.w"] * RPM, "rpm", "motor speed")
+    res.add_signal("mode", paper_mode(res["clutch_low.mode"], res["clutch_high.mode"]), "1",
+                   "paper mode: 1 both slipping, 2 low locked, 3 high locked, 4 both locked")
+    return res
+
+
+COLUMNS = ["v_clutch_low_V", "v_clutch_high_V", "output_speed_rpm", "output_torque_lbin",
+           "motor_current_A", "motor_speed_rpm", "mode"]
+EXTRA = ["clutch_low.mode", "clutch_high.mode", "clutch_low.w_rel",
+         "clutch_high.w_rel", "clutch_low.tau", "clutch_high.tau", "clutch_low.fn",
+         "clutch_high.fn", "coil_low.i", "coil_high.i", "dyno.tau", "load.w", "bull.w"]
+
+
+def columns(res):
+    out = OrderedDict((c, res[c]) for c in COLUMNS)
+    out["motor_voltage_V"] = res["pid1.y"]
+    for c in EXTRA:
+        out[c] = res[c]
+    return out
+
+
+def figure(res, path, title=None):
+    """Figure laid out like the paper's Figs. 9/10: clutch voltages, output speed and torque,
+    motor current and speed against time."""
+    import matplotlib
+    matplotlib.use("Agg")
+    import matplotlib.pyplot as plt
+    panels = [("v_clutch_low_V", "(a) low-speed clutch voltage [V]"),
+              ("v_clutch_high_V", "(b) high-speed clutch voltage [V]"),
+              ("output_speed_rpm", "(c) output speed [rpm]"),
+              ("output_torque_lbin", "(d) output torque [lb-in]"),
+              ("motor_current_A", "(e) motor current [A]"),
+              ("motor_speed_rpm", "(f) motor speed [rpm]")]
+    fig, axes = plt.subplots(3, 2, figsize=(10, 8), sharex=True)
+    for ax, (sig, label) in zip(axes.ravel(), panels):
+        ax.plot(res.time, res[sig], lw=1.0)
+        ax.set_ylabel(label, fontsize=8)
+        ax.grid(True, alpha=0.3)
+        for e in res.events:
+            ax.axvline(e.time, color="0.85", lw=0.5, zorder=0)
+    for ax in axes[-1]:
+        ax.set_xlabel("time [s]")
+    if title:
+        fig.suptitle(title, fontsize=10)
+    fig.tight_layout()
+    fig.savefig(path, dpi=120)
+    plt.close(fig)
+    return path
