@@ -137,6 +137,15 @@ class Simulator:
             return ca.integrator(f"mode_{len(self._integrators)}_{grid}", "idas", d, 0.0,
                                  list(np.linspace(0.0, 1.0, grid + 1)[1:]), opts)
 
+    def batch_fn(self, dae, key):
+        """``dae.fn(key)`` mapped over ``_BATCH`` columns (for evaluating recorded samples)."""
+        k = (dae.combo, key, "batch")
+        f = self._outmaps.get(k)
+        if f is None:
+            f = dae.fn(key).map(_BATCH)
+            self._outmaps[k] = f
+        return f
+
     def mapped(self, dae, key):
         """``dae.fn(key)`` mapped over the output grid."""
         k = (dae.combo, key)
@@ -158,9 +167,8 @@ class _Run:
         self.pv, self.given = self.flat.parameter_values(params)
         self.initial_mode = initial_mode or {}
         self.initial_state = initial_state or {}
-        self.times, self.rows, self.mode_rows = [], [], []
+        self.blocks = []  # (combo, T, X, Z, c, ts): raw solution; outputs are evaluated at the end
         self.events = []
-        self.energy_rows = []
         self.n_events = 0
         self.recent = deque()
         self.switch_count = Counter()
@@ -351,7 +359,7 @@ class _Run:
         raise SimulationError(
             f"no consistent mode at t = {t:.9g} s after trying {tried} combinations starting from "
             f"{self.m.describe(start)}; " + "; ".join(parts), time=t, mode=self.m.describe(start),
-            state=self.state_dict(V), result=self.results(complete=False, message="no consistent mode"))
+            state=self.state_dict(self.last_values()), result=self.results(complete=False, message="no consistent mode"))
 
     def initial(self, t, ts):
         V, fixed = self.start_values()
@@ -427,32 +435,60 @@ class _Run:
         return {n: float(v) for n, v in zip(self.m.var_names, V)}
 
     # ---- recording --------------------------------------------------------------------------
-    def record(self, t, V, combo, E=None):
-        self.times.append(np.atleast_1d(t))
-        self.rows.append(np.atleast_2d(V))
-        n = self.rows[-1].shape[0]
-        self.mode_rows.append(np.tile(np.array(combo, dtype=int), (n, 1)) if combo else np.zeros((n, 0), int))
-        if self.sim.energy:
-            self.energy_rows.append(np.atleast_2d(E))
+    def record(self, combo, T, X, Z, c, ts):
+        """Keep solution samples: times ``T``, states (and energy integrals) ``X`` as columns."""
+        T = np.atleast_1d(np.asarray(T, dtype=float))
+        X = np.asarray(X, dtype=float).reshape(-1, len(T))
+        Z = np.asarray(Z, dtype=float).reshape(-1, len(T))
+        self.blocks.append((tuple(combo), T, X, Z, np.asarray(c, dtype=float), float(ts)))
+
+    def last_values(self):
+        """All variable values at the last recorded sample."""
+        if not self.blocks:
+            return np.zeros(len(self.m.var_names))
+        combo, T, X, Z, c, ts = self.blocks[-1]
+        dae = self.m.dae(combo)
+        return np.array(dae.fn("outputs")(X[:dae.nx, -1], Z[:, -1], c, T[-1], ts)).ravel()
 
     def results(self, complete=True, message=""):
         flat = self.flat
-        if self.times:
-            T = np.concatenate(self.times)
-            Vals = np.vstack(self.rows)
-            M = np.vstack(self.mode_rows)
-        else:
-            T = np.zeros(0)
-            Vals = np.zeros((0, len(flat.variables)))
-            M = np.zeros((0, len(self.m.elements)), int)
+        nv = len(flat.variables)
+        N = sum(len(b[1]) for b in self.blocks)
+        T = np.zeros(N)
+        Vals = np.zeros((N, nv))
+        M = np.zeros((N, len(self.m.elements)), dtype=int)
+        E = np.zeros((N, 3)) if self.sim.energy else None
+        groups = {}
+        k = 0
+        for combo, Tb, Xb, Zb, cb, tsb in self.blocks:
+            n = len(Tb)
+            T[k:k + n] = Tb
+            if combo:
+                M[k:k + n] = combo
+            groups.setdefault(combo, []).append((k, Tb, Xb, Zb, cb, tsb))
+            k += n
+        B = _BATCH
+        for combo, items in groups.items():
+            dae = self.m.dae(combo)
+            idx = np.concatenate([np.arange(k0, k0 + len(Tb)) for k0, Tb, *_ in items])
+            Xs = np.hstack([Xb[:dae.nx] for _, _, Xb, *_ in items])
+            Zs = np.hstack([Zb for _, _, _, Zb, _, _ in items])
+            Ts = np.concatenate([Tb for _, Tb, *_ in items])
+            Cs = np.hstack([np.repeat(cb[:, None], len(Tb), axis=1) for _, Tb, _, _, cb, _ in items])
+            TSs = np.concatenate([np.full(len(Tb), tsb) for _, Tb, _, _, _, tsb in items])
+            out = _batched(self.sim.batch_fn(dae, "outputs"), B, Xs, Zs, Cs, Ts, TSs)
+            Vals[idx] = out[0].T
+            if E is not None:
+                e = _batched(self.sim.batch_fn(dae, "energy"), B, Xs, Zs, Cs, Ts, TSs)[0]
+                E[idx, 0] = e[0]
+                E[idx, 1:] = np.hstack([Xb[dae.nx:dae.nx + 2] for _, _, Xb, *_ in items]).T
         names = list(self.m.var_names)
         units = {v.full_name: v.spec.unit for v in flat.variables}
         desc = {v.full_name: v.spec.description for v in flat.variables}
         res = Results(T, Vals, names, units, M, [el.name for el in self.m.elements], self.events,
                       desc, parameters={n: float(v) for (n, _, _, _), v in zip(flat.free, self.pv)},
                       stats=dict(self.sim.stats), complete=complete, message=message)
-        if self.sim.energy and self.energy_rows:
-            E = np.vstack(self.energy_rows)
+        if E is not None:
             res.add_signal("energy.stored", E[:, 0], "J", "stored energy (kinetic, potential, magnetic)")
             res.add_signal("energy.supplied", E[:, 1], "J", "energy supplied by sources since start")
             res.add_signal("energy.dissipated", E[:, 2], "J", "energy dissipated since start")
@@ -471,16 +507,17 @@ class _Run:
         self.current = combo
         dae = m.dae(combo)
         E_int = np.zeros(2)
-        V = self.values(dae, x, c, t, ts)
-        self.record(t, V, combo, self._energy_row(dae, x, z, c, t, ts, E_int))
         ne = sim.n_energy()
+        self.record(combo, t, np.concatenate([x, E_int[:ne]]), z, c, ts)
         chunk_max = sim.grid * self.dt
         chunk = chunk_max
         h_limit, failures = math.inf, 0
         t_last_event = None
         while t < self.t1 - 1e-15 * max(1.0, abs(self.t1)):
             seg_end = pieces[piece + 1]
-            H = min(seg_end - t, chunk, h_limit)
+            # aim a little past the extrapolated next event: the chunk after it is wasted work
+            t_pred = self.predicted_event(dae, t, x, z, c, ts)
+            H = min(seg_end - t, chunk, h_limit, max(2.0 * t_pred, 1e-6 * chunk_max))
             if seg_end - (t + H) < 1e-12 * max(1.0, abs(seg_end)):
                 H = seg_end - t
             X0 = np.concatenate([x, E_int[:ne], [0.0]])
@@ -494,7 +531,7 @@ class _Run:
                         f"integration failed in mode {m.describe(combo)} at t = {t:.9g} s (the "
                         f"last good state; no progress beyond t + {H:.3g} s): "
                         f"{_sundials_message(exc)}{getattr(exc, 'sundials', '')}", time=t,
-                        mode=m.describe(combo), state=self.state_dict(V),
+                        mode=m.describe(combo), state=self.state_dict(self.last_values()),
                         result=self.results(False, "integration failed")) from None
                 h_limit = 0.5 * H
                 continue
@@ -504,7 +541,7 @@ class _Run:
             T = t + H * taus
             k, g_prev = self.first_crossing(dae, t, x, z, c, ts, Xf, Zf, T)
             if k is None:
-                V = self.record_columns(dae, combo, Xf, Zf, c, T, ts, sim.grid)
+                self.record(combo, T, Xf[:dae.nx + ne], Zf, c, ts)
                 x = Xf[:dae.nx, -1]
                 z = Zf[:, -1] if dae.nz else z
                 E_int = Xf[dae.nx:dae.nx + ne, -1] if ne else E_int
@@ -512,29 +549,37 @@ class _Run:
                 chunk = min(chunk_max, 4.0 * chunk)
                 if seg_end < self.t1 and abs(t - seg_end) <= 1e-12 * max(1.0, abs(seg_end)):
                     t = seg_end
-                    V = self.values(dae, x, c, t, ts, None, z)
                     piece += 1
                     ts = 0.5 * (pieces[piece] + pieces[piece + 1])
-                    combo, x, z, c, h, V = self.switch(t, ts, dae, combo, x, z, c, h, V, E_int,
-                                                       phase="breakpoint")
+                    combo, x, z, c, h = self.switch(t, ts, dae, combo, x, z, c, h, E_int,
+                                                    phase="breakpoint")
                     dae = m.dae(combo)
                 continue
             # an invariant fails inside sample interval k: keep the samples before, locate it
-            self.record_columns(dae, combo, Xf, Zf, c, T, ts, k)
+            if k:
+                self.record(combo, T[:k], Xf[:dae.nx + ne, :k], Zf[:, :k], c, ts)
             if k == 0:
                 ta, Xa, za = t, X0, z
             else:
                 ta, Xa, za = T[k - 1], Xf[:, k - 1], (Zf[:, k - 1] if dae.nz else z)
-            t_e, Xe, z_e = self.locate(dae, ta, Xa, za, T[k], c, ts)
+            found = self.locate(dae, ta, Xa, za, T[k], c, ts)
+            if found is None:
+                # a suspected dip that is not there: continue from the sample after it
+                self.record(combo, T[k], Xf[:dae.nx + ne, k], Zf[:, k], c, ts)
+                x = Xf[:dae.nx, k]
+                z = Zf[:, k] if dae.nz else z
+                E_int = Xf[dae.nx:dae.nx + ne, k] if ne else E_int
+                t = T[k]
+                continue
+            t_e, Xe, z_e = found
             x_e = Xe[:dae.nx]
             E_int = Xe[dae.nx:dae.nx + ne] if ne else E_int
-            V_e = self.values(dae, x_e, c, t_e, ts, None, z_e)
-            self.record(t_e, V_e, combo, self._energy_row(dae, x_e, z_e, c, t_e, ts, E_int))
+            self.record(combo, t_e, Xe[:dae.nx + ne], z_e, c, ts)
             if t_last_event is not None:
                 chunk = min(chunk_max, max(8.0 * (t_e - t_last_event), 1e-9 * max(1.0, t_e)))
             t_last_event = t = t_e
-            combo, x, z, c, h, V = self.switch(t, ts, dae, combo, x_e, z_e, c, h, V_e, E_int,
-                                               phase="event")
+            combo, x, z, c, h = self.switch(t, ts, dae, combo, x_e, z_e, c, h, E_int,
+                                            phase="event")
             dae = m.dae(combo)
         return self.results()
 
@@ -586,42 +631,72 @@ class _Run:
             return None, None
         return int(np.argmax(bad)), G
 
-    def locate(self, dae, ta, Xa, za, tb, c, ts, max_iter=30):
+    def locate(self, dae, ta, Xa, za, tb, c, ts, max_iter=60):
         """Time and state where the first invariant reaches zero in ``[ta, tb]``.
 
-        The state at ``ta`` is known; the root of the cubic Hermite interpolant of the shifted
-        invariants is the next estimate; each estimate is checked by integrating from ``ta``.
-        The bracket shrinks from whichever side the sign says."""
-        tol = (self.tol * dae.inv_nominal)
-        ha, hda = self.inv_values(dae, Xa.reshape(-1, 1), za.reshape(-1, 1), c, np.array([ta]), ts)
-        ha, hda = ha[:, 0], hda[:, 0]
+        Illinois (modified regula falsi) on the invariant that crosses first; every estimate is
+        checked by integrating from the latest point known to be before the event, so all
+        evaluations lie on one numerical trajectory. Converged when that invariant is within
+        its tolerance of zero, or when the bracket is so short that it changes by less."""
+        tol = self.tol * dae.inv_nominal
+        ha, hda = self._inv_at(dae, ta, Xa, za, c, ts)
         Xb, zb = self._step(dae, ta, tb - ta, Xa, za, c, ts)
-        hb, hdb = self.inv_values(dae, Xb.reshape(-1, 1), zb.reshape(-1, 1), c, np.array([tb]), ts)
-        hb, hdb = hb[:, 0], hdb[:, 0]
-        t0, X0, z0 = ta, Xa, za  # integration always restarts from the known sample
-        best = None
+        hb, hdb = self._inv_at(dae, tb, Xb, zb, c, ts)
+        if not np.any(hb < 0):
+            # a dip between two samples: look at the minimum of the Hermite interpolant
+            tm = ta + (tb - ta) * _hermite_argmin(ha, hda * (tb - ta), hb, hdb * (tb - ta))
+            Xm, zm = self._step(dae, ta, tm - ta, Xa, za, c, ts)
+            hm, hdm = self._inv_at(dae, tm, Xm, zm, c, ts)
+            if not np.any(hm < 0):
+                return None  # no crossing after all
+            tb, Xb, zb, hb, hdb = tm, Xm, zm, hm, hdm
+        best = (tb, Xb, zb)
+        i, fa, fb, side = None, 0.0, 0.0, 0
         for it in range(max_iter):
-            L = tb - ta
-            tstar = ta + L * _earliest_root(ha, hda * L, hb, hdb * L, it)
-            Xs, zs = self._step(dae, t0, tstar - t0, X0, z0, c, ts)
-            hs, hds = self.inv_values(dae, Xs.reshape(-1, 1), zs.reshape(-1, 1), c, np.array([tstar]), ts)
-            hs, hds = hs[:, 0], hds[:, 0]
+            crossing = np.nonzero(hb < 0)[0]
+            ts_ = ta + (tb - ta) * ha[crossing] / (ha[crossing] - hb[crossing])
+            j = int(crossing[np.argmin(ts_)])
+            if j != i:  # (re)start the iteration on the invariant that crosses first
+                i, fa, fb, side = j, ha[j], hb[j], 0
+            tstar = (ta * fb - tb * fa) / (fb - fa)
+            if not (ta < tstar < tb):
+                tstar = 0.5 * (ta + tb)
+            Xs, zs = self._step(dae, ta, tstar - ta, Xa, za, c, ts)
+            hs, hds = self._inv_at(dae, tstar, Xs, zs, c, ts)
             if np.any(hs < -tol):
-                tb, hb, hdb = tstar, hs, hds  # crossed before tstar
-                best = (tstar, Xs, zs)
-            elif np.any(hs <= 0.5 * tol):
-                return tstar, Xs, zs  # on the boundary (within tolerance)
+                tb, hb, hdb, best = tstar, hs, hds, (tstar, Xs, zs)
+                fb = hs[i]
+                if side == -1:
+                    fa *= 0.5
+                side = -1
+            elif np.any((hs <= 0.5 * tol) & (hb < 0)):
+                return tstar, Xs, zs  # a crossing invariant is on the boundary (within tolerance)
             else:
-                ta, ha, hda = tstar, hs, hds
-                t0, X0, z0 = tstar, Xs, zs
-            if tb - ta <= 1e-15 * max(1.0, abs(tb)):
-                break
-        if best is not None and tb - ta <= 1e-9 * max(1.0, abs(tb)):
-            return best
+                ta, Xa, za, ha = tstar, Xs, zs, hs
+                fa = hs[i]
+                if side == 1:
+                    fb *= 0.5
+                side = 1
+            if (tb - ta) * abs(hdb[i]) <= tol[i] or tb - ta <= 1e-15 * max(1.0, abs(tb)):
+                return best  # the bracket is below the resolution of the invariant
         raise SimulationError(
             f"could not locate an event in mode {self.m.describe(dae.combo)} between t = {ta:.12g} "
             f"and {tb:.12g} s", time=ta, mode=self.m.describe(dae.combo),
             result=self.results(False, "event location failed"))
+
+    def _inv_at(self, dae, t, X, z, c, ts):
+        h, hd = self.inv_values(dae, np.asarray(X).reshape(-1, 1), np.asarray(z).reshape(-1, 1), c,
+                                np.array([t]), ts)
+        return h[:, 0], hd[:, 0]
+
+    def predicted_event(self, dae, t, x, z, c, ts):
+        """Linear extrapolation of the invariants to their next zero (inf if none approaches)."""
+        if not dae.inv.numel():
+            return math.inf
+        h, hd = self._inv_at(dae, t, x, z, c, ts)
+        with np.errstate(divide="ignore", invalid="ignore"):
+            dt = np.where(hd < 0, -h / hd, np.inf)
+        return float(np.min(dt)) if len(dt) else math.inf
 
     def _step(self, dae, t, H, X0, z, c, ts):
         if H <= 0:
@@ -629,39 +704,24 @@ class _Run:
         Xf, Zf = self.integrate(dae, t, H, X0, z, c, ts, grid=1)
         return Xf[:, -1], (Zf[:, -1] if dae.nz else np.zeros(0))
 
-    def record_columns(self, dae, combo, Xf, Zf, c, T, ts, n):
-        """Record the first ``n`` grid samples of a chunk."""
-        if n <= 0:
-            return None
-        sim = self.sim
-        Vs = np.array(sim.mapped(dae, "outputs")(Xf[:dae.nx, :], Zf, c, T, ts))
-        E = None
-        if sim.energy:
-            e = np.array(sim.mapped(dae, "energy")(Xf[:dae.nx, :], Zf, c, T, ts))
-            E = np.vstack([e[0], Xf[dae.nx:dae.nx + 2, :]])[:, :n].T
-        self.record(T[:n], Vs[:, :n].T, combo, E)
-        return Vs[:, n - 1]
-
-    def switch(self, t, ts, dae, combo, x, z, c, h, V, E_int, phase, trigger=None):
+    def switch(self, t, ts, dae, combo, x, z, c, h, E_int, phase):
         """Re-resolve the mode at a breakpoint or an event; record the post-switch sample."""
         m = self.m
+        ne = self.sim.n_energy()
         # values at the switching instant with the (possibly new) segment time
         Vnow = np.array(dae.fn("outputs")(x, z, c, t, ts)).ravel()
         bad, _, _, _ = self.evaluate(combo, t, ts, Vnow, h, x_given=x)
         if not bad and phase == "breakpoint":
-            if not np.array_equal(Vnow, V):
-                self.record(t, Vnow, combo, self._energy_row(dae, x, z, c, t, ts, E_int))
-            return combo, x, z, c, h, Vnow
+            self.record(combo, t, np.concatenate([x, E_int[:ne]]), z, c, ts)  # inputs may jump
+            return combo, x, z, c, h
         new, x2, z2, c2, h2 = self.resolve(t, ts, Vnow, combo, h, phase)
-        dae2 = m.dae(new)
-        V2 = np.array(dae2.fn("outputs")(x2, z2, c2, t, ts)).ravel()
-        self.record(t, V2, new, self._energy_row(dae2, x2, z2, c2, t, ts, E_int))
+        self.record(new, t, np.concatenate([x2, E_int[:ne]]), z2, c2, ts)
         self.current = new
         for k, (a, b) in enumerate(zip(combo, new)):
             if a != b:
-                self.events.append(Event(t, m.elements[k].name, int(a), int(b)))
+                self.events.append(Event(float(t), m.elements[k].name, int(a), int(b)))
                 self.check_budget(t, k)
-        return new, x2, z2, c2, h2, V2
+        return new, x2, z2, c2, h2
 
     def check_budget(self, t, k):
         """Count a mode switch of element ``k``; stop chatter and Zeno behaviour with a clear error."""
@@ -688,11 +748,6 @@ class _Run:
                 f"friction and normal-force parameters of {top_name}.", time=t,
                 mode=self.m.describe(self.current), result=self.results(False, "event budget exhausted"))
 
-    def _energy_row(self, dae, x, z, c, t, ts, E_int):
-        if not self.sim.energy:
-            return None
-        e = np.array(dae.fn("energy")(x, z, c, t, ts)).ravel()
-        return np.array([e[0], E_int[0], E_int[1]])
 
 
 class _Captured:
@@ -735,6 +790,30 @@ def quiet_stderr():
             cap.data = _SINK.read()
 
 
+_BATCH = 256
+
+
+def _batched(f, B, *cols):
+    """Evaluate a function mapped over B columns on arrays with any number of columns."""
+    n = cols[0].shape[-1] if np.ndim(cols[0]) > 1 else len(cols[0])
+    outs = None
+    for k0 in range(0, n, B):
+        k1 = min(n, k0 + B)
+        args = []
+        for a in cols:
+            a = np.atleast_2d(a) if np.ndim(a) > 1 else np.asarray(a)[None, :]
+            blk = a[:, k0:k1]
+            if k1 - k0 < B:
+                blk = np.hstack([blk, np.repeat(blk[:, -1:], B - (k1 - k0), axis=1)])
+            args.append(blk)
+        res = f(*args)
+        res = [np.array(r)[:, :k1 - k0] for r in (res if isinstance(res, (list, tuple)) else [res])]
+        outs = res if outs is None else [np.hstack([o, r]) for o, r in zip(outs, res)]
+    if outs is None:
+        return [np.zeros((f.size1_out(i), 0)) for i in range(f.n_out())]
+    return outs
+
+
 def _hermite_dips(G, Gd, dt):
     """For each invariant and sample interval: does the cubic Hermite interpolant of ``g`` (values
     ``G``, derivatives ``Gd`` at the samples, spacing ``dt``) dip below zero although both ends
@@ -758,22 +837,19 @@ def _hermite_dips(G, Gd, dt):
     return out & (g0 > 0) & (g1 > 0)
 
 
-def _earliest_root(h0, d0, h1, d1, it):
-    """Earliest s in (0, 1) where any cubic Hermite interpolant (ends h0, h1, slopes d0, d1 over
-    the unit interval) reaches zero; bisection when none is found or on every fourth try."""
-    if it % 4 == 3:
-        return 0.5
-    best = 1.0
+def _hermite_argmin(h0, d0, h1, d1):
+    """Position in (0, 1) of the lowest interior minimum of the cubic Hermite interpolants."""
+    best_s, best_p = 0.5, np.inf
     for i in range(len(h0)):
         a = 3 * (h1[i] - h0[i]) - 2 * d0[i] - d1[i]
         b = 2 * (h0[i] - h1[i]) + d0[i] + d1[i]
-        roots = np.roots([b, a, d0[i], h0[i]]) if abs(b) > 0 else np.roots([a, d0[i], h0[i]])
-        for r in roots:
-            if abs(r.imag) < 1e-12 and 0.0 < r.real < best:
-                best = r.real
-    if best >= 1.0:
-        return 0.5
-    return min(max(best, 1e-6), 1 - 1e-6)
+        for r in np.roots([3 * b, 2 * a, d0[i]]) if abs(b) > 0 else np.roots([2 * a, d0[i]]):
+            if abs(r.imag) < 1e-12 and 0 < r.real < 1:
+                sr = r.real
+                p = h0[i] + d0[i] * sr + a * sr ** 2 + b * sr ** 3
+                if p < best_p:
+                    best_s, best_p = sr, p
+    return best_s
 
 
 def _sundials_message(exc):
