@@ -108,16 +108,17 @@ class ModeDAE:
     def _build(self, key):
         a = self.args()
         names = ["x", "z", "c", "t", "ts"]
+        d = ca.densify
         if key == "ode":
-            return ca.Function("ode", a, [self.xdot, self.alg], names, ["xdot", "alg"])
+            return ca.Function("ode", a, [d(self.xdot), d(self.alg)], names, ["xdot", "alg"])
         if key == "outputs":
-            return ca.Function("outputs", a, [self.V], names, ["V"])
+            return ca.Function("outputs", a, [d(self.V)], names, ["V"])
         if key == "inv":
             g = self.inv
             gdot = self.time_derivative(g)
-            return ca.Function("inv", a, [g, gdot], names, ["g", "gdot"])
+            return ca.Function("inv", a, [d(g), d(gdot)], names, ["g", "gdot"])
         if key == "energy":
-            return ca.Function("energy", a, [self.energy], names, ["e"])
+            return ca.Function("energy", a, [d(self.energy)], names, ["e"])
         if key == "zsolve":
             return self._zsolver()
         raise KeyError(key)

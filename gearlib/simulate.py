@@ -31,6 +31,7 @@ import casadi as ca
 import numpy as np
 
 from .errors import EventBudgetError, ModelError, SimulationError, StructureError
+from .fastcall import FastFunction
 from .flatten import FlatSystem
 from .modes import ModeManager
 from .results import Event, Results
@@ -137,21 +138,22 @@ class Simulator:
             return ca.integrator(f"mode_{len(self._integrators)}_{grid}", "idas", d, 0.0,
                                  list(np.linspace(0.0, 1.0, grid + 1)[1:]), opts)
 
-    def batch_fn(self, dae, key):
-        """``dae.fn(key)`` mapped over ``_BATCH`` columns (for evaluating recorded samples)."""
-        k = (dae.combo, key, "batch")
+    def fast(self, dae, key, columns=1):
+        """:class:`FastFunction` of ``dae.fn(key)``, mapped over ``columns`` samples if > 1."""
+        k = (dae.combo, key, columns)
         f = self._outmaps.get(k)
         if f is None:
-            f = dae.fn(key).map(_BATCH)
+            fn = dae.fn(key)
+            f = FastFunction(fn.map(columns) if columns > 1 else fn)
             self._outmaps[k] = f
         return f
 
-    def mapped(self, dae, key):
-        """``dae.fn(key)`` mapped over the output grid."""
-        k = (dae.combo, key)
+    def fast_integrator(self, dae, grid=None):
+        grid = self.grid if grid is None else grid
+        k = (dae.combo, "integrator", grid)
         f = self._outmaps.get(k)
         if f is None:
-            f = dae.fn(key).map(self.grid)
+            f = FastFunction(self.integrator(dae, grid))
             self._outmaps[k] = f
         return f
 
@@ -476,11 +478,11 @@ class _Run:
             Ts = np.concatenate([Tb for _, Tb, *_ in items])
             Cs = np.hstack([np.repeat(cb[:, None], len(Tb), axis=1) for _, Tb, _, _, cb, _ in items])
             TSs = np.concatenate([np.full(len(Tb), tsb) for _, Tb, _, _, _, tsb in items])
-            out = _batched(self.sim.batch_fn(dae, "outputs"), B, Xs, Zs, Cs, Ts, TSs)
-            Vals[idx] = out[0].T
+            out = _batched(self.sim.fast(dae, "outputs", B), B, Xs, Zs, Cs, Ts, TSs)
+            Vals[idx] = out[0]
             if E is not None:
-                e = _batched(self.sim.batch_fn(dae, "energy"), B, Xs, Zs, Cs, Ts, TSs)[0]
-                E[idx, 0] = e[0]
+                e = _batched(self.sim.fast(dae, "energy", B), B, Xs, Zs, Cs, Ts, TSs)[0]
+                E[idx, 0] = e[:, 0]
                 E[idx, 1:] = np.hstack([Xb[dae.nx:dae.nx + 2] for _, _, Xb, *_ in items]).T
         names = list(self.m.var_names)
         units = {v.full_name: v.spec.unit for v in flat.variables}
@@ -587,17 +589,17 @@ class _Run:
     def integrate(self, dae, t, H, X0, z, c, ts, grid=None):
         """Integrate ``dae`` from ``t`` over ``H``; returns the states (and z) on the grid."""
         sim = self.sim
-        F = sim.integrator(dae, grid)
+        F = sim.fast_integrator(dae, grid)
         P = np.concatenate([c, [t, H, ts]])
         try:
             with quiet_stderr() as captured:
-                out = F(x0=X0, z0=z if dae.nz else ca.DM(0, 1), p=P)
+                out = F(X0, z if dae.nz else None, P)
         except RuntimeError as exc:
             exc.sundials = captured.text()
             raise
         sim.stats["integrator_calls"] += 1
-        Xf = np.array(out["xf"])
-        Zf = np.array(out["zf"]) if dae.nz else np.zeros((0, Xf.shape[1]))
+        Xf = out[0].copy()
+        Zf = out[1].copy() if dae.nz else np.zeros((0, Xf.shape[1]))
         if not np.all(np.isfinite(Xf)):
             err = RuntimeError("non-finite state")
             err.sundials = ""
@@ -608,12 +610,9 @@ class _Run:
         """Invariants shifted by their tolerance (``h = g + 2 tol``, positive inside) and their
         time derivatives at the columns of ``X``."""
         n = X.shape[1]
-        if n == self.sim.grid:
-            g, gd = self.sim.mapped(dae, "inv")(X[:dae.nx, :], Z, c, T, ts)
-        else:
-            g, gd = dae.fn("inv").map(n)(X[:dae.nx, :], Z, c, T, ts)
+        g, gd = self.sim.fast(dae, "inv", n)(X[:dae.nx, :], Z, c, T, ts)
         shift = (2.0 * self.tol * dae.inv_nominal)[:, None]
-        return np.array(g) + shift, np.array(gd)
+        return g + shift, gd.copy()
 
     def first_crossing(self, dae, t, x, z, c, ts, Xf, Zf, T):
         """Index of the first sample interval in which an invariant fails (``None`` if none)."""
@@ -794,23 +793,21 @@ _BATCH = 256
 
 
 def _batched(f, B, *cols):
-    """Evaluate a function mapped over B columns on arrays with any number of columns."""
-    n = cols[0].shape[-1] if np.ndim(cols[0]) > 1 else len(cols[0])
-    outs = None
+    """Evaluate a FastFunction mapped over ``B`` columns on arrays with any number of columns;
+    returns sample-major arrays (samples x outputs)."""
+    cols = [np.atleast_2d(a) if np.ndim(a) > 1 else np.asarray(a, dtype=float)[None, :] for a in cols]
+    n = cols[0].shape[1]
+    outs = [np.empty((n, r)) for r, _ in f.shapes_out]
     for k0 in range(0, n, B):
         k1 = min(n, k0 + B)
         args = []
         for a in cols:
-            a = np.atleast_2d(a) if np.ndim(a) > 1 else np.asarray(a)[None, :]
             blk = a[:, k0:k1]
-            if k1 - k0 < B:
+            if k1 - k0 < B:  # pad the last batch with copies of its last column
                 blk = np.hstack([blk, np.repeat(blk[:, -1:], B - (k1 - k0), axis=1)])
             args.append(blk)
-        res = f(*args)
-        res = [np.array(r)[:, :k1 - k0] for r in (res if isinstance(res, (list, tuple)) else [res])]
-        outs = res if outs is None else [np.hstack([o, r]) for o, r in zip(outs, res)]
-    if outs is None:
-        return [np.zeros((f.size1_out(i), 0)) for i in range(f.n_out())]
+        for o, r in zip(outs, f.raw(*args)):
+            o[k0:k1] = r[:k1 - k0]
     return outs
 
 
