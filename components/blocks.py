@@ -20,7 +20,7 @@ from gearlib.errors import ParameterError
 
 __all__ = [
     "SignalSource", "Constant", "Step", "Ramp", "Sine", "TimeTable",
-    "Feedback", "Add", "Gain", "Integrator", "Derivative", "Limiter", "PID",
+    "Feedback", "Add", "Product", "Gain", "Integrator", "Derivative", "Limiter", "PID",
 ]
 
 
@@ -172,6 +172,17 @@ class Add(Component):
 
     def equations(self):
         return [self.y == self.k1 * self.u1 + self.k2 * self.u2]
+
+
+class Product(Component):
+    """``y = u1 u2``."""
+
+    u1 = RealInput("1", "first input")
+    u2 = RealInput("1", "second input")
+    y = RealOutput("1", "product")
+
+    def equations(self):
+        return [self.y == self.u1 * self.u2]
 
 
 class Gain(Component):

@@ -12,7 +12,7 @@ from __future__ import annotations
 import math
 
 from gearlib import Model
-from gearlib.components.blocks import Constant, Sine, Step
+from gearlib.components.blocks import Constant, Product, Sine, Step
 from gearlib.components.friction import Brake, Clutch
 from gearlib.components.rotational import Fixed, Inertia, SpringDamper, Torque
 from gearlib.registry import Scenario, SystemSpec, register
@@ -52,6 +52,55 @@ CC_COLUMNS = (["J1.phi", "J1.w", "J2.w", "J3.w", "J4.w"]
 def _cc_run(sim, params):
     return sim.run(1.5, params=params)
 
+
+def friction(start_time=0.5):
+    """Modelica.Mechanics.Rotational.Examples.Friction: a drive torque 200 sin(100 t), switched
+    off at ``start_time``, on inertia3 (J = 1, w0 = 100 rad/s) -> clutch (always engaged,
+    fn_max = 160 N) -> inertia2 (J = 0.05, w0 = 90 rad/s) -> spring-damper (c = 160 N.m/rad,
+    d = 1 N.m.s/rad) -> inertia1 (J = 1, w0 = 90 rad/s), which a brake (fn_max = 1600 N, engaged
+    at ``start_time``) holds against the housing. Both friction elements: mu = 0.5, peak = 1,
+    cgeo = 1 m."""
+    m = Model("Friction")
+    m.sine = Sine(amplitude=200.0, f=50.0 / math.pi)
+    m.step2 = Step(height=-1.0, offset=1.0, start_time=start_time)
+    m.product = Product()
+    m.torque = Torque(use_support=True)
+    m.inertia3 = Inertia(J=1.0, phi0=0.0, w0=100.0)
+    m.clutch = Clutch(mu_k=0.5, cgeo=1.0, fn_max=160.0, peak=1.0)
+    m.inertia2 = Inertia(J=0.05, phi0=0.0, w0=90.0)
+    m.springDamper = SpringDamper(c=160.0, d=1.0)
+    m.inertia1 = Inertia(J=1.0, phi0=0.0, w0=90.0)
+    m.brake = Brake(mu_k=0.5, cgeo=1.0, fn_max=1600.0, peak=1.0, use_support=True)
+    m.const = Constant(k=1.0)
+    m.step = Step(start_time=start_time)
+    m.fixed = Fixed()
+    m.connect(m.sine.y, m.product.u1)
+    m.connect(m.step2.y, m.product.u2)
+    m.connect(m.product.y, m.torque.tau)
+    m.connect(m.torque.support, m.fixed.flange)
+    m.connect(m.torque.flange, m.inertia3.flange_a)
+    chain = [m.inertia3, m.clutch, m.inertia2, m.springDamper, m.inertia1, m.brake]
+    for a, b in zip(chain, chain[1:]):
+        m.connect(a.flange_b, b.flange_a)
+    m.connect(m.brake.support, m.fixed.flange)
+    m.connect(m.const.y, m.clutch.f_normalized)
+    m.connect(m.step.y, m.brake.f_normalized)
+    return m
+
+
+FRICTION_COLUMNS = ["inertia1.w", "inertia2.w", "inertia3.w", "clutch.mode", "brake.mode",
+                    "clutch.tau", "brake.tau", "springDamper.tau"]
+
+register(SystemSpec(
+    name="friction",
+    description="MSL Rotational.Examples.Friction: drive with a clutch and a brake",
+    build=friction,
+    scenarios={"default": Scenario("friction", "MSL experiment, 0 to 3 s",
+                                   lambda sim, params, **_: sim.run(3.0, params=params),
+                                   lambda res: {c: res[c] for c in FRICTION_COLUMNS})},
+    default_scenario="default",
+    simulator_options={"dt": 1e-3, "rtol": 1e-9, "atol": 1e-11},
+))
 
 register(SystemSpec(
     name="coupled_clutches",

@@ -244,3 +244,53 @@ def test_parallel_stuck_clutches_are_statically_indeterminate():
     with pytest.raises(SimulationError, match=r"no consistent mode at t = 0.25\d* s.*cA=stuck, cB=stuck.*over-determined.*rigid loop") as info:
         gearlib.simulate(m, 1.0)
     assert info.value.result.t_end == pytest.approx(0.25, abs=1e-8)  # results up to the lock kept
+
+
+# ---- MSL Rotational.Examples.Friction ----------------------------------------------------------
+@pytest.fixture(scope="module")
+def friction_result():
+    from gearlib.systems.msl import friction
+    sim = gearlib.Simulator(friction(), rtol=1e-10, atol=1e-12, energy=True)
+    return sim.run(3.0)
+
+
+def test_msl_friction_brake_holds_and_clutch_slides_at_the_kinetic_torque(friction_result):
+    res = friction_result
+    brake_lock = [e.time for e in res.events if e.component == "brake" and e.to_mode == STUCK]
+    assert len(brake_lock) == 1
+    t = res.time
+    after = t > brake_lock[0] + 1e-9
+    assert np.all(res["brake.mode"][after] == STUCK)
+    assert np.all(res["inertia1.w"][after] == 0.0)  # a stuck brake is a rigid constraint
+    # drive off (t > 0.5 s) and clutch sliding: inertia3 decelerates by mu fn cgeo / J3 = 80 rad/s^2
+    slip = [e.time for e in res.events if e.component == "clutch"]
+    t_free, t_lock = slip[-2], slip[-1]
+    assert 0.5 < t_free < 0.6 and 1.5 < t_lock < 1.8
+    sel = (t > t_free + 1e-3) & (t < t_lock - 1e-3)
+    np.testing.assert_allclose(res["inertia3.a"][sel], -80.0, rtol=1e-12)
+    w3 = res["inertia3.w"][sel]
+    np.testing.assert_allclose(w3, w3[0] - 80.0 * (t[sel] - t[sel][0]), rtol=1e-8, atol=1e-8)
+
+
+def test_msl_friction_oscillation_after_the_clutch_locks(friction_result):
+    res = friction_result
+    t_lock = [e.time for e in res.events if e.component == "clutch"][-1]
+    t = res.time
+    sel = t > t_lock + 1e-6
+    np.testing.assert_allclose(res["inertia3.w"][sel], res["inertia2.w"][sel], rtol=0, atol=1e-12)
+    # inertia1 held by the brake: J = 1.05 on the spring-damper, analytic damped frequency
+    J, c, d = 1.05, 160.0, 1.0
+    wd = math.sqrt(c / J - (d / (2 * J)) ** 2)
+    w = res["inertia2.w"][sel]
+    k = np.nonzero((w[:-1] > 0) & (w[1:] <= 0))[0]
+    ts = t[sel]
+    tz = ts[k] - w[k] * (ts[k + 1] - ts[k]) / (w[k + 1] - w[k])
+    assert len(tz) >= 2
+    assert np.mean(np.diff(tz)) == pytest.approx(2 * math.pi / wd, rel=1e-6)
+
+
+def test_msl_friction_energy_balance(friction_result):
+    res = friction_result
+    E, S, D = res["energy.stored"], res["energy.supplied"], res["energy.dissipated"]
+    throughput = E[0] + np.max(np.abs(S)) + D[-1]
+    assert np.max(np.abs(E - E[0] - S + D)) / throughput < 1e-6
