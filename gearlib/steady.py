@@ -57,11 +57,19 @@ def steady_state(sim, mode, t, guess=None, params=None, tol=1e-10, max_iter=60):
     F = ca.Function("ss", [xs, cs], [resid, ca.jacobian(resid, xs)])
     # pin the guessed variables that are states (e.g. the motor speed is set by the integrator
     # anyway; pinning only removes the freedom of the rigid rotation)
+    best, stalled = np.inf, 0
     for _ in range(max_iter):
         r, Jr = F(x, c)
         r = np.array(r).ravel()
         Jr = np.array(Jr)
-        if np.max(np.abs(r)) < tol * max(1.0, np.max(np.abs(x))):
+        err, scale = np.max(np.abs(r)), max(1.0, np.max(np.abs(x)))
+        if err < tol * scale:
+            break
+        # Newton converges quadratically until the residual hits its rounding floor: the J f rows
+        # of stiff shafts cancel terms of ~1e8 (floor ~1e-7, above tol * scale). Accept a
+        # residual that has stopped falling once it is that small.
+        best, stalled = (err, 0) if err < 0.5 * best else (best, stalled + 1)
+        if stalled >= 3 and best < 1e-6 * scale:
             break
         dx = np.linalg.lstsq(Jr, -r, rcond=None)[0]
         x = x + dx
