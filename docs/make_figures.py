@@ -479,6 +479,28 @@ def matrix_table(sim):
     return "\n".join(rows)
 
 
+def closed_loop_table(sim):
+    """Eigenvalues of the whole model (motors, PIDs, coils, shafts) linearised at the steady
+    state of each gear (gearlib.linear.state_space)."""
+    from gearlib.linear import state_space
+    rows = ["| gear | slowest decaying real mode | oscillatory modes: frequency [Hz] (damping ratio) |",
+            "|---|---|---|"]
+    for g in ("low", "high"):
+        params, _ = scenarios.model_params(sim, {})
+        params.update({"low": dict(V_low_0=24.0, V_high_0=0.0),
+                       "high": dict(V_low_0=0.0, V_high_0=24.0)}[g])
+        lin = state_space(sim, MODES[g], at=steady(sim, g), params=params)
+        ev = lin.eigenvalues()
+        scale = np.max(np.abs(ev))
+        real = sorted(e.real for e in ev if abs(e.imag) < 1e-9 * scale and e.real < -1e-6)
+        osc = sorted({(round(abs(e) / (2 * np.pi), 1), round(-e.real / abs(e), 4))
+                      for e in ev if e.imag > 1e-9 * scale})
+        slow = max(real)
+        rows.append(f"| {g} | {slow:.3f} 1/s (time constant {-1 / slow:.2f} s) | "
+                    + ", ".join(f"{f} ({z})" for f, z in osc) + " |")
+    return "\n".join(rows)
+
+
 # ---- the metric table --------------------------------------------------------------------------
 TABLE_ROWS = {
     "upshift": ["output_responds_s", "output_dip_rpm", "output_moves_to_new_gear_s", "lock_s",
@@ -541,6 +563,7 @@ def main(argv=None):
     with open(DOC) as fh:
         text = fh.read()
     text = replace_block(text, "MATRICES", matrix_table(sim))
+    text = replace_block(text, "CLOSED LOOP", closed_loop_table(sim))
     text = replace_block(text, "STEADY", steady_md)
     text = replace_block(text, "METRICS", metric_table(mets))
     text = replace_block(text, "SENSITIVITY", sensitivity_tables(sens))

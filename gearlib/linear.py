@@ -215,8 +215,9 @@ def mechanical_matrices(sim, mode, q, *, params=None, at=None, t=0.0) -> Mechani
     dae = m.dae(_combo(m, mode))
     what = f"mode {m.describe(dae.combo)}"
     if dae.nz:
-        raise LinearisationError(f"{what} has implicit algebraic variables ({', '.join(dae.z_names)}); "
-                                 f"mechanical_matrices needs an explicit mode")
+        raise LinearisationError(f"{what} has implicit algebraic variables "
+                                 f"({', '.join(dae.z_names)}); mechanical_matrices needs an "
+                                 f"explicit mode")
     pos, spd, rest = _split_states(dae, what)
     x = dae.x
     xP = ca.vertcat(*[x[k] for k in pos]) if pos else ca.SX(0, 1)
@@ -257,7 +258,8 @@ def mechanical_matrices(sim, mode, q, *, params=None, at=None, t=0.0) -> Mechani
         dep = U[:, -1]
         involved = [q[k] for k in range(len(q)) if abs(dep[k]) > 1e-8 * np.max(np.abs(dep))]
         free = Vt[-1]
-        undetermined = [pnames[k] for k in range(len(pos)) if abs(free[k]) > 1e-8 * np.max(np.abs(free))]
+        big = 1e-8 * np.max(np.abs(free))
+        undetermined = [pnames[k] for k in range(len(pos)) if abs(free[k]) > big]
         raise LinearisationError(
             f"{what}: the coordinates are dependent (rank {rank} of {len(q)}): {involved} are "
             f"rigidly related in this mode, and the position states {undetermined} are not "

@@ -51,7 +51,7 @@ def response_time(t, y, t_from=None, band=0.01, reference=None, direction=0):
     """First time >= ``t_from`` at which y leaves the band ``band |y_ref|`` around ``y_ref``.
 
     ``y_ref`` = ``reference`` or ``y(t_from)`` (``t_from`` default: the first sample);
-    ``direction`` +1: only ``y > y_ref (1 + band)`` counts (for y_ref > 0), -1: only below, 0: either.
+    ``direction`` +1: only ``y - y_ref > band |y_ref|`` counts, -1: only below, 0: either.
     Returns the interpolated crossing time of the band edge [s] or None."""
     t, y = _arrays(t, y)
     t0 = float(t[0]) if t_from is None else float(t_from)
@@ -99,7 +99,8 @@ def settling_time(t, y, band=0.02, final=None, t_from=None):
 
 def overshoot(t, y, initial=None, final=None, t_from=None):
     """Largest excursion past ``final`` in the direction of ``final - initial``, divided by
-    ``|final - initial|`` (``initial`` default y(t_from) or the first sample, ``final`` the last)."""
+    ``|final - initial|`` (``initial`` default: y(t_from) or the first sample; ``final``: the
+    last sample)."""
     t, y = _arrays(t, y)
     t0 = float(t[0]) if t_from is None else float(t_from)
     y0 = _value_at(t, y, t0) if initial is None else float(initial)
