@@ -121,7 +121,9 @@ class FrictionElement(Component):
             return out
         if not self._params["mu_s"].given:
             return self.mu_k + 0 * w
-        w = ca.fmax(w, 0)  # robust just outside the mode's domain (before an event is located)
+        # max(): robust just outside the mode's domain (before an event is located); a tiny
+        # positive floor keeps d/d(delta) of w^delta finite at zero slip (log 0 * 0 = NaN)
+        w = ca.fmax(w, 1e-300)
         return self.mu_k + (self.mu_s - self.mu_k) * ca.exp(-(w / self.w_stb) ** self.delta)
 
     def mu0(self):

@@ -27,6 +27,8 @@ import tempfile
 import time as _time
 from collections import Counter, deque
 
+from dataclasses import dataclass, field
+
 import casadi as ca
 import numpy as np
 
@@ -36,6 +38,37 @@ from .flatten import FlatSystem
 from .modes import ModeManager
 from .results import Event, Results
 from .symbolic import Var, segment_time, time as TIME
+
+
+@dataclass
+class Segment:
+    """One smooth piece of a hybrid trajectory (for the sensitivity analysis).
+
+    The mode ``combo`` holds on ``[t0, t1]``, starting from the state ``x0`` (after the
+    transition into it) with constants ``c`` (parameters and held values) and segment time
+    ``ts``. ``end`` says what ends it: ``("event", invariant index)``, ``("breakpoint", index into
+    the model's time events)`` or ``("final", None)``; ``captured`` lists the mode elements whose
+    held values are captured at the transition after it.
+    """
+    combo: tuple
+    t0: float
+    t1: float
+    x0: np.ndarray
+    z0: np.ndarray
+    c: np.ndarray
+    ts: float
+    end: tuple = ("final", None)
+    next_combo: tuple = None
+    next_ts: float = None
+    captured: tuple = ()
+
+
+@dataclass
+class Tape:
+    """The segments of one run, with its parameter values and start."""
+    pv: np.ndarray
+    segments: list = field(default_factory=list)
+    breakpoint_exprs: list = field(default_factory=list)  # index -> time-event expression index
 
 
 class Simulator:
@@ -75,7 +108,7 @@ class Simulator:
 
     # ---- public -----------------------------------------------------------------------------
     def run(self, t_end, *, t_start=0.0, params=None, initial_mode=None, initial_state=None,
-            dt=None) -> Results:
+            dt=None, tape=False) -> Results:
         """Simulate from ``t_start`` to ``t_end``.
 
         ``params``: {name: value} overrides of free parameters; ``initial_mode``: {component:
@@ -85,7 +118,10 @@ class Simulator:
         if not (math.isfinite(t_end) and t_end > t_start):
             raise ModelError(f"t_end = {t_end} must be finite and greater than t_start = {t_start}")
         run = _Run(self, t_start, t_end, params, initial_mode, initial_state, dt or self.dt)
-        return run.execute()
+        res = run.execute()
+        if tape:
+            res.tape = run.tape
+        return res
 
     # ---- integrators ------------------------------------------------------------------------
     def integrator(self, dae, grid=None):
@@ -176,6 +212,8 @@ class _Run:
         self.switch_count = Counter()
         tol = sim.event_tol
         self.tol = tol
+        self.tape = Tape(self.pv)
+        self._seg = None
 
     # ---- breakpoints ------------------------------------------------------------------------
     def breakpoints(self):
@@ -185,6 +223,8 @@ class _Run:
         f = ca.Function("tev", [flat.p], [ca.vertcat(*[te for te, _ in flat.time_events])])
         vals = np.array(f(self.pv)).ravel()
         out = sorted({float(v) for v in vals if math.isfinite(v) and self.t0 < v < self.t1})
+        # the first time-event expression giving each breakpoint (for its parameter derivative)
+        self.tape.breakpoint_exprs = [int(np.nonzero(vals == v)[0][0]) for v in out]
         return out
 
     # ---- initial state ----------------------------------------------------------------------
@@ -511,6 +551,7 @@ class _Run:
         E_int = np.zeros(2)
         ne = sim.n_energy()
         self.record(combo, t, np.concatenate([x, E_int[:ne]]), z, c, ts)
+        self._seg = Segment(combo, t, None, np.array(x, float), np.array(z, float), np.array(c, float), ts)
         chunk_max = sim.grid * self.dt
         chunk = chunk_max
         h_limit, failures = math.inf, 0
@@ -554,7 +595,7 @@ class _Run:
                     piece += 1
                     ts = 0.5 * (pieces[piece] + pieces[piece + 1])
                     combo, x, z, c, h = self.switch(t, ts, dae, combo, x, z, c, h, E_int,
-                                                    phase="breakpoint")
+                                                    phase="breakpoint", end=("breakpoint", piece - 1))
                     dae = m.dae(combo)
                 continue
             # an invariant fails inside sample interval k: keep the samples before, locate it
@@ -573,7 +614,7 @@ class _Run:
                 E_int = Xf[dae.nx:dae.nx + ne, k] if ne else E_int
                 t = T[k]
                 continue
-            t_e, Xe, z_e = found
+            t_e, Xe, z_e, i_inv = found
             x_e = Xe[:dae.nx]
             E_int = Xe[dae.nx:dae.nx + ne] if ne else E_int
             self.record(combo, t_e, Xe[:dae.nx + ne], z_e, c, ts)
@@ -581,9 +622,15 @@ class _Run:
                 chunk = min(chunk_max, max(8.0 * (t_e - t_last_event), 1e-9 * max(1.0, t_e)))
             t_last_event = t = t_e
             combo, x, z, c, h = self.switch(t, ts, dae, combo, x_e, z_e, c, h, E_int,
-                                            phase="event")
+                                            phase="event", end=("event", i_inv))
             dae = m.dae(combo)
+        self._close_segment(self.t1, ("final", None), None, None, ())
         return self.results()
+
+    def _close_segment(self, t, end, next_combo, next_ts, captured):
+        seg = self._seg
+        seg.t1, seg.end, seg.next_combo, seg.next_ts, seg.captured = float(t), end, next_combo, next_ts, tuple(captured)
+        self.tape.segments.append(seg)
 
     # ---- integration and event location -----------------------------------------------------
     def integrate(self, dae, t, H, X0, z, c, ts, grid=None):
@@ -649,7 +696,7 @@ class _Run:
             if not np.any(hm < 0):
                 return None  # no crossing after all
             tb, Xb, zb, hb, hdb = tm, Xm, zm, hm, hdm
-        best = (tb, Xb, zb)
+        best = (tb, Xb, zb, int(np.argmin(hb)))
         i, fa, fb, side = None, 0.0, 0.0, 0
         for it in range(max_iter):
             crossing = np.nonzero(hb < 0)[0]
@@ -663,13 +710,13 @@ class _Run:
             Xs, zs = self._step(dae, ta, tstar - ta, Xa, za, c, ts)
             hs, hds = self._inv_at(dae, tstar, Xs, zs, c, ts)
             if np.any(hs < -tol):
-                tb, hb, hdb, best = tstar, hs, hds, (tstar, Xs, zs)
+                tb, hb, hdb, best = tstar, hs, hds, (tstar, Xs, zs, i)
                 fb = hs[i]
                 if side == -1:
                     fa *= 0.5
                 side = -1
             elif np.any((hs <= 0.5 * tol) & (hb < 0)):
-                return tstar, Xs, zs  # a crossing invariant is on the boundary (within tolerance)
+                return tstar, Xs, zs, i  # a crossing invariant is on the boundary
             else:
                 ta, Xa, za, ha = tstar, Xs, zs, hs
                 fa = hs[i]
@@ -703,7 +750,7 @@ class _Run:
         Xf, Zf = self.integrate(dae, t, H, X0, z, c, ts, grid=1)
         return Xf[:, -1], (Zf[:, -1] if dae.nz else np.zeros(0))
 
-    def switch(self, t, ts, dae, combo, x, z, c, h, E_int, phase):
+    def switch(self, t, ts, dae, combo, x, z, c, h, E_int, phase, end):
         """Re-resolve the mode at a breakpoint or an event; record the post-switch sample."""
         m = self.m
         ne = self.sim.n_energy()
@@ -712,9 +759,15 @@ class _Run:
         bad, _, _, _ = self.evaluate(combo, t, ts, Vnow, h, x_given=x)
         if not bad and phase == "breakpoint":
             self.record(combo, t, np.concatenate([x, E_int[:ne]]), z, c, ts)  # inputs may jump
+            self._close_segment(t, end, combo, ts, ())
+            self._seg = Segment(combo, t, None, np.array(x, float), np.array(z, float),
+                                np.array(c, float), ts)
             return combo, x, z, c, h
         new, x2, z2, c2, h2 = self.resolve(t, ts, Vnow, combo, h, phase)
         self.record(new, t, np.concatenate([x2, E_int[:ne]]), z2, c2, ts)
+        self._close_segment(t, end, new, ts, [k for k, (a, b) in enumerate(zip(combo, new)) if a != b])
+        self._seg = Segment(new, t, None, np.array(x2, float), np.array(z2, float),
+                            np.array(c2, float), ts)
         self.current = new
         for k, (a, b) in enumerate(zip(combo, new)):
             if a != b:

@@ -1,11 +1,13 @@
 """Steady operating points of a mode: constant speeds, currents and spring twists.
 
 In steady rotation the angles grow linearly, so ``x' = f(x)`` is not zero; instead the
-derivative is constant in time: ``d/dt f(x) = J(x) f(x) = 0`` (plus ``df/dt = 0`` for the explicit
-time dependence, which the caller fixes by choosing a time where inputs are constant). Together
-with ``f_i(x) = 0`` for every state that is not an angle (speeds, currents, integrators), this
-determines the operating point up to rigid rotations, which Gauss-Newton with minimum-norm steps
-leaves at the guess.
+derivative is constant in time: ``d/dt f(x) = J(x) f(x) = 0`` (the caller picks a time at which
+the inputs are constant), together with ``f_i(x) = 0`` for every state that is not an angle
+(speeds, currents, integrators). This determines the operating point up to rigid rotations,
+which Gauss-Newton with minimum-norm steps leaves at the guess. The derivative of the operating
+point with respect to parameters follows from the implicit function theorem with the same
+minimum-norm convention (:func:`steady_state_jacobian`), so sensitivities of a run that starts
+from a steady state include how the start moves with the parameters.
 """
 from __future__ import annotations
 
@@ -13,55 +15,62 @@ import casadi as ca
 import numpy as np
 
 from .errors import SimulationError
-from .symbolic import segment_time, time as TIME
+from .symbolic import segment_time, substitute, time as TIME
+
+
+def _residual(sim, combo, t):
+    """R(x, c) = [f_nonangle; J f] and its Jacobians in x and c, for mode ``combo`` at time t."""
+    key = ("steady", combo, float(t))
+    cache = sim.modes.__dict__.setdefault("_steady_fns", {})
+    if key in cache:
+        return cache[key]
+    dae = sim.modes.dae(combo)
+    if dae.nz:
+        raise SimulationError("steady_state supports modes without implicit algebraic variables")
+    pos = set(dae.red.position_states)
+    nonpos = [k for k in range(dae.nx) if k not in pos]
+    f = substitute(dae.xdot, ca.vertcat(TIME, segment_time), ca.vertcat(t, t))
+    r = ca.vertcat(f[nonpos], ca.mtimes(ca.jacobian(f, dae.x), f))
+    c = sim.modes.c
+    F = ca.Function("steady", [dae.x, c], [ca.densify(r), ca.densify(ca.jacobian(r, dae.x)),
+                                           ca.densify(ca.jacobian(r, c))])
+    cache[key] = (dae, F)
+    return dae, F
+
+
+def _combo(sim, mode):
+    return tuple(mode.get(el.name, el.modeset.start_order[0]) for el in sim.modes.elements)
 
 
 def steady_state(sim, mode, t, guess=None, params=None, tol=1e-10, max_iter=60):
     """Operating point of ``sim``'s model in ``mode`` ({component: code}) at time ``t``.
 
-    ``guess``: {variable: value} (e.g. the motor speed); unspecified states start at their start
-    values. Returns {variable name: value} for every variable, suitable for
+    ``guess``: {state variable: value} (e.g. the motor speed); other states start at their
+    start values. Returns {variable name: value} for every variable, suitable for
     ``sim.run(..., initial_mode=mode, initial_state=...)``.
     """
     m = sim.modes
-    flat = sim.flat
-    combo = tuple(mode.get(el.name, el.modeset.start_order[0]) for el in m.elements)
-    dae = m.dae(combo)
-    pv, _ = flat.parameter_values(params)
+    combo = _combo(sim, mode)
+    dae, F = _residual(sim, combo, t)
+    pv, _ = sim.flat.parameter_values(params)
     c = np.concatenate([pv, np.zeros(m.nh)])
     names = [v.full_name for v in dae.state_vars]
-    x = np.zeros(dae.nx)
-    starts = {v.full_name: v.spec.start for v in dae.state_vars}
-    for k, n in enumerate(names):
-        if isinstance(starts[n], (int, float)):
-            x[k] = starts[n]
-    guess = dict(guess or {})
-    index = {n: k for k, n in enumerate(m.var_names)}
-    V0 = None
-    for n, val in guess.items():
-        if n not in index:
-            raise SimulationError(f"steady_state: no variable {n!r} in the model")
-    # guesses may name aliases of states: map through the mode's outputs by a linear fit
-    if guess:
-        V0 = np.array(dae.fn("outputs")(x, np.zeros(dae.nz), c, t, t)).ravel()
-        for n, val in guess.items():
-            if n in names:
-                x[names.index(n)] = val
-    pos = set(dae.red.position_states)
-    nonpos = [k for k in range(dae.nx) if k not in pos]
-    xs, zs, cs = dae.x, dae.z, m.c
-    if dae.nz:
-        raise SimulationError("steady_state supports modes without implicit algebraic variables")
-    f = ca.substitute(dae.xdot, ca.vertcat(TIME, segment_time), ca.vertcat(t, t))
-    resid = ca.vertcat(f[nonpos], ca.mtimes(ca.jacobian(f, xs), f))
-    F = ca.Function("ss", [xs, cs], [resid, ca.jacobian(resid, xs)])
-    # pin the guessed variables that are states (e.g. the motor speed is set by the integrator
-    # anyway; pinning only removes the freedom of the rigid rotation)
+    x = np.array([v.spec.start if isinstance(v.spec.start, (int, float)) else 0.0
+                  for v in dae.state_vars], dtype=float)
+    byname = {v.full_name: v for v in sim.flat.variables}
+    for n, val in (guess or {}).items():
+        var = byname.get(n)
+        root, a, b = dae.red.alias_of.get(var, (None, 0, 0)) if var is not None else (None, 0, 0)
+        if root is None or root.full_name not in names:
+            raise SimulationError(f"steady_state: {n!r} is not a state (or an alias of one) in "
+                                  f"mode {m.describe(combo)}; states: {', '.join(names)}")
+        a = float(ca.evalf(substitute(a, m.c, c)))
+        b = float(ca.evalf(substitute(b, m.c, c)))
+        x[names.index(root.full_name)] = (val - b) / a
     best, stalled = np.inf, 0
     for _ in range(max_iter):
-        r, Jr = F(x, c)
+        r, Jr, _ = F(x, c)
         r = np.array(r).ravel()
-        Jr = np.array(Jr)
         err, scale = np.max(np.abs(r)), max(1.0, np.max(np.abs(x)))
         if err < tol * scale:
             break
@@ -71,10 +80,23 @@ def steady_state(sim, mode, t, guess=None, params=None, tol=1e-10, max_iter=60):
         best, stalled = (err, 0) if err < 0.5 * best else (best, stalled + 1)
         if stalled >= 3 and best < 1e-6 * scale:
             break
-        dx = np.linalg.lstsq(Jr, -r, rcond=None)[0]
-        x = x + dx
+        x = x + np.linalg.lstsq(np.array(Jr), -r, rcond=None)[0]
     else:
         raise SimulationError(f"steady_state: no operating point found in mode "
                               f"{m.describe(combo)} (residual {np.max(np.abs(r)):.3g})")
     V = np.array(dae.fn("outputs")(x, np.zeros(0), c, t, t)).ravel()
     return dict(zip(m.var_names, V.tolist()))
+
+
+def steady_state_jacobian(sim, mode, t, values, params=None, wrt=()):
+    """Derivative of the operating point's states (mode order) with respect to the free
+    parameters ``wrt``: ``dx/dp = -pinv(R_x) R_p`` (minimum-norm, like the solve)."""
+    m = sim.modes
+    combo = _combo(sim, mode)
+    dae, F = _residual(sim, combo, t)
+    pv, _ = sim.flat.parameter_values(params)
+    c = np.concatenate([pv, np.zeros(m.nh)])
+    x = np.array([values[v.full_name] for v in dae.state_vars], dtype=float)
+    _, Jx, Jc = (np.array(v) for v in F(x, c))
+    idx = [sim.flat.param_index[w] for w in wrt]
+    return -np.linalg.pinv(Jx) @ Jc[:, idx]

@@ -58,9 +58,13 @@ def model_params(sim, sets):
     return out, p
 
 
-def run(name, sim, sets=None, t_end=None):
+def run(name, sim, sets=None, t_end=None, tape=False):
     """Steady state in the initial gear, then the shift; returns Results with the paper's
-    signals attached (see module docstring)."""
+    signals attached (see module docstring). With ``tape``, the run is recorded for
+    sensitivities (``res.tape``) and ``res.start`` holds what the start depends on."""
+    if name not in SCENARIOS:
+        from gearlib.errors import GearlibError
+        raise GearlibError(f"no Chariot scenario {name!r}; scenarios: {', '.join(SCENARIOS)}")
     sets = dict(sets or {})
     params, p = model_params(sim, sets)
     for k, v in schedule_params(name, p).items():
@@ -68,9 +72,59 @@ def run(name, sim, sets=None, t_end=None):
     sc = SCENARIOS[name]
     w = p["Omega_set"]
     ss = steady_state(sim, sc["mode"], 0.0, guess={"motor1.rotor.w": w}, params=params)
-    res = sim.run(t_end or p["t_end"], params=params, initial_mode=sc["mode"], initial_state=ss)
+    res = sim.run(t_end or p["t_end"], params=params, initial_mode=sc["mode"], initial_state=ss,
+                  tape=tape)
+    if tape:
+        res.start = (sc["mode"], ss, params)
     attach_signals(res)
     return res
+
+
+def signal(name):
+    """The scenario's derived signals as expressions of model variables (for sensitivities and
+    optimisation), in the CSV units; None for other names."""
+    from gearlib.symbolic import lookup  # noqa: F401  (documentation of the symbols used)
+    v = _VARS
+    if not v:
+        return None
+    exprs = {
+        "output_speed_rpm": lambda: -v["load.w"] * RPM,
+        "output_torque_lbin": lambda: v["shaft_c2L.tau"] * LBIN,
+        "motor_current_A": lambda: v["motor1.inductor.i"],
+        "motor_speed_rpm": lambda: v["motor1.rotor.w"] * RPM,
+        "v_clutch_low_V": lambda: v["coil_supply_low.v"],
+        "v_clutch_high_V": lambda: v["coil_supply_high.v"],
+        # power dissipated in both clutches [W] and the output torque error to the load [N.m]
+        "clutch_power_W": lambda: (v["clutch_low.tau"] * v["clutch_low.w_rel"]
+                                   + v["clutch_high.tau"] * v["clutch_high.w_rel"]),
+        "torque_error_sq": lambda: (v["shaft_c2L.tau"] - v["dyno.tau"] * -1.0) ** 2,
+    }
+    f = exprs.get(name)
+    return f() if f else None
+
+
+_VARS = {}
+
+
+def bind_signals(sim):
+    """Make :func:`signal` use the variables of ``sim``'s model."""
+    _VARS.clear()
+    _VARS.update({v.full_name: v.sym for v in sim.flat.variables})
+    return signal
+
+
+def sensitivity(name, sim, outputs, wrt, sets=None, mode="forward"):
+    """Exact derivatives of scenario outputs (spec strings such as ``output_speed_rpm@6.0`` or
+    Functionals) w.r.t. the parameters ``wrt`` (model parameter names), including the
+    dependence of the steady start on them."""
+    from gearlib.sensitivity import Functional, Sensitivity, parse
+    from gearlib.steady import steady_state_jacobian
+    res = run(name, sim, sets, tape=True)
+    smode, ss, params = res.start
+    J0 = steady_state_jacobian(sim, smode, 0.0, ss, params, wrt)
+    outs = [o if isinstance(o, Functional) else parse(o) for o in outputs]
+    sens = Sensitivity(sim, res, outs, wrt, signals=bind_signals(sim), x0_jacobian=J0)
+    return sens.run(mode), res
 
 
 def paper_mode(low, high):

@@ -1,0 +1,618 @@
+"""Exact parameter sensitivities of hybrid (stick-slip) simulations.
+
+A run is a chain of smooth segments (one mode each) joined at events. Every segment is a
+smooth map ``x(t1) = F(x(t0), c, t0, H)`` (an IDAS solve over ``t = t0 + H tau``), every event
+time is either explicit (a breakpoint ``t_b(p)``) or implicit (``g(x(t_e), c, t_e) = 0``), and
+every transition is a smooth map of the state before it (the new mode's states are variables of
+the old mode, held values are captured). The derivative of any output is therefore the chain
+rule through these maps, with
+
+* the event time sensitivity ``dt_e = -(g_x dx + g_c dc) / (dg/dt)`` (implicit function
+  theorem), which carries the jump of the dynamics at a moving event, and
+* the segment Jacobians from CasADi's forward (IDAS forward sensitivity) or reverse (IDAS
+  adjoint) derivatives of each segment's integrator, which are valid because no event lies
+  inside a segment.
+
+The forward path propagates one tangent per parameter; the adjoint path propagates one
+cotangent per output backwards, the exact transpose, so its cost does not grow with the number
+of parameters. Outputs (functionals) are: a signal at a time, an integral over a window (an extra
+quadrature state), the maximum/minimum over a window (envelope theorem at an interior extremum)
+and the time of a crossing of a level (``dt_c = -(dy - dlevel) / (dy/dt)``).
+"""
+from __future__ import annotations
+
+import math
+from dataclasses import dataclass, field
+
+import casadi as ca
+import numpy as np
+
+from .errors import GearlibError, SimulationError
+from .symbolic import segment_time, substitute, time as TIME
+
+
+# ---- what to differentiate -----------------------------------------------------------------------
+@dataclass(frozen=True)
+class Functional:
+    """An output of a run: ``kind`` is "at", "integral", "max", "min" or "crossing".
+
+    ``signal``: a model variable name or a name in the ``signals`` table passed to
+    :func:`sensitivity`; ``t``: time for "at"; ``a, b``: window; ``level`` for "crossing" (a
+    number, or ``("initial"|"final", fraction)`` meaning ``y0 + fraction (y1 - y0)`` with ``y0``
+    the value at ``a`` and ``y1`` at ``b``); ``which``: "first" or "last" crossing; ``label``: the
+    key in the result.
+    """
+    kind: str
+    signal: str
+    t: float = None
+    a: float = None
+    b: float = None
+    level: object = None
+    which: str = "first"
+    label: str = None
+
+    @property
+    def name(self):
+        if self.label:
+            return self.label
+        if self.kind == "at":
+            return f"{self.signal}@{self.t:g}"
+        if self.kind == "crossing":
+            return f"cross({self.signal}, {self.level})[{self.a:g}:{self.b:g}]"
+        return f"{self.kind}({self.signal})[{self.a:g}:{self.b:g}]"
+
+
+def at(signal, t, label=None):
+    return Functional("at", signal, t=float(t), label=label)
+
+
+def integral(signal, a, b, label=None):
+    return Functional("integral", signal, a=float(a), b=float(b), label=label)
+
+
+def maximum(signal, a, b, label=None):
+    return Functional("max", signal, a=float(a), b=float(b), label=label)
+
+
+def minimum(signal, a, b, label=None):
+    return Functional("min", signal, a=float(a), b=float(b), label=label)
+
+
+def crossing(signal, level, a, b, which="first", label=None):
+    return Functional("crossing", signal, a=float(a), b=float(b), level=level, which=which,
+                      label=label)
+
+
+def parse(spec):
+    """Parse an output spec of the command line.
+
+    ``name@6.0`` (value at a time), ``int:name@3:8`` (integral), ``max:name@3:8``,
+    ``min:name@3:8``, ``cross:name@3:8=120`` (first crossing of 120), ``crosslast:...``.
+    """
+    s = spec.strip()
+    kind = "at"
+    if ":" in s.split("@")[0]:
+        kind, s = s.split(":", 1)
+    if "@" not in s:
+        raise GearlibError(f"output {spec!r}: expected NAME@TIME or KIND:NAME@A:B (e.g. "
+                           f"output_speed_rpm@6.0, int:clutch_power@3:6)")
+    name, rest = s.split("@", 1)
+    try:
+        if kind == "at":
+            return at(name, float(rest), label=spec)
+        if kind in ("int", "integral"):
+            a, b = (float(v) for v in rest.split(":"))
+            return integral(name, a, b, label=spec)
+        if kind in ("max", "min"):
+            a, b = (float(v) for v in rest.split(":"))
+            return (maximum if kind == "max" else minimum)(name, a, b, label=spec)
+        if kind in ("cross", "crosslast"):
+            win, lev = rest.split("=")
+            a, b = (float(v) for v in win.split(":"))
+            return crossing(name, float(lev), a, b, "last" if kind == "crosslast" else "first",
+                            label=spec)
+    except ValueError:
+        pass
+    raise GearlibError(f"output {spec!r}: cannot parse (see gearlib sensitivity --help)")
+
+
+# ---- per-mode derivative functions ---------------------------------------------------------------
+class _ModeMaps:
+    """CasADi functions of one mode needed by the chain rule (built on first use)."""
+
+    def __init__(self, sim, dae, signals, integrands):
+        self.sim = sim
+        self.dae = dae
+        m = sim.modes
+        self.nx, self.nc = dae.nx, m.c.numel()
+        if dae.nz:
+            raise GearlibError(f"sensitivities need modes without implicit algebraic variables; "
+                               f"mode {m.describe(dae.combo)} has {dae.nz}")
+        x, c = dae.x, m.c
+        t, ts = TIME, segment_time
+        self.nq = len(integrands)
+        qexpr = [dae._to_mode(signals(e)) for e in integrands]
+        # integrator of [x; q] over tau in [0, 1], p = [c; t0; H; ts]
+        X = ca.SX.sym("X", self.nx + self.nq + 1)
+        P = ca.SX.sym("P", self.nc + 3)
+        tau = ca.SX.sym("tau")
+        t0, H = P[self.nc], P[self.nc + 1]
+        tt = t0 + H * tau
+        xdot, _ = dae.fn("ode")(X[:self.nx], ca.SX(0, 1), P[:self.nc], tt, P[self.nc + 2])
+        qf = ca.Function("q", [x, c, t, ts], [ca.densify(ca.vertcat(*qexpr)) if qexpr else ca.SX(0, 1)])
+        qd = qf(X[:self.nx], P[:self.nc], tt, P[self.nc + 2])
+        ode = ca.densify(ca.vertcat(H * xdot, H * qd, ca.SX(1, 1)))
+        opts = {"reltol": sim.rtol, "abstol": sim.atol, "max_num_steps": 10 * sim.max_steps,
+                "calc_ic": True, "disable_internal_warnings": True,
+                "fsens_err_con": True}  # forward sensitivities under the same error control
+        opts.update(sim.solver_options)
+        from .simulate import quiet_stderr
+        with quiet_stderr():
+            self.F = ca.integrator("seg", "idas", {"x": X, "p": P, "t": tau, "ode": ode}, 0.0, [1.0], opts)
+            # For the adjoint the constants are carried as constant states: IDAS then integrates
+            # the parameter adjoints with the adjoint state, under error control (its backward
+            # quadratures for adj_p are not, and were off by ~10 % in tests).
+            Pc = ca.SX.sym("Pc", self.nc + 3)
+            Xa = ca.vertcat(X, Pc)
+            ode_a = ca.vertcat(substitute(ode, P, Pc), ca.SX.zeros(self.nc + 3))
+            self.Fa = ca.integrator("seg_adj", "idas", {"x": Xa, "t": tau, "ode": ca.densify(ode_a)},
+                                    0.0, [1.0], opts)
+        self._fwd = {}
+        self._rev = None
+        # invariants with gradients
+        g = dae.inv
+        self.inv = ca.Function("invj", [x, c, t, ts],
+                               [ca.densify(g), ca.densify(ca.jacobian(g, x)), ca.densify(ca.jacobian(g, c)),
+                                ca.densify(ca.jacobian(g, t))]) if g.numel() else None
+        self.f = ca.Function("f", [x, c, t, ts], [ca.densify(dae.xdot), ca.densify(qf(x, c, t, ts))])
+        V = dae.V
+        self.V = ca.Function("V", [x, c, t, ts], [ca.densify(V), ca.densify(ca.jacobian(V, x)),
+                                                 ca.densify(ca.jacobian(V, c)), ca.densify(ca.jacobian(V, t))])
+        self._sig = {}
+        self.signals = signals
+
+    def signal(self, name):
+        """y, dy/dx, dy/dc, dy/dt and the time derivative along the mode's solution."""
+        f = self._sig.get(name)
+        if f is None:
+            dae, m = self.dae, self.sim.modes
+            y = dae._to_mode(self.signals(name))
+            ydot = dae.time_derivative(y)
+            f = ca.Function("y", [dae.x, m.c, TIME, segment_time],
+                            [ca.densify(y), ca.densify(ca.jacobian(y, dae.x)),
+                             ca.densify(ca.jacobian(y, m.c)), ca.densify(ca.jacobian(y, TIME)),
+                             ca.densify(ydot)])
+            self._sig[name] = f
+        return f
+
+    def flow(self, seg, x0, q0, t0, H):
+        """State [x; q] at t0 + H starting from (x0, q0) at t0."""
+        X0 = np.concatenate([x0, q0, [0.0]])
+        P = np.concatenate([seg.c, [t0, H, seg.ts]])
+        out = self.F(x0=X0, p=P)
+        return np.array(out["xf"]).ravel(), X0, P, out
+
+    def forward(self, X0, P, out, dX0, dP):
+        """Directional derivatives of the flow for the columns of (dX0, dP)."""
+        n = dX0.shape[1]
+        Ff = self._fwd.get(n)
+        if Ff is None:
+            Ff = self.F.forward(n)
+            self._fwd[n] = Ff
+        r = Ff(x0=X0, p=P, out_xf=out["xf"], fwd_x0=dX0, fwd_p=dP)
+        return np.array(r["fwd_xf"]).reshape(len(X0), n)
+
+    def reverse(self, X0, P, out, adj_xf):
+        """Adjoint of the flow: (d x0, d p) for the cotangent ``adj_xf`` of the end state."""
+        if self._rev is None:
+            self._rev = self.Fa.reverse(1)
+        Xa0 = np.concatenate([X0, P])
+        xf = np.concatenate([np.array(out["xf"]).ravel(), P])
+        r = self._rev(x0=Xa0, out_xf=xf, adj2_xf=np.concatenate([adj_xf, np.zeros(len(P))]))
+        a = np.array(r["adj2_x0"]).ravel()
+        return a[:len(X0)], a[len(X0):]
+
+
+# ---- the chain rule ------------------------------------------------------------------------------
+@dataclass
+class _Node:
+    """Primal quantities of one segment, kept by the forward sweep for the adjoint."""
+    seg: object
+    maps: _ModeMaps
+    X0: np.ndarray = None
+    P: np.ndarray = None
+    out: object = None
+    x_end: np.ndarray = None
+    kind: str = "final"
+    ginfo: object = None  # event: (g_x, g_c, dg/dt); breakpoint: d t_b / d c
+    trans: tuple = None  # (V_x, V_c, V_t, f_end, V, selection) of the transition after it
+    probes: list = field(default_factory=list)  # (functional index, sign, t, X0, P, out, x_t)
+
+
+class Sensitivity:
+    """Forward and adjoint derivatives of functionals of one recorded run.
+
+    ``results``: a run made with ``sim.run(..., tape=True)``; ``wrt``: free-parameter names;
+    ``signals``: callable ``name -> SX expression of model variable symbols`` for derived
+    signals (None for plain variable names); ``x0_jacobian``: optional ``(nx, n_wrt)`` derivative
+    of the first segment's start state (e.g. of a steady state, see
+    :func:`gearlib.steady.steady_state_jacobian`); without it the start state depends on the
+    parameters through fixed start values only.
+    """
+
+    def __init__(self, sim, results, functionals, wrt, signals=None, x0_jacobian=None):
+        if getattr(results, "tape", None) is None:
+            raise GearlibError("sensitivities need a run recorded with sim.run(..., tape=True)")
+        self.sim = sim
+        self.res = results
+        self.tape = results.tape
+        self.f = list(functionals)
+        flat = sim.flat
+        self.wrt = list(wrt)
+        for w in self.wrt:
+            if w not in flat.param_index:
+                raise GearlibError(f"--wrt {w!r}: not a free parameter of the model" +
+                                   _hint(w, flat.param_index))
+        self.iw = [flat.param_index[w] for w in self.wrt]
+        names = {v.full_name: v.sym for v in flat.variables}
+
+        def sig(name):
+            if signals is not None:
+                e = signals(name)
+                if e is not None:
+                    return ca.SX(e)
+            if name in names:
+                return names[name]
+            raise GearlibError(f"unknown signal {name!r} (a model variable or a signal of the "
+                               f"scenario)" + _hint(name, names))
+
+        self.sig = sig
+        self.integrands = sorted({fi.signal for fi in self.f if fi.kind == "integral"})
+        self._maps = {}
+        self.x0_jacobian = x0_jacobian
+        self.np = flat.p.numel()
+        m = sim.modes
+        self.nc = m.c.numel()
+        hold = m.hold_fn(m.var_syms, flat.p)
+        self.hold_jac = ca.Function("hj", [m.var_syms, flat.p],
+                                    [ca.densify(ca.jacobian(hold, m.var_syms)),
+                                     ca.densify(ca.jacobian(hold, flat.p))])
+        te = ca.vertcat(*[e for e, _ in flat.time_events]) if flat.time_events else ca.SX(0, 1)
+        self.tev_jac = ca.Function("tj", [flat.p], [ca.densify(ca.jacobian(te, flat.p))])
+        self.segments = self._split(self.tape.segments)
+        self.times = [self._feature_time(fi) for fi in self.f]
+
+    def maps(self, combo):
+        mp = self._maps.get(combo)
+        if mp is None:
+            mp = _ModeMaps(self.sim, self.sim.modes.dae(combo), self.sig, self.integrands)
+            self._maps[combo] = mp
+        return mp
+
+    def _split(self, segments):
+        """Cut segments at integral window edges (fixed times: identity transitions)."""
+        cuts = sorted({t for fi in self.f if fi.kind == "integral" for t in (fi.a, fi.b)})
+        out = []
+        for s in segments:
+            inner = [t for t in cuts if s.t0 < t < s.t1]
+            bounds = [s.t0] + inner + [s.t1]
+            for k, (a, b) in enumerate(zip(bounds, bounds[1:])):
+                last = k == len(bounds) - 2
+                out.append(_copy_segment(s, a, b, s.end if last else ("split", None),
+                                         s.next_combo if last else s.combo,
+                                         s.next_ts if last else s.ts, s.captured if last else ()))
+        return out
+
+    # ---- locating the times of features (extrema, crossings) from the recorded run --------
+    def _feature_time(self, fi):
+        if fi.kind == "at":
+            return fi.t
+        if fi.kind == "integral":
+            return None
+        res = self.res
+        m = self.sim.modes
+        y = np.array(ca.Function("y", [m.var_syms], [self.sig(fi.signal)]).map(len(res.time))(
+            np.vstack([res[n] for n in m.var_names])), dtype=float).ravel()
+        t = res.time
+        sel = (t >= fi.a) & (t <= fi.b)
+        idx = np.nonzero(sel)[0]
+        if not len(idx):
+            raise GearlibError(f"{fi.name}: the window is outside the run")
+        if fi.kind in ("max", "min"):
+            k = idx[np.argmax(y[idx] if fi.kind == "max" else -y[idx])]
+            return self._refine(fi, t[k], extremum=True)
+        lev = float(fi.level)
+        d = y[idx] - lev
+        ch = np.nonzero(((d[:-1] < 0) & (d[1:] >= 0)) | ((d[:-1] > 0) & (d[1:] <= 0)))[0]
+        if not len(ch):
+            raise GearlibError(f"{fi.name}: {fi.signal} does not cross {lev:g} in "
+                               f"[{fi.a:g}, {fi.b:g}] s")
+        j = idx[ch[0] if fi.which == "first" else ch[-1]]
+        return self._refine(fi, 0.5 * (t[j] + t[j + 1]), extremum=False, bracket=(t[j], t[j + 1]))
+
+    def _segment_at(self, t):
+        for s in self.segments:
+            if s.t0 <= t < s.t1:
+                return s
+        return self.segments[-1]
+
+    def _state_at(self, s, t):
+        """State of the recorded trajectory at ``t`` inside segment ``s`` (re-integrated)."""
+        mp = self.maps(s.combo)
+        if t <= s.t0:
+            return np.array(s.x0, float)
+        return mp.flow(s, s.x0, np.zeros(mp.nq), s.t0, t - s.t0)[0][:mp.nx]
+
+    def _refine(self, fi, t, extremum, bracket=None):
+        """Newton on ``dy/dt = 0`` (extremum, with the exact second derivative by a short
+        re-integration) or on ``y = level`` (crossing), inside the segment of ``t``."""
+        s = self._segment_at(t)
+        mp = self.maps(s.combo)
+        sig = mp.signal(fi.signal)
+        lo, hi = bracket if bracket else (max(s.t0, fi.a), min(s.t1, fi.b))
+        lo, hi = max(lo, s.t0), min(hi, s.t1)
+        for _ in range(50):
+            x = self._state_at(s, t)
+            y, _, _, _, yd = (float(np.array(v).ravel()[0]) for v in sig(x, s.c, t, s.ts))
+            if extremum:
+                h = 1e-6 * max(1e-3, hi - lo)
+                th = min(t + h, hi) if t + h <= hi else t - h
+                x2 = self._state_at(s, th)
+                yd2 = float(np.array(sig(x2, s.c, th, s.ts)[4]).ravel()[0])
+                slope = (yd2 - yd) / (th - t)
+                step = -yd / slope if slope != 0 else 0.0
+            else:
+                step = -(y - float(fi.level)) / yd if yd != 0 else 0.0
+            tn = min(max(t + step, lo), hi)
+            if abs(tn - t) <= 1e-14 * max(1.0, abs(t)):
+                return tn
+            t = tn
+        return t
+
+    # ---- sweeps -------------------------------------------------------------------------------
+    def run(self, mode="forward"):
+        """Values and derivatives: ``{name: {"value": v, "d": {wrt: dv/dwrt}}}``; ``mode`` is
+        "forward" (one tangent per parameter) or "adjoint" (one reverse sweep per output)."""
+        if mode not in ("forward", "adjoint"):
+            raise GearlibError(f"mode must be 'forward' or 'adjoint', got {mode!r}")
+        nodes, values, D = self._forward_sweep(tangents=(mode == "forward"))
+        if mode == "adjoint":
+            D = np.vstack([self._reverse_sweep(nodes, k) for k in range(len(self.f))])
+        return {fi.name: {"value": float(values[k]), "d": dict(zip(self.wrt, map(float, D[k])))}
+                for k, fi in enumerate(self.f)}
+
+    def _probes(self, s):
+        """(functional, sign, time) of the outputs read in segment ``s``."""
+        out = []
+        last = s is self.segments[-1]
+        for k, fi in enumerate(self.f):
+            if fi.kind == "integral":
+                for sign, t in ((-1.0, fi.a), (1.0, fi.b)):
+                    if (s.t0 < t <= s.t1) or (t == s.t0 == self.segments[0].t0):
+                        out.append((k, sign, t))
+            else:
+                t = self.times[k]
+                if (s.t0 <= t < s.t1) or (last and t == s.t1):
+                    out.append((k, 1.0, t))
+        return out
+
+    def _forward_sweep(self, tangents=True):
+        n = len(self.iw)
+        nc, np_ = self.nc, self.np
+        segs = self.segments
+        first = segs[0]
+        mp = self.maps(first.combo)
+        nq = mp.nq
+        x, q, c = np.array(first.x0, float), np.zeros(nq), np.array(first.c, float)
+        dC = np.zeros((nc, n))
+        for j, i in enumerate(self.iw):
+            dC[i, j] = 1.0
+        dX = np.zeros((mp.nx + nq, n))
+        dX[:mp.nx] = self.x0_jacobian if self.x0_jacobian is not None else self._start_jacobian(first)
+        dT = np.zeros((1, n))
+        values = np.zeros(len(self.f))
+        D = np.zeros((len(self.f), n))
+        nodes = []
+        for si, s in enumerate(segs):
+            mp = self.maps(s.combo)
+            node = _Node(s, mp)
+            nodes.append(node)
+            s.x0, s.c = x, c  # the trajectory as re-integrated here
+            xe, X0, P, out = mp.flow(s, x, q, s.t0, s.t1 - s.t0)
+            node.X0, node.P, node.out, node.x_end = X0, P, out, xe
+            seeds = (np.vstack([dX, np.zeros((1, n))]),
+                     np.vstack([dC, dT, -dT, np.zeros((1, n))])) if tangents else None
+            A = mp.forward(X0, P, out, *seeds)[:-1] if tangents else None
+            # outputs read inside this segment
+            for k, sign, t in self._probes(s):
+                fi = self.f[k]
+                xo, X0o, Po, outo = mp.flow(s, x, q, s.t0, t - s.t0)
+                node.probes.append((k, sign, t, X0o, Po, outo, xo))
+                w, wc = self._output_row(fi, mp, s, xo, t)
+                values[k] += sign * (self._output_value(fi, mp, s, xo, t))
+                if tangents:
+                    Ao = mp.forward(X0o, Po, outo, *seeds)[:-1]
+                    D[k] += sign * (w @ Ao + wc @ dC)
+            x_end = xe[:mp.nx]
+            fe, qe = (np.array(v).ravel() for v in mp.f(x_end, s.c, s.t1, s.ts))
+            f_full = np.concatenate([fe, qe])
+            if s.end[0] == "event":
+                g, gx, gc, gt = (np.array(v) for v in mp.inv(x_end, s.c, s.t1, s.ts))
+                i = s.end[1]
+                gdot = float(gx[i] @ fe + gt[i, 0])
+                if gdot == 0.0:
+                    raise SimulationError(f"the event at t = {s.t1:.9g} s is tangential (dg/dt = "
+                                          f"0): its time is not differentiable", time=s.t1)
+                node.kind, node.ginfo = "event", (np.concatenate([gx[i], np.zeros(nq)]), gc[i], gdot)
+            elif s.end[0] == "breakpoint":
+                row = np.zeros(nc)
+                row[:np_] = np.array(self.tev_jac(self.tape.pv))[self.tape.breakpoint_exprs[s.end[1]]]
+                node.kind, node.ginfo = "breakpoint", row
+            else:
+                node.kind = s.end[0]
+            if tangents:
+                if node.kind == "event":
+                    gx, gc, gdot = node.ginfo
+                    dte = -(gx @ A + gc @ dC) / gdot
+                elif node.kind == "breakpoint":
+                    dte = node.ginfo @ dC
+                else:
+                    dte = np.zeros(n)
+                dxe = A + np.outer(f_full, dte)
+            if s.next_combo is None or si == len(segs) - 1:
+                break
+            # transition into the next segment
+            nmp = self.maps(s.next_combo)
+            Vv, Vx, Vc, Vt = (np.array(v) for v in mp.V(x_end, s.c, s.t1, s.next_ts))
+            Vv, Vt = Vv.ravel(), Vt.ravel()
+            sel = self.sim.modes.index_of_states(nmp.dae)
+            node.trans = (Vx, Vc, Vt, f_full, Vv, sel)
+            c_new = np.array(s.c, float)
+            if s.captured:
+                hv = self.sim.modes.hold_values(Vv, self.tape.pv)
+                for kk in s.captured:
+                    sl = self.sim.modes.hold_slices[kk]
+                    c_new[sl] = hv[sl.start - np_:sl.stop - np_]
+            if tangents:
+                dV = Vx @ dxe[:mp.nx] + Vc @ dC + np.outer(Vt, dte)
+                dX = np.vstack([dV[sel], dxe[mp.nx:]])
+                dC = self._capture(s, Vv, dV, dC)
+                dT = dte[None, :]
+            x, q, c = Vv[sel], xe[mp.nx:mp.nx + nq], c_new
+        return nodes, values, D
+
+    def _output_value(self, fi, mp, s, xo, t):
+        if fi.kind == "integral":
+            return xo[mp.nx + self.integrands.index(fi.signal)]
+        if fi.kind == "crossing":
+            return t
+        return float(np.array(mp.signal(fi.signal)(xo[:mp.nx], s.c, t, s.ts)[0]).ravel()[0])
+
+    def _output_row(self, fi, mp, s, xo, t):
+        """d output = w . (state tangent at fixed t) + wc . dC."""
+        nx, nq = mp.nx, mp.nq
+        w = np.zeros(nx + nq)
+        wc = np.zeros(self.nc)
+        if fi.kind == "integral":
+            w[nx + self.integrands.index(fi.signal)] = 1.0
+            return w, wc
+        y, yx, yc, yt, yd = (np.array(v) for v in mp.signal(fi.signal)(xo[:nx], s.c, t, s.ts))
+        scale = 1.0
+        if fi.kind == "crossing":  # y(t_c) = level: dt_c = -dy / (dy/dt)
+            scale = -1.0 / float(np.ravel(yd)[0])
+        w[:nx] = scale * yx.ravel()
+        wc[:] = scale * yc.ravel()
+        return w, wc
+
+    def _capture(self, s, Vv, dV, dC):
+        """Tangent of the constants after a transition that captures held values."""
+        if not s.captured:
+            return dC
+        Hv, Hp = (np.array(v) for v in self.hold_jac(Vv, self.tape.pv))
+        dC = dC.copy()
+        np_ = self.np
+        base = dC[:np_].copy()
+        for kk in s.captured:
+            sl = self.sim.modes.hold_slices[kk]
+            r = slice(sl.start - np_, sl.stop - np_)
+            dC[sl] = Hv[r] @ dV + Hp[r] @ base
+        return dC
+
+    def _reverse_sweep(self, nodes, k):
+        """Gradient of functional ``k``: the transpose of the forward sweep, segment by segment
+        backwards, with one adjoint IDAS solve per segment (and per output read in it)."""
+        np_, nc = self.np, self.nc
+        Xn = None  # cotangent of the next segment's start state
+        Cn = np.zeros(nc)  # ... of its constants
+        Tn = 0.0  # ... of its start time
+        for node in reversed(nodes):
+            s, mp = node.seg, node.maps
+            nx, nq = mp.nx, mp.nq
+            Cb = np.zeros(nc)
+            dxe_b = np.zeros(nx + nq)
+            dte_b = 0.0
+            if node.trans is not None and Xn is not None:
+                Vx, Vc, Vt, f_full, Vv, sel = node.trans
+                dV_b = np.zeros(Vx.shape[0])
+                nn = len(sel)
+                dV_b[sel] += Xn[:nn]
+                dxe_b[nx:] += Xn[nn:]
+                keep = np.ones(nc, dtype=bool)
+                if s.captured:
+                    Hv, Hp = (np.array(v) for v in self.hold_jac(Vv, self.tape.pv))
+                    for kk in s.captured:
+                        sl = self.sim.modes.hold_slices[kk]
+                        r = slice(sl.start - np_, sl.stop - np_)
+                        dV_b += Hv[r].T @ Cn[sl]
+                        Cb[:np_] += Hp[r].T @ Cn[sl]
+                        keep[sl] = False
+                Cb[keep] += Cn[keep]
+                dte_b += Tn
+                dxe_b[:nx] += Vx.T @ dV_b
+                Cb += Vc.T @ dV_b
+                dte_b += float(Vt @ dV_b)
+                dte_b += float(f_full @ dxe_b)
+            A_b = dxe_b
+            if node.kind == "event":
+                gx, gc, gdot = node.ginfo
+                A_b = A_b - gx * (dte_b / gdot)
+                Cb -= gc * (dte_b / gdot)
+            elif node.kind == "breakpoint":
+                Cb += node.ginfo * dte_b
+            Xb = np.zeros(nx + nq)
+            Tb = 0.0
+            pairs = [(node.X0, node.P, node.out, A_b)]
+            for (kk, sign, t, X0o, Po, outo, xo) in node.probes:
+                if kk == k:
+                    w, wc = self._output_row(self.f[k], mp, s, xo, t)
+                    Cb += sign * wc
+                    pairs.append((X0o, Po, outo, sign * w))
+            for X0_, P_, out_, seed in pairs:
+                if not np.any(seed):
+                    continue
+                xb0, pb = mp.reverse(X0_, P_, out_, np.concatenate([seed, [0.0]]))
+                Xb += xb0[:-1]
+                Cb += pb[:nc]
+                Tb += pb[nc] - pb[nc + 1]
+            Xn, Cn, Tn = Xb, Cb, Tb
+        first = self.segments[0]
+        mp0 = self.maps(first.combo)
+        J0 = self.x0_jacobian if self.x0_jacobian is not None else self._start_jacobian(first)
+        return np.array([Cn[i] for i in self.iw]) + Xn[:mp0.nx] @ J0
+
+    def _start_jacobian(self, seg):
+        """d x0 / d wrt from fixed start values (parameters such as ``w0``)."""
+        flat, m = self.sim.flat, self.sim.modes
+        dae = m.dae(seg.combo)
+        out = np.zeros((dae.nx, len(self.iw)))
+        for j, v in enumerate(dae.state_vars):
+            for u in flat.variables:
+                if dae.red.alias_of[u][0] is not v:
+                    continue
+                st = u.spec.start
+                par = u.owner._params.get(st) if isinstance(st, str) and hasattr(u.owner, "_params") else None
+                if par is not None and par.given and par.full_name in flat.param_index:
+                    i = flat.param_index[par.full_name]
+                    if i in self.iw:
+                        a = float(ca.evalf(substitute(dae.red.alias_of[u][1], m.c, seg.c)))
+                        out[j, self.iw.index(i)] = 1.0 / a
+                    break
+        return out
+
+
+def sensitivity(sim, results, outputs, wrt, *, mode="forward", signals=None, x0_jacobian=None):
+    """Exact derivatives of ``outputs`` (Functionals or spec strings, see :func:`parse`) of a
+    run recorded with ``tape=True``, w.r.t. the free parameters ``wrt``."""
+    outs = [o if isinstance(o, Functional) else parse(o) for o in outputs]
+    return Sensitivity(sim, results, outs, wrt, signals, x0_jacobian).run(mode)
+
+
+def _copy_segment(s, a, b, end, next_combo, next_ts, captured):
+    from .simulate import Segment
+    return Segment(s.combo, a, b, s.x0, s.z0, s.c, s.ts, end, next_combo, next_ts, tuple(captured))
+
+
+def _hint(name, candidates):
+    import difflib
+    close = difflib.get_close_matches(name, list(candidates), n=3)
+    return f"; did you mean {', '.join(close)}?" if close else ""
