@@ -106,6 +106,11 @@ class TimeTable(SignalSource):
         if all(isinstance(v, float) for v in tv) and any(b <= a for a, b in zip(tv, tv[1:])):
             raise ParameterError(f"{self.describe()}: times must be strictly increasing, got {tv}")
 
+    def check_values(self, values):
+        tv = values["times"]
+        if all(v is not None for v in tv) and any(b <= a for a, b in zip(tv, tv[1:])):
+            raise ParameterError(f"{self.describe()}: times must be strictly increasing, got {tv}")
+
     def equations(self):
         ts = ca.vertsplit(self.times)
         vs = ca.vertsplit(self.values)
@@ -143,11 +148,15 @@ def _freeze_structure(comp, name, value, why):
     par.spec = spec
 
 
-def _check_limits(comp, hi, lo):
-    vmax, vmin = _number(comp, hi), _number(comp, lo)
+def _check_limits(comp, hi, lo, values=None):
+    """``lo <= hi`` on the construction values, or on the values of a run (``values``)."""
+    if values is None:
+        vmax, vmin = _number(comp, hi), _number(comp, lo)
+    else:
+        vmax, vmin = values.get(hi), values.get(lo)
     if vmax is not None and vmin is not None and vmin > vmax:
         raise ParameterError(f"{comp.describe()}: {lo} = {vmin:g} is greater than "
-                             f"{hi} = {vmax:g}")
+                             f"{hi} = {vmax:g}; the lower limit must not exceed the upper one")
 
 
 class Feedback(Component):
@@ -255,6 +264,12 @@ class Limiter(Component):
     def lower(self):
         return self.u_min if self._params["u_min"].given else -self.u_max
 
+    def check_values(self, values):
+        if values["u_min"] is None and values["u_max"] is not None and values["u_max"] < 0:
+            raise ParameterError(f"{self.describe()}: u_max = {values['u_max']:g} < 0 with the "
+                                 f"default u_min = -u_max = {-values['u_max']:g}; give u_min")
+        _check_limits(self, "u_max", "u_min", values)
+
     def equations(self):
         _check_limits(self, "u_max", "u_min")
         return [self.y == ca.fmin(ca.fmax(self.u, self.lower()), self.u_max)]
@@ -326,6 +341,9 @@ class PID(Component):
             if not self.has_derivative and _number(self, "kp") == 0.0:
                 raise ParameterError(f"{self.describe()}: a pure integral controller with limits "
                                      f"needs the anti-windup time constant Tt [s]")
+
+    def check_values(self, values):
+        _check_limits(self, "u_max", "u_min", values)
 
     def tracking_time(self):
         if self._params["Tt"].given:

@@ -60,14 +60,16 @@ def _writable(out):
     try:
         os.makedirs(out, exist_ok=True)
     except OSError as exc:
-        raise GearlibError(f"cannot create the output directory {out!r}: {exc.strerror}") from None
+        raise GearlibError(f"cannot create the output directory {out!r}: {exc.strerror}; "
+                           f"choose another --out directory") from None
     probe = os.path.join(out, ".gearlib_write_test")
     try:
         with open(probe, "w") as fh:
             fh.write("")
         os.remove(probe)
     except OSError as exc:
-        raise GearlibError(f"cannot write to the output directory {out!r}: {exc.strerror}") from None
+        raise GearlibError(f"cannot write to the output directory {out!r}: {exc.strerror}; "
+                           f"choose another --out directory") from None
 
 
 def cmd_list(args):
@@ -130,13 +132,33 @@ def run_system(spec, scenario, sets, out, sim_options=None, extra=None):
             paths = _write(exc.result, scenario, out, name, spec)
             note = os.path.join(out, f"{name}_FAILED.txt")
             with open(note, "w") as fh:
-                fh.write(f"{exc}\n\nThe files {', '.join(sorted(paths.values()))} hold the results "
-                         f"up to t = {exc.result.t_end:.9g} s.\n")
+                fh.write(failure_note(exc, paths))
             paths["note"] = note
         exc.paths = paths
         raise
     paths = _write(res, scenario, out, name, spec)
     return res, paths
+
+
+def failure_note(exc, paths):
+    """Text of ``<name>_FAILED.txt``: the error, when and in which mode it happened, where the
+    partial results are and the last good state (from the error, else the last result sample)."""
+    res = exc.result
+    t = exc.time if exc.time is not None else res.t_end
+    lines = [str(exc), "",
+             f"failed at t = {t:.12g} s (last good time)",
+             f"mode: {exc.mode if exc.mode is not None else 'unknown'}",
+             f"The files {', '.join(sorted(paths.values()))} hold the results up to "
+             f"t = {res.t_end:.12g} s.", ""]
+    state = exc.state
+    if state:
+        lines.append(f"last good state (t = {t:.12g} s):")
+    else:
+        state = {n: float(res[n][-1]) for n in res.names}
+        lines.append(f"last good state (the last result sample, t = {res.t_end:.12g} s):")
+    w = max((len(n) for n in state), default=0)
+    lines += [f"  {n:<{w}} = {v!r}" for n, v in sorted(state.items())]
+    return "\n".join(lines) + "\n"
 
 
 def _write(res, scenario, out, name, spec):

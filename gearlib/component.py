@@ -152,6 +152,11 @@ class Component:
     def time_events(self):
         return []
 
+    def check_values(self, values):
+        """Cross-parameter checks on the numeric values of a run (``{parameter name: value}``,
+        ``None`` where not given; overrides applied). Raise ParameterError naming the component.
+        Called whenever parameter values are fixed for a run (``FlatSystem.parameter_values``)."""
+
     def stored_energy(self):
         return 0
 
@@ -264,6 +269,13 @@ def _as_port(owner, x):
         entry = lookup(x)
         if isinstance(entry, Var) and isinstance(entry.owner, Connector):
             return entry.owner
+        if isinstance(entry, (Var, Param)) and isinstance(entry.owner, Component):
+            kind = "variable" if isinstance(entry, Var) else "parameter"
+            raise ModelError(f"{owner.describe()}: connect() takes ports, but {entry.full_name} is "
+                             f"a {kind} of {entry.owner.describe()}; connect one of its ports "
+                             f"({', '.join(entry.owner._ports) or 'it has none'}) instead"
+                             + (", or measure the variable with a sensor" if kind == "variable"
+                                else ""))
     raise ModelError(f"{owner.describe()}: connect() takes ports (e.g. J1.flange_b, or a signal "
                      f"such as source.y), got {x!r}")
 

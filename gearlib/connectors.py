@@ -6,7 +6,13 @@ value of the one output in its set; an input with no output is an error.
 """
 from __future__ import annotations
 
+from .errors import ConnectorError
 from .symbolic import Var, VariableSpec
+
+
+class MissingPortError(ConnectorError, AttributeError):
+    """A conditional port that the component's options do not create (also an AttributeError,
+    so ``hasattr`` and ``getattr(..., default)`` keep working)."""
 
 
 class ConnectorSpec:
@@ -28,8 +34,14 @@ class ConnectorSpec:
             return self
         port = obj._ports.get(self.name)
         if port is None:
-            raise AttributeError(f"{obj.describe()} has no port {self.name!r} "
-                                 f"(it exists only with {self.condition}=True)")
+            if isinstance(self.condition, str):
+                why = (f"it exists only with {self.condition}=True; build the component with "
+                       f"{self.condition}=True to use it")
+            else:
+                opts = ", ".join(f"{k}={v!r}" for k, v in obj._options.items())
+                why = (f"it does not exist with the options the component was built with "
+                       f"({opts}); see the {type(obj).__name__} documentation")
+            raise MissingPortError(f"{obj.describe()} has no port {self.name!r}: {why}")
         return port.var("").sym if port.is_signal else port
 
     def make(self, owner, name):

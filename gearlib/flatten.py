@@ -192,7 +192,8 @@ class FlatSystem:
                                              f"Constant block)")
                     continue
                 if port.spec.required and not is_root_port:
-                    raise ConnectorError(f"{port.describe()}{desc} must be connected")
+                    raise ConnectorError(f"{port.describe()}{desc} must be connected: "
+                                         f"{_required_hint(comp, port)}")
                 for fname, _, _ in port.flows:
                     v = port.var(fname)
                     self.equations.append(Equation(v.sym, port.describe(), "unconnected: zero flow"))
@@ -200,7 +201,10 @@ class FlatSystem:
     def _check_compatible(self, comp, a: Connector, b: Connector):
         if a.domain != b.domain:
             raise ConnectorError(f"{comp.describe()}: cannot connect {a.describe()} "
-                                 f"({a.domain}) to {b.describe()} ({b.domain})")
+                                 f"({a.domain}) to {b.describe()} ({b.domain}); connect only "
+                                 f"ports of the same domain (an EMF or DCMotor couples the "
+                                 f"electrical and rotational domains, a sensor or a Torque "
+                                 f"source couples signals and flanges)")
 
     def _set_equations(self, members):
         first, _ = members[0]
@@ -210,12 +214,15 @@ class FlatSystem:
             sinks = [p for p, role in members if (p.direction == "output") != (role == "inside")]
             if len(sources) > 1:
                 raise ConnectorError(f"{where}: more than one signal drives it "
-                                     f"({', '.join(p.full_name for p in sources)})")
+                                     f"({', '.join(p.full_name for p in sources)}); an input "
+                                     f"takes exactly one source: remove all but one of these "
+                                     f"connections, or combine the signals with an Add block")
             if not sources:
                 if all(p.owner is self.model for p in sinks):
                     return
                 raise ConnectorError(f"{where}: signal input(s) "
-                                     f"{', '.join(p.full_name for p in sinks)} have no source")
+                                     f"{', '.join(p.full_name for p in sinks)} have no source; "
+                                     f"connect a signal output (e.g. a Constant block) to them")
             src = sources[0].var("").sym
             for p in sinks:
                 self.equations.append(Equation(p.var("").sym - src, where, "signal"))
@@ -323,7 +330,40 @@ class FlatSystem:
             bv = np.array(f(pv)).ravel()
             for k, (name, _, _, par) in enumerate(self.bound):
                 par.spec.validate(f"parameter {name} (computed)", float(bv[k]))
+        else:
+            bv = []
+        self._check_values(pv, given, bv)
         return pv, given
+
+    def _check_values(self, pv, given, bv):
+        """Cross-parameter checks of components (``Component.check_values``) on the values of
+        this run, so that an override cannot break a rule checked at construction."""
+        checkers = [c for c in self.components
+                    if type(c).check_values is not Component.check_values]
+        if not checkers:
+            return
+        num = {name: (float(pv[i]) if given[i] else None)
+               for i, (name, _, _, _) in enumerate(self.free)}
+        num.update({name: float(bv[k]) for k, (name, _, _, _) in enumerate(self.bound)})
+        for comp in checkers:
+            vals = {}
+            for pname, par in comp._params.items():
+                sc = par.scalars()
+                if isinstance(par.value, list):
+                    vals[pname] = [num.get(n) for n, _, _ in sc]
+                else:
+                    vals[pname] = num.get(sc[0][0]) if par.given else None
+            comp.check_values(vals)
+
+
+def _required_hint(comp, port):
+    """What to do about a required port left open."""
+    hint = ("connect it to the housing it reacts against (e.g. a Fixed)"
+            if port.domain == "rotational" and port.name == "support" else "connect it")
+    cond = getattr(port.spec, "condition", None)
+    if isinstance(cond, str):
+        hint += f", or build {comp.describe()} with {cond}=False"
+    return hint
 
 
 def _suggest(name, candidates):

@@ -1,0 +1,707 @@
+"""Malformed-model catalogue (issue 8): broken models that users really write.
+
+Every case asserts the exact gearlib error class (the most specific of the public classes in
+``gearlib.errors``) and a message that names the component, port or parameter concerned and says
+what to do. Cases already covered elsewhere are not repeated here (test_core: open torque input,
+flange to signal output, duplicate name, two Fixed on one inertia, under-determined variable,
+high-index constraint, bad inertia values, zero gear ratio, unknown parameter, ``Q(1, "N.m")``
+for an inertia, integration failure; test_friction: negative fn_max, peak < 1, mu_s < mu_k,
+clutch geometry, event budget, parallel clutches locking during a run; test_electrical: floating
+circuits, non-positive R/L/k_emf; test_control: limits min > max at construction).
+
+Decisions documented here (see also docs/checks.md):
+
+- A model without differential states (a resistive circuit, signal blocks only) is valid and is
+  simulated: its algebraic variables are evaluated on the output grid. A mode in which every
+  state is removed (a stuck brake holding its only inertia) is valid too.
+- A clutch or brake flange left open is valid: the element can only be stuck (it transmits
+  nothing, so nothing can make it slip), as physics says.
+- A rigid loop of ideal gears is always a modelling error: with consistent ratios its closing
+  equation is redundant (over-determined); with inconsistent ratios the loop jams (the angles are
+  forced to zero), which no real gear train is built to do. Both must be reported.
+- Connecting the same pair of ports twice is harmless (a connection set is a set).
+
+Bugs in gearlib/simulate.py, reduce.py and modes.py (not edited here) are pinned by
+``xfail(strict=True)`` tests with the reason; they pass once the bug is fixed.
+"""
+import contextlib
+import io
+import json
+import math
+import os
+import re
+import subprocess
+import sys
+import textwrap
+
+import numpy as np
+import pytest
+
+import gearlib
+from gearlib import Component, Flange, Model, Parameter, Q, der
+from gearlib.cli import main as cli_main
+from gearlib.components.actuators import ElectromagneticActuator
+from gearlib.components.blocks import PID, Constant, Gain, Limiter, Ramp, Sine, Step, TimeTable
+from gearlib.components.electrical import ConstantVoltage, DCMotor, Ground, Resistor
+from gearlib.components.friction import BACKWARD, FORWARD, FREE, STUCK, Brake, Clutch
+from gearlib.components.rotational import (ConstantTorque, Damper, Fixed, IdealGear, Inertia,
+                                           Spring, SpeedSensor, SpringDamper, Torque)
+from gearlib.errors import (ConnectorError, EventBudgetError, GearlibError, ModelError,
+                            ParameterError, SimulationError, StructureError)
+
+PUBLIC = (EventBudgetError, SimulationError, StructureError, ConnectorError, ParameterError,
+          ModelError, GearlibError)
+
+
+@contextlib.contextmanager
+def fails(cls, *patterns):
+    """Expect a gearlib error whose most specific public class is ``cls`` and whose message
+    matches every regular expression in ``patterns``."""
+    with pytest.raises(GearlibError) as info:
+        yield info
+    err = info.value
+    kind = next(c for c in type(err).__mro__ if c in PUBLIC)
+    assert kind is cls, f"expected {cls.__name__}, got {type(err).__name__}: {err}"
+    for p in patterns:
+        assert re.search(p, str(err), re.S), f"{p!r} not found in: {err}"
+
+
+def cli(*argv):
+    """Run ``gearlib.cli.main`` and return (exit code, stdout, stderr)."""
+    out, err = io.StringIO(), io.StringIO()
+    with contextlib.redirect_stdout(out), contextlib.redirect_stderr(err):
+        rc = cli_main(list(argv))
+    return rc, out.getvalue(), err.getvalue()
+
+
+def chain(m, *parts):
+    """Connect flange_b of each part to flange_a of the next."""
+    for a, b in zip(parts, parts[1:]):
+        m.connect(a.flange_b, b.flange_a)
+
+
+def grounded_source(m, V=10.0):
+    m.src = ConstantVoltage(V=V)
+    m.gnd = Ground()
+    m.connect(m.src.n, m.gnd.p)
+    return m.src
+
+
+# ==== ports and connections ======================================================================
+def test_gear_with_support_option_but_open_support():
+    """IdealGear(use_support=True) with nothing on its support: the reaction has nowhere to go."""
+    m = Model("m")
+    m.A = Inertia(J=1.0, phi0=0.0, w0=1.0)
+    m.g = IdealGear(ratio=2.0, use_support=True)
+    m.B = Inertia(J=1.0)
+    chain(m, m.A, m.g, m.B)
+    with fails(ConnectorError, r"SupportConnector 'g\.support'", r"must be connected",
+               r"e\.g\. a Fixed", r"IdealGear 'g' with use_support=False"):
+        gearlib.Simulator(m)
+
+
+def test_dc_motor_with_support_option_but_open_stator():
+    m = Model("m")
+    src = grounded_source(m)
+    m.mot = DCMotor(R=1.0, L=1e-3, k_emf=0.1, J=1e-3, use_support=True)
+    m.connect(src.p, m.mot.p)
+    m.connect(m.mot.n, src.n)
+    with fails(ConnectorError, r"'mot\.support' \(stator \(housing\)\) must be connected",
+               r"DCMotor 'mot' with use_support=False"):
+        gearlib.Simulator(m)
+
+
+def test_brake_with_support_option_but_open_support():
+    m = Model("m")
+    m.J = Inertia(J=1.0, phi0=0.0, w0=1.0)
+    m.brake = Brake(mu_k=0.3, cgeo=0.1, fn_max=100.0, use_support=True)
+    m.f = Constant(k=1.0)
+    m.connect(m.J.flange_b, m.brake.flange_a)
+    m.connect(m.f.y, m.brake.f_normalized)
+    with fails(ConnectorError, r"'brake\.support'", r"must be connected", r"Fixed"):
+        gearlib.Simulator(m)
+
+
+def test_flange_connected_to_a_pin():
+    m = Model("m")
+    m.J = Inertia(J=1.0)
+    m.R = Resistor(R=1.0)
+    with fails(ConnectorError, r"cannot connect FlangeConnector 'J\.flange_a' \(rotational\) to "
+                               r"PinConnector 'R\.p' \(electrical\)", r"same domain", r"EMF"):
+        m.connect(m.J.flange_a, m.R.p)
+        gearlib.Simulator(m)
+
+
+def test_pin_connected_to_a_signal():
+    m = Model("m")
+    grounded_source(m)
+    m.k = Constant(k=1.0)
+    m.R = Resistor(R=1.0)
+    m.connect(m.src.p, m.R.n)
+    with fails(ConnectorError, r"RealOutputConnector 'k\.y' \(signal\) to PinConnector 'R\.p' "
+                               r"\(electrical\)", r"same domain"):
+        m.connect(m.k.y, m.R.p)
+        gearlib.Simulator(m)
+
+
+def test_two_signal_outputs_drive_one_input():
+    m = Model("m")
+    m.c1 = Constant(k=1.0)
+    m.c2 = Constant(k=2.0)
+    m.torque = Torque()
+    m.J = Inertia(J=1.0)
+    m.connect(m.torque.flange, m.J.flange_a)
+    m.connect(m.c1.y, m.torque.tau)
+    m.connect(m.c2.y, m.torque.tau)
+    with fails(ConnectorError, r"torque\.tau", r"more than one signal drives it \(c1\.y, c2\.y\)",
+               r"remove all but one", r"Add block"):
+        gearlib.Simulator(m)
+
+
+def test_two_inputs_joined_without_a_source():
+    m = Model("m")
+    m.t1 = Torque()
+    m.t2 = Torque()
+    m.J = Inertia(J=1.0)
+    m.connect(m.t1.flange, m.J.flange_a)
+    m.connect(m.t2.flange, m.J.flange_b)
+    m.connect(m.t1.tau, m.t2.tau)
+    with fails(ConnectorError, r"signal input\(s\) t1\.tau, t2\.tau have no source",
+               r"connect a signal output"):
+        gearlib.Simulator(m)
+
+
+def test_port_connected_to_itself():
+    m = Model("m")
+    m.J = Inertia(J=1.0)
+    m.connect(m.J.flange_a, m.J.flange_a)
+    with fails(ConnectorError, r"J\.flange_a is connected to itself"):
+        gearlib.Simulator(m)
+
+
+def test_port_of_a_component_that_was_never_added():
+    m = Model("m")
+    m.J = Inertia(J=1.0)
+    stray = Inertia(J=2.0)  # forgot m.stray = ...
+    m.connect(m.J.flange_b, stray.flange_a)
+    with fails(ConnectorError, r"connect\(J\.flange_b, flange_a\)",
+               r"is not a port of Model 'm' or of its children"):
+        gearlib.Simulator(m)
+
+
+def test_connect_given_a_variable_instead_of_a_port():
+    m = Model("m")
+    m.J = Inertia(J=1.0)
+    m.K = Inertia(J=1.0)
+    with fails(ModelError, r"connect\(\) takes ports, but J\.w is a variable of Inertia 'J'",
+               r"connect one of its ports \(flange_a, flange_b\)", r"sensor"):
+        m.connect(m.J.w, m.K.flange_a)
+
+
+def test_port_that_the_options_do_not_create():
+    m = Model("m")
+    m.c = Clutch(mu_k=0.3, cgeo=0.1, normal_force="absolute")
+    m.g = IdealGear(ratio=2.0)
+    with fails(ConnectorError, r"Clutch 'c' has no port 'f_normalized'",
+               r"normal_force='absolute'"):
+        m.c.f_normalized
+    with fails(ConnectorError, r"IdealGear 'g' has no port 'support'",
+               r"build the component with use_support=True"):
+        m.g.support
+    assert not hasattr(m.g, "support")  # still an AttributeError for hasattr/getattr
+
+
+def test_clutch_normal_force_input_left_open():
+    m = Model("m")
+    m.J1 = Inertia(J=1.0, phi0=0.0, w0=10.0)
+    m.c = Clutch(mu_k=0.3, cgeo=0.1, fn_max=100.0)
+    m.J2 = Inertia(J=1.0, phi0=0.0, w0=0.0)
+    chain(m, m.J1, m.c, m.J2)
+    with fails(ConnectorError, r"signal input 'c\.f_normalized'", r"not connected",
+               r"connect it to a signal source"):
+        gearlib.Simulator(m)
+
+
+def test_pid_measurement_left_open():
+    m = Model("m")
+    m.J = Inertia(J=1.0, phi0=0.0, w0=0.0)
+    m.torque = Torque()
+    m.pid = PID(kp=1.0, kI=0.5)
+    m.setpoint = Constant(k=10.0)
+    m.connect(m.torque.flange, m.J.flange_a)
+    m.connect(m.setpoint.y, m.pid.u_s)
+    m.connect(m.pid.y, m.torque.tau)
+    with fails(ConnectorError, r"signal input 'pid\.u_m' \(measurement\) is not connected"):
+        gearlib.Simulator(m)
+
+
+# ==== names ======================================================================================
+def test_same_instance_added_twice():
+    m = Model("m")
+    shaft = SpringDamper(c=1e3, d=1.0)
+    m.s1 = shaft
+    with fails(ModelError, r"SpringDamper 's1' is already part of Model 'm'",
+               r"create a new instance"):
+        m.s2 = shaft
+
+
+def test_model_parameter_named_like_a_component():
+    m = Model("m")
+    m.J1 = Inertia(J=1.0)
+    with fails(ModelError, r"duplicate parameter name 'J1'"):
+        m.parameter("J1", 2.0, "kg.m2")
+
+
+class _Drive(Component):
+    """A composite whose child takes the name of its own port."""
+    flange = Flange("output")
+
+    def build(self):
+        self.flange = Inertia(J=1.0)
+
+
+def test_child_named_like_a_port_of_its_parent():
+    with fails(ModelError, r"_Drive: duplicate name 'flange'", r"unique name"):
+        _Drive()
+
+
+# ==== structure: rigid loops, sources that fight, stuck loops ====================================
+def _gear_loop(r1, r2, w0=None):
+    """A and B joined by two ideal gears in parallel: a rigid kinematic loop."""
+    m = Model("loop")
+    m.A = Inertia(J=1.0, phi0=0.0, w0=w0)
+    m.B = Inertia(J=2.0)
+    m.g1 = IdealGear(ratio=r1)
+    m.g2 = IdealGear(ratio=r2)
+    m.connect(m.A.flange_b, m.g1.flange_a)
+    m.connect(m.g1.flange_b, m.B.flange_a)
+    m.connect(m.A.flange_a, m.g2.flange_a)
+    m.connect(m.g2.flange_b, m.B.flange_b)
+    return m
+
+
+def test_rigid_gear_loop_with_consistent_ratios_is_over_determined():
+    with fails(StructureError, r"over-determined", r"g2\.flange_b", r"rigid loop"):
+        gearlib.Simulator(_gear_loop(2.0, 2.0))
+
+
+@pytest.mark.xfail(strict=True, reason="reduce.py: a rigid gear loop with inconsistent ratios "
+                   "is accepted; the alias pass turns the closing equation into phi = 0 (a jammed "
+                   "mechanism) and the fixed start speed w0 = 1 is silently discarded (A.w = 0)")
+def test_rigid_gear_loop_with_inconsistent_ratios_is_reported():
+    with fails(StructureError, r"g1|g2", r"rigid loop|jam"):
+        gearlib.simulate(_gear_loop(2.0, 3.0, w0=1.0), 0.1)
+
+
+def test_fixed_at_both_ends_of_a_gear_train():
+    m = Model("m")
+    m.f1 = Fixed()
+    m.f2 = Fixed()
+    m.g = IdealGear(ratio=3.0)
+    m.J = Inertia(J=1.0)
+    m.connect(m.f1.flange, m.g.flange_a)
+    chain(m, m.g, m.J)
+    m.connect(m.J.flange_b, m.f2.flange)
+    with fails(StructureError, r"over-determined", r"already fixed by Fixed 'f2' and Fixed 'f1'",
+               r"two sources fixing the same speed or angle"):
+        gearlib.Simulator(m)
+
+
+class _Speed(Component):
+    """A user-written ideal speed source: ``der(flange.phi) = w_ref``."""
+    w_ref = Parameter(1.0, "rad/s", "prescribed speed")
+    flange = Flange("driven flange")
+
+    def equations(self):
+        return [der(self.flange.phi) == self.w_ref]
+
+
+def test_two_speed_sources_on_one_inertia():
+    m = Model("m")
+    m.s1 = _Speed(w_ref=1.0)
+    m.s2 = _Speed(w_ref=2.0)
+    m.J = Inertia(J=1.0)
+    m.connect(m.s1.flange, m.J.flange_a)
+    m.connect(m.s2.flange, m.J.flange_b)
+    with fails(StructureError, r"over-determined", r"_Speed 's2' and _Speed 's1'",
+               r"two sources fixing the same speed"):
+        gearlib.simulate(m, 0.1)
+
+
+def test_inertia_with_its_two_flanges_joined():
+    m = Model("m")
+    m.J = Inertia(J=1.0, phi0=0.0, w0=1.0)
+    m.connect(m.J.flange_a, m.J.flange_b)
+    with fails(StructureError, r"over-determined", r"connection set \{J\.flange_a, J\.flange_b\}"):
+        gearlib.Simulator(m)
+
+
+def test_parallel_clutches_stuck_from_the_start():
+    """Two engaged clutches between the same resting inertias: both must stick, and then the
+    loop is over-constrained (the torque split is statically indeterminate)."""
+    m = Model("parallel")
+    m.J1 = Inertia(J=1.0, phi0=0.0, w0=0.0)
+    m.J2 = Inertia(J=1.0, phi0=0.0, w0=0.0)
+    m.cA = Clutch(mu_k=0.5, cgeo=1.0, fn_max=10.0)
+    m.cB = Clutch(mu_k=0.5, cgeo=1.0, fn_max=10.0)
+    m.f = Constant(k=1.0)
+    for c in (m.cA, m.cB):
+        chain(m, m.J1, c, m.J2)
+        m.connect(m.f.y, c.f_normalized)
+    with fails(StructureError, r"in mode \[cA=stuck, cB=stuck\]", r"over-determined",
+               r"Clutch 'cB' in mode stuck", r"stuck clutches closing a kinematic loop"):
+        gearlib.simulate(m, 0.5)
+
+
+def test_clutch_with_an_open_driven_flange_stays_stuck():
+    """Valid: with nothing on its driven side a clutch transmits nothing and cannot slip."""
+    m = Model("m")
+    m.t = ConstantTorque(tau_constant=1.0)
+    m.motor = Inertia(J=0.01, phi0=0.0, w0=100.0)
+    m.clutch = Clutch(mu_k=0.3, cgeo=0.05, fn_max=2000.0)
+    m.pedal = Step(start_time=0.1)
+    m.connect(m.t.flange, m.motor.flange_a)
+    m.connect(m.motor.flange_b, m.clutch.flange_a)
+    m.connect(m.pedal.y, m.clutch.f_normalized)
+    res = gearlib.simulate(m, 0.5)
+    assert np.all(res["clutch.tau"] == 0) and np.all(res["clutch.w_rel"] == 0)
+    np.testing.assert_allclose(res["motor.w"], 100.0 + res.time / 0.01, rtol=1e-9)
+
+
+# ==== start values that contradict the model ====================================================
+@pytest.mark.xfail(strict=True, reason="simulate.py _Run.initial_x skips variables that the "
+                   "reduction made constant (root None), so a fixed start value that contradicts "
+                   "a Fixed flange (J.phi0 = 0.5, J.w0 = 1) is silently replaced by phi = 0, w = 0")
+def test_fixed_start_speed_of_an_inertia_held_by_a_fixed_flange():
+    m = Model("m")
+    m.f = Fixed()
+    m.J = Inertia(J=1.0, phi0=0.5, w0=1.0)
+    m.connect(m.f.flange, m.J.flange_a)
+    with fails(ModelError, r"J\.(phi|w)", r"Fixed 'f'|fixed"):
+        gearlib.simulate(m, 0.1)
+
+
+@pytest.mark.xfail(strict=True, reason="simulate.py _Run.initial_x: a stuck start (start_mode) "
+                   "makes the brake's inertia constant and its fixed start speed w0 = 5 is "
+                   "discarded instead of rejecting the stuck mode; the run starts at rest")
+def test_brake_told_to_start_stuck_while_its_inertia_spins():
+    m = Model("m")
+    m.J = Inertia(J=1.0, phi0=0.0, w0=5.0)
+    m.brake = Brake(mu_k=0.5, cgeo=1.0, fn_max=1.0, start_mode=STUCK)
+    m.f = Constant(k=1.0)
+    m.connect(m.J.flange_b, m.brake.flange_a)
+    m.connect(m.f.y, m.brake.f_normalized)
+    res = gearlib.simulate(m, 1.0)
+    # the fixed start speed rules out sticking: it slides and decelerates at mu fn cgeo / J
+    assert res["brake.mode"][0] == FORWARD
+    assert res["J.w"][0] == 5.0
+    assert res.at("J.w", 1.0) == pytest.approx(4.5, rel=1e-8)
+
+
+@pytest.mark.xfail(strict=True, reason="simulate.py _Run.initial: an initial_mode key that names "
+                   "no friction element is ignored and the error blames another element "
+                   "('initial_mode is not consistent ... for brake')")
+def test_initial_mode_names_an_unknown_element():
+    m = Model("m")
+    m.J = Inertia(J=1.0, phi0=0.0, w0=5.0)
+    m.brake = Brake(mu_k=0.5, cgeo=1.0, fn_max=1.0)
+    m.f = Constant(k=1.0)
+    m.connect(m.J.flange_b, m.brake.flange_a)
+    m.connect(m.f.y, m.brake.f_normalized)
+    with fails(ModelError, r"initial_mode", r"'brak'", r"brake"):
+        gearlib.simulate(m, 0.1, initial_mode={"brak": FORWARD})
+
+
+# ==== models without differential states (valid) ================================================
+def test_purely_algebraic_circuit_simulates():
+    m = Model("divider")
+    src = grounded_source(m, V=12.0)
+    m.R1 = Resistor(R=4.0)
+    m.R2 = Resistor(R=2.0)
+    m.connect(src.p, m.R1.p)
+    m.connect(m.R1.n, m.R2.p)
+    m.connect(m.R2.n, src.n)
+    sim = gearlib.Simulator(m, energy=True)
+    assert sim.modes.dae(()).nx == 0
+    res = sim.run(2.0)
+    np.testing.assert_allclose(res["R1.i"], 2.0, rtol=1e-12)
+    np.testing.assert_allclose(res["R2.v"], 4.0, rtol=1e-12)
+    np.testing.assert_allclose(res["energy.dissipated"], 24.0 * res.time, rtol=1e-9, atol=1e-12)
+    np.testing.assert_allclose(res["energy.supplied"], res["energy.dissipated"], rtol=1e-9,
+                               atol=1e-12)
+
+
+def test_signal_blocks_alone_simulate():
+    m = Model("blocks")
+    m.s = Sine(amplitude=2.0, f=3.0)
+    m.g = Gain(k=-1.5)
+    m.connect(m.s.y, m.g.u)
+    res = gearlib.simulate(m, 1.0)
+    np.testing.assert_allclose(res["g.y"], -3.0 * np.sin(6 * math.pi * res.time), atol=1e-12)
+
+
+def _held(phi0=None):
+    """A constant torque on an inertia held by an engaged brake."""
+    m = Model("held")
+    m.t = ConstantTorque(tau_constant=3.0)
+    m.J = Inertia(J=2.0, phi0=phi0, w0=0.0)
+    m.brake = Brake(mu_k=0.5, cgeo=1.0, fn_max=10.0)
+    m.f = Constant(k=1.0)
+    m.connect(m.t.flange, m.J.flange_a)
+    m.connect(m.J.flange_b, m.brake.flange_a)
+    m.connect(m.f.y, m.brake.f_normalized)
+    return m
+
+
+def test_mode_without_any_state_holds_and_audits_energy():
+    """A stuck brake removes the only inertia's states: the mode has no state at all."""
+    sim = gearlib.Simulator(_held(), energy=True)
+    res = sim.run(1.0)
+    assert sim.modes.dae((STUCK,)).nx == 0
+    assert not res.events and np.all(res["brake.mode"] == STUCK)
+    np.testing.assert_allclose(res["brake.tau"], 3.0, rtol=1e-12)
+    assert np.all(res["J.phi"] == 0) and np.all(res["J.w"] == 0)
+    assert np.all(res["energy.supplied"] == 0) and np.all(res["energy.dissipated"] == 0)
+
+
+@pytest.mark.xfail(strict=True, reason="simulate.py _Run.initial: the held slip angle of a stuck "
+                   "start is computed from the raw start values (brake.flange_a.phi = 0) instead "
+                   "of the values propagated through the aliases (J.phi = phi0 = 0.25), so the "
+                   "fixed start angle is lost: J.phi = 0 throughout")
+def test_stuck_start_keeps_the_fixed_start_angle():
+    res = gearlib.simulate(_held(phi0=0.25), 0.1)
+    assert np.all(res["brake.mode"] == STUCK)
+    np.testing.assert_allclose(res["J.phi"], 0.25, rtol=1e-15)
+
+
+# ==== parameter values ===========================================================================
+@pytest.mark.parametrize("make, pattern", [
+    (lambda: SpringDamper(c=-1e3, d=1.0), r"x\.c \(SpringDamper 'x'\) = -1000 \[N\.m/rad\] must be > 0"),
+    (lambda: Spring(c=0.0), r"x\.c .* must be > 0"),
+    (lambda: Damper(d=-0.5), r"x\.d .* must be >= 0"),
+    (lambda: Inertia(J=1.0, w0=math.inf), r"x\.w0 .* = inf is not finite"),
+    (lambda: IdealGear(ratio=math.inf), r"x\.ratio .* = inf is not finite"),
+    (lambda: Clutch(mu_k=math.nan, cgeo=0.1), r"x\.mu_k .* = nan is not finite"),
+    (lambda: Clutch(mu_k=0.3, mu_s=0.4, w_stb=0.0, cgeo=0.1), r"x\.w_stb .* must be > 0"),
+    (lambda: Clutch(mu_k=0.3, cgeo=-0.1), r"x\.cgeo .* must be > 0"),
+    (lambda: Brake(mu_k=0.3, cgeo=0.1, fn_max=math.inf), r"x\.fn_max .* not finite"),
+    (lambda: Step(start_time=math.nan), r"x\.start_time .* not finite"),
+    (lambda: Ramp(duration=0.0), r"x\.duration .* must be > 0"),
+    (lambda: Sine(f=-2.0), r"x\.f .* must be >= 0"),
+    (lambda: TimeTable(times=[0.0, 1.0], values=[0.0, math.inf]), r"x\.values\[1\] .* not finite"),
+    (lambda: ConstantTorque(tau_constant=math.nan), r"x\.tau_constant .* not finite"),
+])
+def test_parameter_outside_its_physical_range(make, pattern):
+    m = Model("m")
+    m.x = make()
+    for name, port in m.x._ports.items():
+        if port.is_signal and port.direction == "input":
+            m.add(f"in_{name}", Constant(k=1.0))
+            m.connect(m[f"in_{name}"].y, getattr(m.x, name))
+    with fails(ParameterError, pattern):
+        gearlib.Simulator(m)
+
+
+def test_required_parameter_missing():
+    with fails(ParameterError, r"Inertia: parameter 'J' is required \(moment of inertia\)"):
+        Inertia(phi0=0.0)
+
+
+def test_parameter_given_as_text():
+    with fails(ParameterError, r"Inertia: parameter J must be a number, a Quantity or an "
+                               r"expression of other parameters, got '0\.5'"):
+        Inertia(J="0.5")
+
+
+def _pid_loop(**pid):
+    m = Model("loop")
+    m.J = Inertia(J=0.1, phi0=0.0, w0=0.0)
+    m.torque = Torque()
+    m.speed = SpeedSensor()
+    m.pid = PID(**pid)
+    m.setpoint = Constant(k=10.0)
+    m.connect(m.torque.flange, m.J.flange_a)
+    m.connect(m.J.flange_b, m.speed.flange)
+    m.connect(m.setpoint.y, m.pid.u_s)
+    m.connect(m.speed.w, m.pid.u_m)
+    m.connect(m.pid.y, m.torque.tau)
+    return m
+
+
+def test_pid_limits_swapped_by_an_override():
+    """Construction checks u_min <= u_max (test_control); an override must not slip past."""
+    sim = gearlib.Simulator(_pid_loop(kp=1.0, kI=1.0, u_max=24.0, u_min=-24.0))
+    with fails(ParameterError, r"PID 'pid': u_min = 30 is greater than u_max = 24",
+               r"lower limit must not exceed the upper one"):
+        sim.run(0.1, params={"pid.u_min": 30.0})
+    sim.run(0.1, params={"pid.u_min": -30.0})  # a consistent override runs
+
+
+def test_limiter_with_negative_upper_limit_and_default_lower_limit():
+    m = Model("m")
+    m.c = Constant(k=0.0)
+    m.lim = Limiter(u_max=1.0)
+    m.connect(m.c.y, m.lim.u)
+    sim = gearlib.Simulator(m)
+    with fails(ParameterError, r"Limiter 'lim': u_max = -2 < 0 with the default u_min = -u_max",
+               r"give u_min"):
+        sim.run(0.1, params={"lim.u_max": -2.0})
+
+
+def test_time_table_made_non_increasing_by_an_override():
+    m = Model("m")
+    m.tt = TimeTable(times=[0.0, 0.5, 1.0], values=[0.0, 1.0, 0.0])
+    m.g = Gain(k=1.0)
+    m.connect(m.tt.y, m.g.u)
+    sim = gearlib.Simulator(m)
+    with fails(ParameterError, r"TimeTable 'tt': times must be strictly increasing"):
+        sim.run(1.0, params={"tt.times[1]": 1.0})
+
+
+@pytest.mark.parametrize("make, pattern", [
+    (lambda: Inertia(J=Q(0.102, "oz.in")), r"parameter J: unit 'oz\.in' \(kg\.m\^2\.s\^-2\) is "
+                                           r"not compatible with the declared unit 'kg\.m2'"),
+    (lambda: ConstantTorque(tau_constant=Q(100.0, "rpm")), r"tau_constant: unit 'rpm'"),
+    (lambda: SpringDamper(c=Q(1e3, "N.m"), d=Q(2.0, "N.m/rad")), r"parameter d: unit 'N\.m/rad' "
+                                                                 r".*'N\.m\.s/rad'"),
+    (lambda: Inertia(J=Q(1.0, "furlong")), r"parameter J: unknown unit 'furlong'"),
+])
+def test_units_mistakes(make, pattern):
+    with fails(ParameterError, pattern):
+        make()
+
+
+# ==== floating circuits (extensions) ============================================================
+def test_floating_clutch_coil():
+    m = Model("m")
+    m.src = ConstantVoltage(V=12.0)
+    m.coil = ElectromagneticActuator(A_p=1e-3, N_w=100.0, h0=1e-3, R_c=2.0)
+    m.connect(m.src.p, m.coil.p)
+    m.connect(m.coil.n, m.src.n)
+    with fails(StructureError, r"circuit of ConstantVoltage 'src', ElectromagneticActuator 'coil'",
+               r"no reference potential", r"connect a Ground"):
+        gearlib.FlatSystem(m)
+
+
+def test_only_the_ungrounded_motor_of_two_coupled_motors_is_named():
+    m = Model("m")
+    m.g = Ground()
+    for k in (1, 2):
+        m.add(f"s{k}", ConstantVoltage(V=10.0))
+        m.add(f"m{k}", DCMotor(R=1.0, L=1e-3, k_emf=0.1, J=1e-3))
+        m.connect(m[f"s{k}"].p, m[f"m{k}"].p)
+        m.connect(m[f"m{k}"].n, m[f"s{k}"].n)
+    m.connect(m.s1.n, m.g.p)
+    m.connect(m.m1.flange, m.m2.flange)  # a shaft does not carry a reference potential
+    with fails(StructureError, r"ConstantVoltage 's2'", r"EMF 'm2\.emf'", r"connect a Ground") as info:
+        gearlib.FlatSystem(m)
+    assert "'s1'" not in str(info.value) and "m1." not in str(info.value)
+
+
+# ==== command line ==============================================================================
+def test_cli_unknown_set_name(tmp_path):
+    rc, out, err = cli("run", "two_stage", "--set", "motor.JJ=1e-3", "--out", str(tmp_path / "o"))
+    assert rc == 2 and not out
+    assert re.search(r"^error: unknown parameter 'motor\.JJ'; did you mean motor\.J\b", err)
+    rc, _, err = cli("run", "two_stage", "--set", "motor.JJ=1[g.m2]", "--out", str(tmp_path / "o"))
+    assert rc == 2
+    assert "--set motor.JJ: unknown parameter (gearlib params SYSTEM lists them)" in err
+    assert not (tmp_path / "o" / "step.csv").exists()
+
+
+@pytest.mark.parametrize("item, pattern", [
+    ("motor.J", r"--set 'motor\.J': expected NAME=VALUE or NAME=VALUE\[unit\]"),
+    ("motor.J=abc", r"--set 'motor\.J=abc': 'abc' is not a number"),
+    ("motor.J=nan", r"--set 'motor\.J=nan': the value must be finite"),
+    ("motor.J=1e-3[kg.m2", r"expected NAME=VALUE or NAME=VALUE\[unit\]"),
+    ("motor.J=1[furlong]", r"unknown unit 'furlong'"),
+    ("motor.J=1[N.m]", r"cannot convert 'N\.m' \(kg\.m\^2\.s\^-2\) to 'kg\.m2'"),
+    ("motor.J=-2e-3", r"parameter motor\.J \(Inertia 'motor'\) = -0\.002 \[kg\.m2\] must be > 0"),
+])
+def test_cli_badly_formed_set_value(tmp_path, item, pattern):
+    rc, out, err = cli("run", "two_stage", "--set", item, "--out", str(tmp_path))
+    assert rc == 2 and not out
+    assert err.startswith("error: ") and re.search(pattern, err), err
+    assert not list(tmp_path.iterdir())  # nothing written
+
+
+def test_cli_unknown_scenario_and_system(tmp_path):
+    rc, _, err = cli("run", "two_stage", "--scenario", "launch", "--out", str(tmp_path))
+    assert rc == 2 and "system 'two_stage' has no scenario 'launch'; scenarios: step" in err
+    rc, _, err = cli("run", "two_stages", "--out", str(tmp_path))
+    assert rc == 2 and "unknown system 'two_stages'; did you mean two_stage?" in err
+    rc, _, err = cli("params", "two_stages")
+    assert rc == 2 and "unknown system 'two_stages'" in err
+
+
+def test_cli_output_directory_that_cannot_be_written(tmp_path):
+    blocker = tmp_path / "results.txt"
+    blocker.write_text("a file where the directory should go\n")
+    for out, why in ((blocker, "File exists"), (blocker / "run1", "Not a directory")):
+        rc, stdout, err = cli("run", "two_stage", "--out", str(out))
+        assert rc == 2 and not stdout
+        assert f"cannot create the output directory '{out}': {why}" in err
+        assert "choose another --out directory" in err
+    assert blocker.read_text() == "a file where the directory should go\n"
+
+
+# ==== massless node between a Stribeck clutch and a compliance ================================
+def _in_subprocess(code, budget):
+    """Run ``code`` in a fresh interpreter; it prints one JSON line. None if over budget."""
+    try:
+        p = subprocess.run([sys.executable, "-c", textwrap.dedent(code)], capture_output=True,
+                           text=True, timeout=budget)
+    except subprocess.TimeoutExpired:
+        return None
+    lines = [ln for ln in p.stdout.splitlines() if ln.startswith("{")]
+    assert lines, f"no result (exit {p.returncode}): {p.stderr[-2000:]}"
+    return json.loads(lines[-1])
+
+
+_MASSLESS = """
+import json
+import gearlib
+from gearlib import Model
+from gearlib.components.rotational import Inertia, IdealGear, Spring, SpringDamper
+from gearlib.components.friction import Clutch
+from gearlib.components.blocks import Step
+m = Model("launch")
+m.motor = Inertia(J=0.01, phi0=0.0, w0=100.0)
+m.clutch = Clutch(mu_k=0.3, mu_s=0.4, cgeo=0.05, fn_max=2000.0)
+m.gear = IdealGear(ratio=-3.5)              # no inertia between clutch and shaft
+m.shaft = {shaft}
+m.load = Inertia(J=0.5, phi0=0.0, w0=0.0)
+m.pedal = Step(start_time=0.1)
+chain = [m.motor, m.clutch, m.gear, m.shaft, m.load]
+for a, b in zip(chain, chain[1:]):
+    m.connect(a.flange_b, b.flange_a)
+m.connect(m.pedal.y, m.clutch.f_normalized)
+try:
+    res = gearlib.simulate(m, 1.0)
+    print(json.dumps({{"ok": True, "events": len(res.events)}}))
+except gearlib.GearlibError as exc:
+    print(json.dumps({{"ok": False, "cls": type(exc).__name__, "msg": str(exc)}}))
+"""
+
+
+@pytest.mark.xfail(strict=True, reason="simulate.py: Clutch -> IdealGear -> SpringDamper without "
+                   "an inertia on the clutch's driven side fails in IDAS (IDA_CONV_FAIL / "
+                   "TOO_MUCH_WORK) with a message that names the mode but not the cause: the slip "
+                   "speed is then an algebraic unknown of a velocity-weakening friction law "
+                   "against a damper (ill-posed); the message should say so")
+def test_massless_node_between_stribeck_clutch_and_spring_damper_is_pointed_at():
+    out = _in_subprocess(_MASSLESS.format(shaft="SpringDamper(c=2e4, d=5.0)"), budget=12)
+    assert out is not None, "no answer within 12 s"
+    assert not out["ok"] and out["cls"] == "SimulationError"
+    assert re.search(r"clutch", out["msg"]) and re.search(r"inertia|massless", out["msg"]), out
+
+
+@pytest.mark.xfail(strict=True, reason="modes.py ModeDAE._zsolver: CasADi 3.8.2's 'newton' "
+                   "rootfinder (line search on) never returns when the Jacobian has underflowed to "
+                   "0 while the residual stays away from 0; here the slip speed of the sliding "
+                   "clutch against a massless pure spring has no solution (hang at t = 0.1 s)")
+def test_massless_node_between_stribeck_clutch_and_pure_spring_does_not_hang():
+    out = _in_subprocess(_MASSLESS.format(shaft="Spring(c=2e4)"), budget=12)
+    assert out is not None, "hang: no answer within 12 s"
+    assert not out["ok"] and out["cls"] in ("SimulationError", "StructureError")
+    assert re.search(r"clutch", out["msg"])
