@@ -24,6 +24,8 @@ class Scenario:
     run: Callable
     columns: Callable = None
     figure: Callable = None
+    #: ``sensitivity(sim, outputs, wrt, params, mode) -> {output: {"value", "d"}}`` (optional)
+    sensitivity: Callable = None
 
 
 @dataclass

@@ -149,16 +149,9 @@ class _ModeMaps:
         from .simulate import quiet_stderr
         with quiet_stderr():
             self.F = ca.integrator("seg", "idas", {"x": X, "p": P, "t": tau, "ode": ode}, 0.0, [1.0], opts)
-            # For the adjoint the constants are carried as constant states: IDAS then integrates
-            # the parameter adjoints with the adjoint state, under error control (its backward
-            # quadratures for adj_p are not, and were off by ~10 % in tests).
-            Pc = ca.SX.sym("Pc", self.nc + 3)
-            Xa = ca.vertcat(X, Pc)
-            ode_a = ca.vertcat(substitute(ode, P, Pc), ca.SX.zeros(self.nc + 3))
-            self.Fa = ca.integrator("seg_adj", "idas", {"x": Xa, "t": tau, "ode": ca.densify(ode_a)},
-                                    0.0, [1.0], opts)
+        self._X, self._P, self._tau, self._ode, self._opts = X, P, tau, ode, opts
         self._fwd = {}
-        self._rev = None
+        self._rev = {}
         # invariants with gradients
         g = dae.inv
         self.inv = ca.Function("invj", [x, c, t, ts],
@@ -202,15 +195,35 @@ class _ModeMaps:
         r = Ff(x0=X0, p=P, out_xf=out["xf"], fwd_x0=dX0, fwd_p=dP)
         return np.array(r["fwd_xf"]).reshape(len(X0), n)
 
-    def reverse(self, X0, P, out, adj_xf):
-        """Adjoint of the flow: (d x0, d p) for the cotangent ``adj_xf`` of the end state."""
-        if self._rev is None:
-            self._rev = self.Fa.reverse(1)
-        Xa0 = np.concatenate([X0, P])
-        xf = np.concatenate([np.array(out["xf"]).ravel(), P])
-        r = self._rev(x0=Xa0, out_xf=xf, adj2_xf=np.concatenate([adj_xf, np.zeros(len(P))]))
+    def reverse(self, X0, P, out, adj_xf, idx):
+        """Adjoint of the flow: (d x0, d p) for the cotangent ``adj_xf`` of the end state; only
+        the entries ``idx`` of p are computed (the others are returned as zero).
+
+        The constants in ``idx`` are carried as constant states of the adjoint integrator: IDAS
+        then integrates their adjoints with the adjoint state, under error control (its
+        backward quadratures for adj_p are not, and were off by ~10 % in tests)."""
+        idx = tuple(idx)
+        Fr = self._rev.get(idx)
+        if Fr is None:
+            X, P_, tau, ode = self._X, self._P, self._tau, self._ode
+            Pc = ca.SX.sym("Pc", len(idx))
+            Pfull = ca.vertcat(*[Pc[idx.index(k)] if k in idx else P_[k] for k in range(P_.numel())])
+            ode_a = ca.vertcat(substitute(ode, P_, Pfull), ca.SX.zeros(len(idx)))
+            from .simulate import quiet_stderr
+            with quiet_stderr():
+                Fa = ca.integrator("seg_adj", "idas", {"x": ca.vertcat(X, Pc), "p": P_, "t": tau,
+                                                        "ode": ca.densify(ode_a)}, 0.0, [1.0], self._opts)
+            Fr = (Fa, Fa.reverse(1))
+            self._rev[idx] = Fr
+        Fa, R = Fr
+        Pi = np.asarray(P)[list(idx)]
+        Xa0 = np.concatenate([X0, Pi])
+        xf = np.concatenate([np.array(out["xf"]).ravel(), Pi])
+        r = R(x0=Xa0, p=P, out_xf=xf, adj2_xf=np.concatenate([adj_xf, np.zeros(len(idx))]))
         a = np.array(r["adj2_x0"]).ravel()
-        return a[:len(X0)], a[len(X0):]
+        pb = np.zeros(len(P))
+        pb[list(idx)] = a[len(X0):]
+        return a[:len(X0)], pb
 
 
 # ---- the chain rule ------------------------------------------------------------------------------
@@ -267,6 +280,7 @@ class Sensitivity:
                                f"scenario)" + _hint(name, names))
 
         self.sig = sig
+        self._signals_key = id(signals) if signals is not None else None
         self.integrands = sorted({fi.signal for fi in self.f if fi.kind == "integral"})
         self._maps = {}
         self.x0_jacobian = x0_jacobian
@@ -283,10 +297,14 @@ class Sensitivity:
         self.times = [self._feature_time(fi) for fi in self.f]
 
     def maps(self, combo):
-        mp = self._maps.get(combo)
+        # cached on the simulator per (mode, integrands, signal table)
+        cache = self.sim.__dict__.setdefault("_sens_maps", {})
+        key = (combo, tuple(self.integrands), self._signals_key)
+        mp = cache.get(key)
         if mp is None:
             mp = _ModeMaps(self.sim, self.sim.modes.dae(combo), self.sig, self.integrands)
-            self._maps[combo] = mp
+            cache[key] = mp
+        mp.signals = self.sig
         return mp
 
     def _split(self, segments):
@@ -397,6 +415,13 @@ class Sensitivity:
         return out
 
     def _forward_sweep(self, tangents=True):
+        """Primal quantities of every segment and, with ``tangents``, the forward derivatives.
+
+        Tangents are fixed-time state sensitivities ``s = dx/dp`` and the derivatives ``dC`` of
+        the constants. Across an event at ``t_e`` the standard jump applies,
+        ``s+ = dPhi (s- + f- dte) + dPhi_c dC + dPhi_t dte - f+ dte``, with ``f-`` and ``f+`` the
+        state derivatives of the two modes at the event, evaluated from the model (so a
+        continuous transition cancels exactly, however large ``dte`` is)."""
         n = len(self.iw)
         nc, np_ = self.nc, self.np
         segs = self.segments
@@ -407,9 +432,9 @@ class Sensitivity:
         dC = np.zeros((nc, n))
         for j, i in enumerate(self.iw):
             dC[i, j] = 1.0
-        dX = np.zeros((mp.nx + nq, n))
-        dX[:mp.nx] = self.x0_jacobian if self.x0_jacobian is not None else self._start_jacobian(first)
-        dT = np.zeros((1, n))
+        S = np.zeros((mp.nx + nq, n))
+        S[:mp.nx] = self.x0_jacobian if self.x0_jacobian is not None else self._start_jacobian(first)
+        zero_t = np.zeros((3, n))
         values = np.zeros(len(self.f))
         D = np.zeros((len(self.f), n))
         nodes = []
@@ -417,25 +442,31 @@ class Sensitivity:
             mp = self.maps(s.combo)
             node = _Node(s, mp)
             nodes.append(node)
-            s.x0, s.c = x, c  # the trajectory as re-integrated here
-            xe, X0, P, out = mp.flow(s, x, q, s.t0, s.t1 - s.t0)
+            if nq == 0 and s.x1 is not None:
+                # the recorded trajectory, both ends (the derivative integrators re-integrate)
+                x, c = np.array(s.x0, float), np.array(s.c, float)
+                X0 = np.concatenate([x, [0.0]])
+                P = np.concatenate([c, [s.t0, s.t1 - s.t0, s.ts]])
+                xe = np.concatenate([s.x1, [0.0]])
+                out = {"xf": xe}
+            else:
+                s.x0, s.c = x, c  # re-integrated here (with the quadratures)
+                xe, X0, P, out = mp.flow(s, x, q, s.t0, s.t1 - s.t0)
             node.X0, node.P, node.out, node.x_end = X0, P, out, xe
-            seeds = (np.vstack([dX, np.zeros((1, n))]),
-                     np.vstack([dC, dT, -dT, np.zeros((1, n))])) if tangents else None
+            seeds = (np.vstack([S, np.zeros((1, n))]), np.vstack([dC, zero_t])) if tangents else None
             A = mp.forward(X0, P, out, *seeds)[:-1] if tangents else None
-            # outputs read inside this segment
             for k, sign, t in self._probes(s):
                 fi = self.f[k]
                 xo, X0o, Po, outo = mp.flow(s, x, q, s.t0, t - s.t0)
                 node.probes.append((k, sign, t, X0o, Po, outo, xo))
-                w, wc = self._output_row(fi, mp, s, xo, t)
-                values[k] += sign * (self._output_value(fi, mp, s, xo, t))
+                values[k] += sign * self._output_value(fi, mp, s, xo, t)
                 if tangents:
+                    w, wc = self._output_row(fi, mp, s, xo, t)
                     Ao = mp.forward(X0o, Po, outo, *seeds)[:-1]
                     D[k] += sign * (w @ Ao + wc @ dC)
             x_end = xe[:mp.nx]
             fe, qe = (np.array(v).ravel() for v in mp.f(x_end, s.c, s.t1, s.ts))
-            f_full = np.concatenate([fe, qe])
+            f_minus = np.concatenate([fe, qe])
             if s.end[0] == "event":
                 g, gx, gc, gt = (np.array(v) for v in mp.inv(x_end, s.c, s.t1, s.ts))
                 i = s.end[1]
@@ -450,6 +481,23 @@ class Sensitivity:
                 node.kind, node.ginfo = "breakpoint", row
             else:
                 node.kind = s.end[0]
+            if s.next_combo is None or si == len(segs) - 1:
+                break
+            # transition into the next segment
+            nmp = self.maps(s.next_combo)
+            Vv, Vx, Vc, Vt = (np.array(v) for v in mp.V(x_end, s.c, s.t1, s.next_ts))
+            Vv, Vt = Vv.ravel(), Vt.ravel()
+            sel = self.sim.modes.index_of_states(nmp.dae)
+            c_new = np.array(s.c, float)
+            if s.captured:
+                hv = self.sim.modes.hold_values(Vv, self.tape.pv)
+                for kk in s.captured:
+                    sl = self.sim.modes.hold_slices[kk]
+                    c_new[sl] = hv[sl.start - np_:sl.stop - np_]
+            x_new = Vv[sel]
+            fp, qp = (np.array(v).ravel() for v in nmp.f(x_new, c_new, s.t1, s.next_ts))
+            f_plus = np.concatenate([fp, qp])
+            node.trans = (Vx, Vc, Vt, f_minus, f_plus, Vv, sel)
             if tangents:
                 if node.kind == "event":
                     gx, gc, gdot = node.ginfo
@@ -458,27 +506,11 @@ class Sensitivity:
                     dte = node.ginfo @ dC
                 else:
                     dte = np.zeros(n)
-                dxe = A + np.outer(f_full, dte)
-            if s.next_combo is None or si == len(segs) - 1:
-                break
-            # transition into the next segment
-            nmp = self.maps(s.next_combo)
-            Vv, Vx, Vc, Vt = (np.array(v) for v in mp.V(x_end, s.c, s.t1, s.next_ts))
-            Vv, Vt = Vv.ravel(), Vt.ravel()
-            sel = self.sim.modes.index_of_states(nmp.dae)
-            node.trans = (Vx, Vc, Vt, f_full, Vv, sel)
-            c_new = np.array(s.c, float)
-            if s.captured:
-                hv = self.sim.modes.hold_values(Vv, self.tape.pv)
-                for kk in s.captured:
-                    sl = self.sim.modes.hold_slices[kk]
-                    c_new[sl] = hv[sl.start - np_:sl.stop - np_]
-            if tangents:
+                dxe = A + np.outer(f_minus, dte)  # total derivative of the state at the event
                 dV = Vx @ dxe[:mp.nx] + Vc @ dC + np.outer(Vt, dte)
-                dX = np.vstack([dV[sel], dxe[mp.nx:]])
                 dC = self._capture(s, Vv, dV, dC)
-                dT = dte[None, :]
-            x, q, c = Vv[sel], xe[mp.nx:mp.nx + nq], c_new
+                S = np.vstack([dV[sel], dxe[mp.nx:]]) - np.outer(f_plus, dte)
+            x, q, c = x_new, xe[mp.nx:mp.nx + nq], c_new
         return nodes, values, D
 
     def _output_value(self, fi, mp, s, xo, t):
@@ -522,21 +554,23 @@ class Sensitivity:
         """Gradient of functional ``k``: the transpose of the forward sweep, segment by segment
         backwards, with one adjoint IDAS solve per segment (and per output read in it)."""
         np_, nc = self.np, self.nc
-        Xn = None  # cotangent of the next segment's start state
+        # constants whose cotangents matter: the wrt parameters and the held values
+        self._radj = sorted(set(self.iw) | set(range(np_, nc)))
+        Sn = None  # cotangent of the next segment's start sensitivity
         Cn = np.zeros(nc)  # ... of its constants
-        Tn = 0.0  # ... of its start time
         for node in reversed(nodes):
             s, mp = node.seg, node.maps
             nx, nq = mp.nx, mp.nq
             Cb = np.zeros(nc)
-            dxe_b = np.zeros(nx + nq)
-            dte_b = 0.0
-            if node.trans is not None and Xn is not None:
-                Vx, Vc, Vt, f_full, Vv, sel = node.trans
-                dV_b = np.zeros(Vx.shape[0])
+            A_b = np.zeros(nx + nq)
+            if node.trans is not None and Sn is not None:
+                Vx, Vc, Vt, f_minus, f_plus, Vv, sel = node.trans
+                dte_b = -float(f_plus @ Sn)
                 nn = len(sel)
-                dV_b[sel] += Xn[:nn]
-                dxe_b[nx:] += Xn[nn:]
+                dV_b = np.zeros(Vx.shape[0])
+                dV_b[sel] += Sn[:nn]
+                dxe_b = np.zeros(nx + nq)
+                dxe_b[nx:] += Sn[nn:]
                 keep = np.ones(nc, dtype=bool)
                 if s.captured:
                     Hv, Hp = (np.array(v) for v in self.hold_jac(Vv, self.tape.pv))
@@ -547,20 +581,18 @@ class Sensitivity:
                         Cb[:np_] += Hp[r].T @ Cn[sl]
                         keep[sl] = False
                 Cb[keep] += Cn[keep]
-                dte_b += Tn
                 dxe_b[:nx] += Vx.T @ dV_b
                 Cb += Vc.T @ dV_b
                 dte_b += float(Vt @ dV_b)
-                dte_b += float(f_full @ dxe_b)
-            A_b = dxe_b
-            if node.kind == "event":
-                gx, gc, gdot = node.ginfo
-                A_b = A_b - gx * (dte_b / gdot)
-                Cb -= gc * (dte_b / gdot)
-            elif node.kind == "breakpoint":
-                Cb += node.ginfo * dte_b
-            Xb = np.zeros(nx + nq)
-            Tb = 0.0
+                A_b += dxe_b
+                dte_b += float(f_minus @ dxe_b)
+                if node.kind == "event":
+                    gx, gc, gdot = node.ginfo
+                    A_b -= gx * (dte_b / gdot)
+                    Cb -= gc * (dte_b / gdot)
+                elif node.kind == "breakpoint":
+                    Cb += node.ginfo * dte_b
+            Sb = np.zeros(nx + nq)
             pairs = [(node.X0, node.P, node.out, A_b)]
             for (kk, sign, t, X0o, Po, outo, xo) in node.probes:
                 if kk == k:
@@ -570,15 +602,14 @@ class Sensitivity:
             for X0_, P_, out_, seed in pairs:
                 if not np.any(seed):
                     continue
-                xb0, pb = mp.reverse(X0_, P_, out_, np.concatenate([seed, [0.0]]))
-                Xb += xb0[:-1]
+                xb0, pb = mp.reverse(X0_, P_, out_, np.concatenate([seed, [0.0]]), self._radj)
+                Sb += xb0[:-1]
                 Cb += pb[:nc]
-                Tb += pb[nc] - pb[nc + 1]
-            Xn, Cn, Tn = Xb, Cb, Tb
+            Sn, Cn = Sb, Cb
         first = self.segments[0]
         mp0 = self.maps(first.combo)
         J0 = self.x0_jacobian if self.x0_jacobian is not None else self._start_jacobian(first)
-        return np.array([Cn[i] for i in self.iw]) + Xn[:mp0.nx] @ J0
+        return np.array([Cn[i] for i in self.iw]) + Sn[:mp0.nx] @ J0
 
     def _start_jacobian(self, seg):
         """d x0 / d wrt from fixed start values (parameters such as ``w0``)."""
@@ -605,6 +636,64 @@ def sensitivity(sim, results, outputs, wrt, *, mode="forward", signals=None, x0_
     run recorded with ``tape=True``, w.r.t. the free parameters ``wrt``."""
     outs = [o if isinstance(o, Functional) else parse(o) for o in outputs]
     return Sensitivity(sim, results, outs, wrt, signals, x0_jacobian).run(mode)
+
+
+def plain_scenario_sensitivity(t_end):
+    """A scenario ``sensitivity`` hook for runs that start from fixed start values."""
+    def sens(sim, outputs, wrt, params, mode):
+        res = sim.run(t_end, params=params, tape=True)
+        return sensitivity(sim, res, outputs, wrt, mode=mode)
+    return sens
+
+
+def add_cli(sub):
+    """``gearlib sensitivity SYSTEM --of OUTPUT ... --wrt NAME[,NAME] --json FILE``."""
+    p = sub.add_parser(
+        "sensitivity", help="exact derivatives of outputs w.r.t. parameters, through the events",
+        description="Outputs: NAME@T (value at time T), int:NAME@A:B (integral), max:/min:NAME@A:B, "
+                    "cross:/crosslast:NAME@A:B=LEVEL (time of the first/last crossing).")
+    p.add_argument("system")
+    p.add_argument("--scenario", default=None)
+    p.add_argument("--of", action="append", required=True, metavar="OUTPUT")
+    p.add_argument("--wrt", action="append", required=True, metavar="NAME[,NAME...]")
+    p.add_argument("--set", action="append", default=[], metavar="NAME=VALUE")
+    p.add_argument("--mode", choices=("forward", "adjoint"), default="forward")
+    p.add_argument("--rtol", type=float, default=1e-10,
+                   help="integration tolerance (default 1e-10: derivatives through stick-slip "
+                        "events are more sensitive to integration error than the solution)")
+    p.add_argument("--json", default=None, metavar="FILE")
+    p.set_defaults(func=_cmd_sensitivity)
+
+
+def _cmd_sensitivity(args):
+    import json
+    import sys
+    from .cli import parse_sets
+    from .registry import get
+    from .simulate import Simulator
+    spec = get(args.system)
+    sc = spec.scenario(args.scenario)
+    if sc.sensitivity is None:
+        raise GearlibError(f"system {spec.name!r} scenario {sc.name!r} has no sensitivity support")
+    opts = dict(spec.simulator_options)
+    opts.update(rtol=args.rtol, atol=args.rtol * 1e-2)
+    sim = Simulator(spec.build(), **opts)
+    sets = parse_sets(args.set, sim.flat)
+    wrt = [w.strip() for item in args.wrt for w in item.split(",") if w.strip()]
+    outputs = [parse(o) for o in args.of]
+    result = sc.sensitivity(sim, outputs, wrt, sets, args.mode)
+    doc = {"system": spec.name, "scenario": sc.name, "mode": args.mode, "rtol": args.rtol,
+           "of": result}
+    text = json.dumps(doc, indent=1)
+    if args.json:
+        with open(args.json, "w") as fh:
+            fh.write(text + "\n")
+        print(f"wrote {args.json}")
+    for name, r in result.items():
+        print(f"{name} = {r['value']:.9g}")
+        for w, d in r["d"].items():
+            print(f"    d/d{w} = {d:.9g}")
+    return 0
 
 
 def _copy_segment(s, a, b, end, next_combo, next_ts, captured):

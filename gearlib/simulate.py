@@ -61,6 +61,7 @@ class Segment:
     next_combo: tuple = None
     next_ts: float = None
     captured: tuple = ()
+    x1: np.ndarray = None  # state at t1, before the transition
 
 
 @dataclass
@@ -624,12 +625,13 @@ class _Run:
             combo, x, z, c, h = self.switch(t, ts, dae, combo, x_e, z_e, c, h, E_int,
                                             phase="event", end=("event", i_inv))
             dae = m.dae(combo)
-        self._close_segment(self.t1, ("final", None), None, None, ())
+        self._close_segment(self.t1, x, ("final", None), None, None, ())
         return self.results()
 
-    def _close_segment(self, t, end, next_combo, next_ts, captured):
+    def _close_segment(self, t, x, end, next_combo, next_ts, captured):
         seg = self._seg
-        seg.t1, seg.end, seg.next_combo, seg.next_ts, seg.captured = float(t), end, next_combo, next_ts, tuple(captured)
+        seg.t1, seg.end, seg.next_combo, seg.next_ts = float(t), end, next_combo, next_ts
+        seg.captured, seg.x1 = tuple(captured), np.array(x, float)
         self.tape.segments.append(seg)
 
     # ---- integration and event location -----------------------------------------------------
@@ -759,13 +761,13 @@ class _Run:
         bad, _, _, _ = self.evaluate(combo, t, ts, Vnow, h, x_given=x)
         if not bad and phase == "breakpoint":
             self.record(combo, t, np.concatenate([x, E_int[:ne]]), z, c, ts)  # inputs may jump
-            self._close_segment(t, end, combo, ts, ())
+            self._close_segment(t, x, end, combo, ts, ())
             self._seg = Segment(combo, t, None, np.array(x, float), np.array(z, float),
                                 np.array(c, float), ts)
             return combo, x, z, c, h
         new, x2, z2, c2, h2 = self.resolve(t, ts, Vnow, combo, h, phase)
         self.record(new, t, np.concatenate([x2, E_int[:ne]]), z2, c2, ts)
-        self._close_segment(t, end, new, ts, [k for k, (a, b) in enumerate(zip(combo, new)) if a != b])
+        self._close_segment(t, x, end, new, ts, [k for k, (a, b) in enumerate(zip(combo, new)) if a != b])
         self._seg = Segment(new, t, None, np.array(x2, float), np.array(z2, float),
                             np.array(c2, float), ts)
         self.current = new

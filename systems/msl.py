@@ -16,6 +16,7 @@ from gearlib.components.blocks import Constant, Product, Sine, Step
 from gearlib.components.friction import Brake, Clutch
 from gearlib.components.rotational import Fixed, Inertia, SpringDamper, Torque
 from gearlib.registry import Scenario, SystemSpec, register
+from gearlib.sensitivity import plain_scenario_sensitivity
 
 
 def coupled_clutches(freq_hz=0.2, T2=0.4, T3=0.9):
@@ -97,7 +98,8 @@ register(SystemSpec(
     build=friction,
     scenarios={"default": Scenario("friction", "MSL experiment, 0 to 3 s",
                                    lambda sim, params, **_: sim.run(3.0, params=params),
-                                   lambda res: {c: res[c] for c in FRICTION_COLUMNS})},
+                                   lambda res: {c: res[c] for c in FRICTION_COLUMNS},
+                                   sensitivity=plain_scenario_sensitivity(3.0))},
     default_scenario="default",
     simulator_options={"dt": 1e-3, "rtol": 1e-9, "atol": 1e-11},
 ))
@@ -107,7 +109,8 @@ register(SystemSpec(
     description="MSL Rotational.Examples.CoupledClutches: 4 inertias, 3 clutches engaging/releasing",
     build=coupled_clutches,
     scenarios={"default": Scenario("coupled_clutches", "MSL experiment, 0 to 1.5 s", _cc_run,
-                                   lambda res: {c: res[c] for c in CC_COLUMNS})},
+                                   lambda res: {c: res[c] for c in CC_COLUMNS},
+                                   sensitivity=plain_scenario_sensitivity(1.5))},
     default_scenario="default",
     simulator_options={"dt": 5e-4, "rtol": 1e-9, "atol": 1e-11},
 ))

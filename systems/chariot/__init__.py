@@ -17,7 +17,11 @@ def _scenario(name):
     def fig(res, path):
         return scenarios.figure(res, path, title=f"Chariot gearbox: {name} (gearlib)")
 
-    return Scenario(name, scenarios.SCENARIOS[name]["description"], run, scenarios.columns, fig)
+    def sens(sim, outputs, wrt, params, mode):
+        return scenarios.sensitivity(name, sim, outputs, wrt, params, mode)[0]
+
+    return Scenario(name, scenarios.SCENARIOS[name]["description"], run, scenarios.columns, fig,
+                    sens)
 
 
 register(SystemSpec(

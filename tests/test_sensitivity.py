@@ -1,0 +1,162 @@
+"""Exact sensitivities through stick-slip events: closed forms, finite differences, forward vs
+adjoint."""
+import math
+
+import numpy as np
+import pytest
+
+import gearlib
+from gearlib.errors import GearlibError
+from gearlib.sensitivity import Sensitivity, at, crossing, integral, maximum, minimum, parse
+from gearlib.systems.msl import coupled_clutches
+
+from test_friction import two_inertias
+
+
+def _lockup(params=None):
+    sim = gearlib.Simulator(two_inertias(), rtol=1e-11, atol=1e-13)
+    return sim, sim.run(3.0, params=params, tape=True)
+
+
+def test_lock_time_and_final_speed_derivatives_match_the_closed_form():
+    """t_lock = w0 J1 J2 / (T (J1 + J2)), T = mu fn cgeo; after the lock w = J1 w0 / (J1 + J2)."""
+    J1, J2, w0, mu, fn = 1.0, 2.0, 10.0, 0.5, 10.0
+    sim, res = _lockup()
+    w_lock = J1 * w0 / (J1 + J2)
+    outs = [at("J2.w", 2.5), crossing("J2.w", 0.5 * w_lock, 0.0, 3.0)]
+    wrt = ["c.mu_k", "J2.J", "J1.w0"]
+    for mode in ("forward", "adjoint"):
+        r = Sensitivity(sim, res, outs, wrt).run(mode)
+        d = r["J2.w@2.5"]["d"]
+        assert d["J2.J"] == pytest.approx(-J1 * w0 / (J1 + J2) ** 2, rel=1e-8)
+        assert d["J1.w0"] == pytest.approx(J1 / (J1 + J2), rel=1e-8)
+        assert abs(d["c.mu_k"]) < 1e-9
+        # J2 accelerates at T / J2 until the lock: the crossing of the fixed level L is at
+        # t = L J2 / T, so dt/dmu = -t/mu, dt/dJ2 = L/T, dt/dw0 = 0
+        T = mu * fn
+        L = 0.5 * w_lock
+        tc = L * J2 / T
+        c = r[next(k for k in r if k.startswith("cross"))]
+        assert c["value"] == pytest.approx(tc, rel=1e-9)
+        assert c["d"]["c.mu_k"] == pytest.approx(-tc / mu, rel=1e-7)
+        assert c["d"]["J2.J"] == pytest.approx(L / T, rel=1e-7)
+        assert abs(c["d"]["J1.w0"]) < 1e-9
+
+
+CC_PARAMS = {"clutch1.peak": 1.1, "J3.J": 1.0, "sin1.amplitude": 10.0, "J1.w0": 10.0,
+             "clutch1.fn_max": 20.0}
+CC_OUTPUTS = [at("J4.w", 1.45), integral("J1.w", 0.0, 1.2), maximum("J3.w", 0.9, 1.5),
+              minimum("clutch1.w_rel", 0.0, 0.5)]
+
+
+def _cc(params=None):
+    sim = gearlib.Simulator(coupled_clutches(), rtol=1e-12, atol=1e-14, dt=5e-4)
+    return sim, sim.run(1.5, params=params, tape=True)
+
+
+@pytest.fixture(scope="module")
+def cc_derivatives():
+    sim, res = _cc()
+    assert sum(e.to_mode == 0 for e in res.events) >= 3 and sum(e.from_mode == 0 for e in res.events) >= 2
+    fwd = Sensitivity(sim, res, CC_OUTPUTS, list(CC_PARAMS)).run("forward")
+    adj = Sensitivity(sim, res, CC_OUTPUTS, list(CC_PARAMS)).run("adjoint")
+    return fwd, adj
+
+
+def test_forward_and_adjoint_agree_through_locks_and_unlocks(cc_derivatives):
+    fwd, adj = cc_derivatives
+    for name in fwd:
+        scale = max(abs(v) for v in fwd[name]["d"].values())
+        for w in CC_PARAMS:
+            assert abs(fwd[name]["d"][w] - adj[name]["d"][w]) <= 1e-8 * scale, (name, w)
+
+
+@pytest.mark.parametrize("w", list(CC_PARAMS))
+def test_coupled_clutches_sensitivities_against_central_differences(cc_derivatives, w):
+    """Outputs read after several locks and unlocks (clutch1 locks at 0.79 and 0.91 s, breaks
+    away at 0.83 and 1.00 s): central differences of full re-simulations, h = 1e-4 relative."""
+    fwd, _ = cc_derivatives
+    h = 1e-4 * abs(CC_PARAMS[w])
+    vals = []
+    for sign in (1, -1):
+        p = {w: CC_PARAMS[w] + sign * h}
+        sim, res = _cc(p)
+        vals.append(Sensitivity(sim, res, CC_OUTPUTS, [w]).run("forward"))
+    for fi in CC_OUTPUTS:
+        fd = (vals[0][fi.name]["value"] - vals[1][fi.name]["value"]) / (2 * h)
+        d = fwd[fi.name]["d"][w]
+        scale = max(abs(v) for v in fwd[fi.name]["d"].values())
+        # relative error < 1e-4, with a floor of 1e-7 of the output's largest derivative for
+        # derivatives that (nearly) vanish, where the relative error of the differences is noise
+        assert abs(d - fd) <= 1e-4 * abs(fd) + 1e-7 * scale, (fi.name, w, d, fd)
+
+
+def test_breakpoint_time_derivative():
+    """Moving the engagement step of clutch2 moves the time J3 reaches a speed one to one."""
+    sim, res = _cc()
+    r = Sensitivity(sim, res, [crossing("J3.w", 2.0, 0.4, 1.0)], ["step1.start_time"]).run("forward")
+    assert r[next(iter(r))]["d"]["step1.start_time"] == pytest.approx(1.0, rel=1e-9)
+
+
+def test_output_spec_parsing():
+    assert parse("output_speed_rpm@6.0") == at("output_speed_rpm", 6.0, label="output_speed_rpm@6.0")
+    f = parse("int:clutch_power_W@0:8")
+    assert (f.kind, f.signal, f.a, f.b) == ("integral", "clutch_power_W", 0.0, 8.0)
+    f = parse("crosslast:output_speed_rpm@3:8=200")
+    assert (f.kind, f.which, f.level) == ("crossing", "last", 200.0)
+    with pytest.raises(GearlibError, match="expected NAME@TIME"):
+        parse("output_speed_rpm")
+    with pytest.raises(GearlibError, match="cannot parse"):
+        parse("max:x@1")
+
+
+def test_bad_sensitivity_requests():
+    sim, res = _lockup()
+    with pytest.raises(GearlibError, match=r"--wrt 'c\.mu': not a free parameter.*c\.mu_k"):
+        Sensitivity(sim, res, [at("J2.w", 1.0)], ["c.mu"])
+    with pytest.raises(GearlibError, match=r"unknown signal 'J2\.ww'"):
+        Sensitivity(sim, res, [at("J2.ww", 1.0)], ["c.mu_k"]).run()
+    with pytest.raises(GearlibError, match="does not cross"):
+        Sensitivity(sim, res, [crossing("J2.w", 50.0, 0.0, 3.0)], ["c.mu_k"])
+    plain = sim.run(1.0)
+    with pytest.raises(GearlibError, match="tape=True"):
+        Sensitivity(sim, plain, [at("J2.w", 0.5)], ["c.mu_k"])
+
+
+def test_chariot_sensitivities_before_the_first_unlock(tmp_path):
+    """Through the engagement of the high clutch (an event) and the ramp breakpoints, with the
+    steady start moving with the parameters: forward vs adjoint and vs central differences."""
+    from gearlib.systems.chariot.model import build
+    from gearlib.systems.chariot import scenarios
+
+    def sim():
+        return gearlib.Simulator(build(), rtol=1e-10, atol=1e-12)
+
+    outs = ["motor_current_A@3.5", "output_speed_rpm@3.9"]
+    wrt = ["h_eff", "t_shift", "J_L"]
+    fwd, res = scenarios.sensitivity("upshift", sim(), outs, wrt)
+    adj, _ = scenarios.sensitivity("upshift", sim(), outs, wrt, mode="adjoint")
+    assert res.events[0].component == "clutch_high" and res.events[0].time < 3.5
+    for o in outs:
+        for w in wrt:
+            assert adj[o]["d"][w] == pytest.approx(fwd[o]["d"][w], rel=1e-6, abs=1e-9)
+    p0 = {"h_eff": res.parameters["h_eff"], "t_shift": 3.0}
+    for w, p in p0.items():
+        h = 1e-4 * p
+        v = [scenarios.sensitivity("upshift", sim(), outs, [w], {w: p + sg * h})[0] for sg in (1, -1)]
+        for o in outs:
+            fd = (v[0][o]["value"] - v[1][o]["value"]) / (2 * h)
+            assert fwd[o]["d"][w] == pytest.approx(fd, rel=1e-4), (o, w)
+
+
+def test_sensitivity_cli_writes_the_json(tmp_path):
+    import json
+    from gearlib.cli import main
+    out = tmp_path / "s.json"
+    rc = main(["sensitivity", "coupled_clutches", "--of", "J4.w@1.4", "--of", "max:J3.w@0.9:1.5",
+               "--wrt", "clutch1.peak,J3.J", "--json", str(out)])
+    assert rc == 0
+    doc = json.loads(out.read_text())
+    d = doc["of"]["J4.w@1.4"]["d"]
+    assert set(d) == {"clutch1.peak", "J3.J"} and d["J3.J"] < 0
+    assert main(["sensitivity", "coupled_clutches", "--of", "J4.w@1.4", "--wrt", "nope"]) == 2
