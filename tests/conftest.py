@@ -8,3 +8,20 @@ warnings.filterwarnings("ignore", message=".*Event support is experimental.*")
 @pytest.fixture
 def tmp_out(tmp_path):
     return str(tmp_path / "out")
+
+
+# ---- hypothesis profiles (tests/test_fuzz.py) -------------------------------------------------
+# "ci" (default): few, derandomized examples, so the suite stays fast and deterministic.
+# "long": GEARLIB_FUZZ=long selects many random examples (GEARLIB_FUZZ_EXAMPLES, default 2000 per
+# test) with the example database, for fuzzing sessions. Neither has a deadline: a per-case
+# wall-clock budget against hangs is enforced by the fuzz harness itself (GEARLIB_FUZZ_BUDGET).
+import os as _os
+
+from hypothesis import HealthCheck as _HC, settings as _settings
+
+_QUIET = [_HC.too_slow, _HC.data_too_large, _HC.filter_too_much]
+_settings.register_profile("ci", max_examples=20, deadline=None, derandomize=True,
+                           database=None, suppress_health_check=_QUIET, print_blob=True)
+_settings.register_profile("long", max_examples=int(_os.environ.get("GEARLIB_FUZZ_EXAMPLES", 2000)),
+                           deadline=None, suppress_health_check=_QUIET, print_blob=True)
+_settings.load_profile("long" if _os.environ.get("GEARLIB_FUZZ") == "long" else "ci")

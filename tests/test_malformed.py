@@ -705,3 +705,169 @@ def test_massless_node_between_stribeck_clutch_and_pure_spring_does_not_hang():
     assert out is not None, "hang: no answer within 12 s"
     assert not out["ok"] and out["cls"] in ("SimulationError", "StructureError")
     assert re.search(r"clutch", out["msg"])
+
+
+# ==== failure reporting: the error says when, where, who and from which state; results kept ====
+class _Runaway(Component):
+    """A user-written torque that grows with the square of the speed: finite-time blow-up."""
+    k = Parameter(1.0, "N.m.s2/rad2", "gain")
+    flange = Flange("driven flange")
+    w = gearlib.Variable("rad/s", "flange speed")
+
+    def equations(self):
+        return [self.w == der(self.flange.phi), self.flange.tau == -self.k * self.w ** 2]
+
+
+def runaway():
+    """J1 (w0 = 1) with the runaway torque, a clutch to J2: w -> inf before t = 1 s."""
+    m = Model("runaway")
+    m.push = _Runaway(k=1.0)
+    m.J1 = Inertia(J=0.5, phi0=0.0, w0=1.0)
+    m.clutch = Clutch(mu_k=0.5, cgeo=1.0, fn_max=2.0)
+    m.J2 = Inertia(J=0.5, phi0=0.0, w0=1.0)
+    m.f = Constant(k=1.0)
+    m.connect(m.push.flange, m.J1.flange_a)
+    chain(m, m.J1, m.clutch, m.J2)
+    m.connect(m.f.y, m.clutch.f_normalized)
+    return m
+
+
+def chatter():
+    from gearlib.systems.msl import coupled_clutches
+    return coupled_clutches()
+
+
+@pytest.fixture(scope="module")
+def runaway_failure():
+    with pytest.raises(GearlibError) as info:
+        gearlib.simulate(runaway(), 2.0, dt=1e-3, max_steps=2000)
+    return info.value
+
+
+def test_integration_failure_reports_time_mode_and_last_good_state(runaway_failure):
+    err = runaway_failure
+    with fails(SimulationError, r"integration failed in mode \[clutch=backward\]",
+               r"at t = 0\.\d+ s \(the last good state"):
+        raise err
+    assert type(err) is SimulationError
+    assert 0.5 < err.time < 1.0 and err.mode.startswith("[clutch=")
+    assert err.state["J1.w"] > 10.0 and np.isfinite(list(err.state.values())).all()
+    res = err.result
+    assert not res.complete and res.message == "integration failed"
+    assert res.t_end == pytest.approx(err.time)
+    assert res["J1.w"][-1] == pytest.approx(err.state["J1.w"])
+    assert np.all(np.isfinite(res["J1.w"]))
+
+
+@pytest.mark.xfail(strict=True, reason="simulate.py: an integration failure names the time and the "
+                   "mode but not the component or state responsible (here J1.w, growing without "
+                   "bound); IDAS's error weights / local error estimates could tell")
+def test_integration_failure_names_the_state_that_diverges(runaway_failure):
+    assert isinstance(runaway_failure, SimulationError)
+    assert re.search(r"J1\.w|push", str(runaway_failure)), str(runaway_failure)
+
+
+def test_event_budget_error_reports_time_mode_component_and_keeps_results():
+    sim = gearlib.Simulator(chatter(), max_events=6, dt=5e-4)
+    with fails(EventBudgetError, r"event budget of 6 mode switches exhausted at t = 1\.00\d+ s",
+               r"clutch1 chatters", r"Raise max_events or check the friction and normal-force "
+                                    r"parameters of clutch1") as info:
+        sim.run(1.5)
+    err = info.value
+    res = err.result
+    assert err.time == res.events[-1].time == pytest.approx(res.t_end)
+    assert re.fullmatch(r"\[clutch1=\w+, clutch2=\w+, clutch3=\w+\]", err.mode)
+    assert not res.complete and res.message == "event budget exhausted"
+    assert np.all(np.isfinite(res._values))
+
+
+@pytest.mark.xfail(strict=True, reason="simulate.py _Run.check_budget raises EventBudgetError "
+                   "without state=: err.state is None, so the last good state is not reported "
+                   "(the Zeno error likewise)")
+def test_event_budget_error_carries_the_last_good_state():
+    sim = gearlib.Simulator(chatter(), max_events=6, dt=5e-4)
+    with pytest.raises(EventBudgetError) as info:
+        sim.run(1.5)
+    err = info.value
+    assert err.state is not None and err.state["J1.w"] == pytest.approx(err.result["J1.w"][-1])
+
+
+@pytest.fixture
+def failing_systems():
+    """Two systems that fail, registered for the command line for one test."""
+    from gearlib import registry
+    registry.systems()  # load the real ones first
+    specs = [
+        registry.SystemSpec(
+            name="fz_chatter", description="CoupledClutches with an event budget of 6",
+            build=chatter, simulator_options={"max_events": 6, "dt": 5e-4},
+            scenarios={"default": registry.Scenario(
+                "chatter", "1.5 s", lambda sim, params: sim.run(1.5, params=params))},
+            default_scenario="default"),
+        registry.SystemSpec(
+            name="fz_runaway", description="a torque growing with w^2",
+            build=runaway, simulator_options={"dt": 1e-3, "max_steps": 2000},
+            scenarios={"default": registry.Scenario(
+                "runaway", "2 s", lambda sim, params: sim.run(2.0, params=params))},
+            default_scenario="default"),
+    ]
+    for s in specs:
+        registry.register(s)
+    yield
+    for s in specs:
+        registry._SYSTEMS.pop(s.name, None)
+
+
+def _last_time(csv_path):
+    rows = [ln.split(",") for ln in csv_path.read_text().splitlines()]
+    assert rows[0][0] == "time_s"
+    return float(rows[-1][0]), rows[0]
+
+
+def test_cli_writes_partial_results_and_a_note_when_the_event_budget_runs_out(tmp_path,
+                                                                              failing_systems):
+    out = tmp_path / "out"
+    rc, stdout, err = cli("run", "fz_chatter", "--out", str(out))
+    assert rc == 1 and not stdout
+    assert err.startswith("error: event budget of 6 mode switches exhausted at t = ")
+    assert "clutch1 chatters" in err
+    for kind, name in (("csv", "chatter.csv"), ("events", "chatter_events.csv"),
+                       ("png", "chatter.png"), ("note", "chatter_FAILED.txt")):
+        assert f"partial {kind}: {out / name}" in err
+        assert (out / name).stat().st_size > 0
+    t_last, header = _last_time(out / "chatter.csv")
+    assert "J1.w" in header and "clutch1.mode" in header
+    events = (out / "chatter_events.csv").read_text().splitlines()
+    assert events[0] == "time_s,component,from_mode,to_mode" and len(events) == 1 + 7
+    assert float(events[-1].split(",")[0]) == pytest.approx(t_last)
+    note = (out / "chatter_FAILED.txt").read_text()
+    assert note.startswith("event budget of 6 mode switches exhausted")
+    m = re.search(r"^failed at t = (\S+) s \(last good time\)$", note, re.M)
+    assert m and float(m.group(1)) == pytest.approx(t_last, rel=1e-11)
+    assert re.search(r"^mode: \[clutch1=\w+, clutch2=\w+, clutch3=\w+\]$", note, re.M)
+    assert "hold the results up to t = " in note
+    m = re.search(r"^  J1\.w += (\S+)$", note, re.M)
+    assert m and float(m.group(1)) == pytest.approx(
+        float(_column(out / "chatter.csv", "J1.w")[-1]), rel=1e-12)
+
+
+def _column(csv_path, name):
+    lines = csv_path.read_text().splitlines()
+    k = lines[0].split(",").index(name)
+    return [ln.split(",")[k] for ln in lines[1:]]
+
+
+def test_cli_writes_partial_results_and_a_note_when_integration_fails(tmp_path, failing_systems):
+    out = tmp_path / "out"
+    rc, stdout, err = cli("run", "fz_runaway", "--out", str(out))
+    assert rc == 1 and not stdout
+    assert "error: integration failed in mode [clutch=backward] at t = 0." in err
+    assert f"partial note: {out / 'runaway_FAILED.txt'}" in err
+    t_last, _ = _last_time(out / "runaway.csv")
+    assert 0.5 < t_last < 1.0
+    note = (out / "runaway_FAILED.txt").read_text()
+    assert note.startswith("integration failed in mode [clutch=")
+    assert re.search(r"^last good state \(t = 0\.\d+ s\):$", note, re.M)
+    w = re.search(r"^  J1\.w += (\S+)$", note, re.M)
+    assert w and float(w.group(1)) > 10.0
+    assert float(w.group(1)) == pytest.approx(float(_column(out / "runaway.csv", "J1.w")[-1]))

@@ -1,0 +1,718 @@
+"""Property-based fuzzing of random drivetrains (issue 8).
+
+Random valid drivetrains are chains and trees of inertias joined by spring-dampers, dampers,
+ideal gears and clutches, with brakes, torque drives, PI speed drives and compliant grounds on the
+nodes; parameters span several orders of magnitude, normal forces follow steps, ramps, tables,
+sines or constants. Properties:
+
+- the run finishes or raises a gearlib error, within a wall-clock budget per case (never a hang,
+  never a crash, never NaN/inf in the results);
+- energy balance: stored - stored(0) - supplied + dissipated = 0 to 1e-6 of the throughput;
+- a stuck clutch or brake never transmits more than its static capacity ``tau0_max``, a sliding
+  one always opposes its slip (``tau * w_rel >= 0``), a free one transmits nothing, and the
+  dissipated energy never decreases (all up to the event tolerance the simulator declares);
+- angular momentum ``sum J w`` is conserved where no external torque acts (free trees of
+  inertias, springs, dampers and clutches);
+- the same model built twice gives identical results, and so does a second run of one simulator;
+- malformed variants (a signal input cut, a flange connected to a signal, an inertia's flanges
+  joined) always raise the right gearlib error; variants that may be legitimately valid (a flange
+  connection cut, a connection doubled, a spring shorted) either raise a gearlib error or run with
+  the properties above, and a doubled connection changes nothing at all.
+
+Every case runs in a worker process (this file run as a script) so that a hang in compiled code
+can be stopped: a case over its budget (``GEARLIB_FUZZ_BUDGET`` seconds, default 60) is a failure
+and the worker is replaced. Profiles (tests/conftest.py): the default "ci" profile runs a few
+derandomized examples; ``GEARLIB_FUZZ=long`` runs many random ones (``GEARLIB_FUZZ_EXAMPLES`` per
+test). Cases found failing are kept below as regular regression tests.
+"""
+from __future__ import annotations
+
+import json
+import math
+import os
+import select
+import subprocess
+import sys
+import tempfile
+import traceback
+
+# ---- model builder (used by the worker; plain data in, model out) -----------------------------
+
+
+def _signal(m, name, s):
+    """A signal block from a schedule spec, added to ``m`` as ``name``; returns its output."""
+    from gearlib.components.blocks import Constant, Ramp, Sine, Step, TimeTable
+    kind = s["kind"]
+    if kind == "const":
+        blk = Constant(k=s["k"])
+    elif kind == "step":
+        blk = Step(offset=s["offset"], height=s["height"], start_time=s["start"])
+    elif kind == "ramp":
+        blk = Ramp(offset=s["offset"], height=s["height"], start_time=s["start"],
+                   duration=s["duration"])
+    elif kind == "table":
+        blk = TimeTable(times=s["times"], values=s["values"])
+    elif kind == "sine":
+        blk = Sine(offset=s["offset"], amplitude=s["amplitude"], f=s["f"], phase=s["phase"])
+    else:
+        raise ValueError(kind)
+    m.add(name, blk)
+    return blk.y
+
+
+def _friction(cls, f):
+    kw = dict(mu_k=f["mu_k"], w_stb=f["w_stb"], delta=f["delta"], peak=f["peak"],
+              cgeo=f["cgeo"], fn_max=f["fn_max"])
+    if f.get("mu_s") is not None:
+        kw["mu_s"] = f["mu_s"]
+    return cls(**kw)
+
+
+def build(spec, mutation=None):
+    """The model described by ``spec`` (see :func:`drivetrains`) and a description of it.
+
+    ``mutation`` (optional): ``{"drop": k}`` leaves out the k-th connection, ``{"double": k}``
+    makes it twice, ``{"wrong_domain": i}`` connects node i's flange to a signal output,
+    ``{"join_inertia": i}`` joins node i's two flanges, ``{"short_edge": k}`` rigidly joins the
+    two ends of the k-th edge (it must be a spring/damper edge)."""
+    from gearlib import Model
+    from gearlib.components.blocks import PID, Constant
+    from gearlib.components.friction import Brake, Clutch
+    from gearlib.components.rotational import (Damper, Fixed, IdealGear, Inertia, SpeedSensor,
+                                               Spring, SpringDamper, Torque)
+    mutation = mutation or {}
+    m = Model("fuzz")
+    conns = []  # (a, b, is_signal)
+
+    def conn(a, b, signal=False):
+        conns.append((a, b, signal))
+
+    nodes = []
+    for i, n in enumerate(spec["nodes"]):
+        nodes.append(m.add(f"J{i}", Inertia(J=n["J"], phi0=0.0 if n["w0"] is not None else None,
+                                           w0=n["w0"])))
+    friction = []
+    for k, e in enumerate(spec["edges"]):
+        a, b = nodes[e["a"]], nodes[e["b"]]
+        if e["kind"] == "spring":
+            # undamped: a Spring (a SpringDamper with d = 0 on a free end gives NaN, pinned by
+            # test_undamped_spring_damper_on_a_free_end)
+            el = m.add(f"e{k}", SpringDamper(c=e["c"], d=e["d"]) if e["d"] > 0 else Spring(c=e["c"]))
+        elif e["kind"] == "damper":
+            el = m.add(f"e{k}", Damper(d=e["d"]))
+        elif e["kind"] == "gear":
+            el = m.add(f"e{k}", IdealGear(ratio=e["ratio"]))
+        elif e["kind"] == "clutch":
+            el = m.add(f"e{k}", _friction(Clutch, e["fric"]))
+            conn(_signal(m, f"fn{k}", e["fn"]), el.f_normalized, True)
+            friction.append(f"e{k}")
+        else:
+            raise ValueError(e["kind"])
+        conn(a.flange_b, el.flange_a)
+        conn(el.flange_b, b.flange_a)
+    for k, br in enumerate(spec.get("brakes", [])):
+        el = m.add(f"brake{k}", _friction(Brake, br["fric"]))
+        conn(nodes[br["node"]].flange_b, el.flange_a)
+        conn(_signal(m, f"bfn{k}", br["fn"]), el.f_normalized, True)
+        friction.append(f"brake{k}")
+    for k, g in enumerate(spec.get("grounds", [])):
+        sd = m.add(f"ground_sd{k}", SpringDamper(c=g["c"], d=g["d"]))
+        fx = m.add(f"ground{k}", Fixed())
+        conn(nodes[g["node"]].flange_a, sd.flange_a)
+        conn(sd.flange_b, fx.flange)
+    for k, d in enumerate(spec.get("drives", [])):
+        tq = m.add(f"drive{k}", Torque())
+        conn(tq.flange, nodes[d["node"]].flange_a)
+        if d["kind"] == "torque":
+            conn(_signal(m, f"dsig{k}", d["signal"]), tq.tau, True)
+        else:  # PI speed control of the node
+            sens = m.add(f"dspeed{k}", SpeedSensor())
+            pid = m.add(f"dpid{k}", PID(kp=d["kp"], kI=d["kI"]))
+            conn(nodes[d["node"]].flange_b, sens.flange)
+            conn(_signal(m, f"dset{k}", d["setpoint"]), pid.u_s, True)
+            conn(sens.w, pid.u_m, True)
+            conn(pid.y, tq.tau, True)
+    if "short_edge" in mutation:
+        e = spec["edges"][mutation["short_edge"]]
+        conn(nodes[e["a"]].flange_b, nodes[e["b"]].flange_a)
+    if "join_inertia" in mutation:
+        i = mutation["join_inertia"]
+        conn(nodes[i].flange_a, nodes[i].flange_b)
+    for k, (a, b, _) in enumerate(conns):
+        if mutation.get("drop") == k:
+            continue
+        m.connect(a, b)
+        if mutation.get("double") == k:
+            m.connect(a, b)
+    if "wrong_domain" in mutation:
+        m.add("stray", Constant(k=1.0))
+        m.connect(nodes[mutation["wrong_domain"]].flange_a, m.stray.y)
+    info = {"friction": friction, "nodes": [f"J{i}" for i in range(len(nodes))],
+            "J": [n["J"] for n in spec["nodes"]], "connections": [s for _, _, s in conns]}
+    return m, info
+
+
+# ---- tasks run in the worker --------------------------------------------------------------------
+SIM = dict(rtol=1e-10, atol=1e-12, energy=True, max_events=3000)
+
+
+def _simulate(spec, mutation=None, **extra):
+    import gearlib
+    model, info = build(spec, mutation)
+    sim = gearlib.Simulator(model, dt=spec["t_end"] / 200, **SIM, **extra)
+    return sim, sim.run(spec["t_end"]), info
+
+
+def _outcome(fn):
+    """Run ``fn``; a gearlib error becomes a result, anything else propagates (a crash)."""
+    import gearlib
+    try:
+        return fn()
+    except gearlib.GearlibError as exc:
+        return {"status": "error", "cls": type(exc).__name__, "msg": str(exc)[:2000],
+                "partial": _partial(exc)}
+
+
+def _partial(exc):
+    res = getattr(exc, "result", None)
+    if res is None:
+        return None
+    import numpy as np
+    return {"finite": bool(np.all(np.isfinite(res._values))), "t_end": float(res.t_end),
+            "complete": bool(res.complete)}
+
+
+def check_properties(sim, res, info, spec):
+    """Measured property violations of one complete run (dict of numbers and flags)."""
+    import numpy as np
+    from gearlib.components.friction import BACKWARD, FORWARD, FREE, STUCK
+    out = {"status": "ok", "events": len(res.events), "samples": len(res.time)}
+    vals = [res._values] + [res[n] for n in ("energy.stored", "energy.supplied", "energy.dissipated")]
+    out["finite"] = bool(all(np.all(np.isfinite(v)) for v in vals)) and bool(np.all(np.isfinite(res.time)))
+    dt = np.diff(res.time)
+    out["time_reversal"] = float(max(0.0, -np.min(dt))) if len(dt) else 0.0
+    E, S, D = res["energy.stored"], res["energy.supplied"], res["energy.dissipated"]
+    throughput = float(np.max(np.abs(E)) + np.max(np.abs(S)) + np.max(np.abs(D)))
+    out["energy_throughput"] = throughput
+    out["energy_error"] = float(np.max(np.abs(E - E[0] - S + D)) / throughput) if throughput > 0 else 0.0
+    out["dissipation_decrease"] = float(max(0.0, -np.min(np.diff(D)))) / throughput if throughput > 0 and len(D) > 1 else 0.0
+    tol = sim.event_tol
+    worst = {"stuck_excess": -math.inf, "sliding_push": -math.inf, "free_torque": 0.0}
+    for name in info["friction"]:
+        comp = sim.flat.model[name]
+        ms = comp.modes()
+        tnom = ms.modes[STUCK].invariants[0].nominal
+        wnom = ms.modes[FORWARD].invariants[0].nominal
+        fnom = ms.modes[FORWARD].invariants[1].nominal
+        P = comp._params
+        mu_max = max(P["mu_k"].value, P["mu_s"].value or 0.0, P["mu_k"].value * P["peak"].value)
+        tau_bound = fnom * P["cgeo"].value * mu_max  # largest torque a normal force fnom gives
+        mode = res[f"{name}.mode"]
+        tau, w, fn = res[f"{name}.tau"], res[f"{name}.w_rel"], res[f"{name}.fn"]
+        # static capacity from the parameters (not the model's own tau0_max variable)
+        mu0 = P["mu_s"].value if P["mu_s"].value is not None else P["mu_k"].value
+        cap = P["peak"].value * mu0 * P["cgeo"].value * fn
+        out["capacity_mismatch"] = max(out.get("capacity_mismatch", 0.0), float(
+            np.max(np.abs(cap - res[f"{name}.tau0_max"])) / tnom))
+        st = mode == STUCK
+        if np.any(st):
+            # invariants are located within 3 tolerances of the boundary (gearlib.simulate)
+            excess = (np.abs(tau[st]) - cap[st] - 3 * tol * tnom) / tnom
+            worst["stuck_excess"] = max(worst["stuck_excess"], float(np.max(excess)))
+        sl = (mode == FORWARD) | (mode == BACKWARD)
+        if np.any(sl):
+            # w_rel has the sign of the mode and fn >= 0, each within 3 tolerances
+            sign = np.where(mode[sl] == FORWARD, 1.0, -1.0)
+            slack = 3 * tol * (wnom * np.abs(tau[sl]) + np.abs(w[sl]) * tau_bound)
+            push = -(tau[sl] * w[sl] + slack) / (tnom * wnom)
+            worst["sliding_push"] = max(worst["sliding_push"], float(np.max(push)))
+            wrong = -(sign * tau[sl]) - 3 * tol * tau_bound  # the torque has the mode's sign
+            worst["sliding_push"] = max(worst["sliding_push"], float(np.max(wrong)) / tnom)
+        # a lock needs zero slip: the slip just before each switch into STUCK
+        for e in res.events:
+            if e.component == name and e.to_mode == STUCK and e.from_mode != STUCK:
+                k = int(np.searchsorted(res.time, e.time))  # first sample at the event: before it
+                out["lock_with_slip"] = max(out.get("lock_with_slip", 0.0), abs(float(w[k])) / wnom)
+        fr = mode == FREE
+        if np.any(fr):
+            worst["free_torque"] = max(worst["free_torque"], float(np.max(np.abs(tau[fr]))))
+    out.update(worst)
+    if spec.get("free"):
+        L = sum(J * res[f"{n}.w"] for n, J in zip(info["nodes"], info["J"]))
+        scale = float(np.max(sum(J * np.abs(res[f"{n}.w"]) for n, J in zip(info["nodes"], info["J"]))))
+        out["momentum_drift"] = float(np.max(np.abs(L - L[0]))) / scale if scale > 0 else 0.0
+    return out
+
+
+def task_run(req):
+    def go():
+        sim, res, info = _simulate(req["spec"], req.get("mutation"))
+        return check_properties(sim, res, info, req["spec"])
+    return _outcome(go)
+
+
+def task_twice(req):
+    """Build twice, run each; and run one simulator twice. Report whether all agree exactly."""
+    import numpy as np
+
+    def go():
+        sim1, r1, _ = _simulate(req["spec"])
+        sim2, r2, _ = _simulate(req["spec"])
+        r3 = sim1.run(req["spec"]["t_end"])
+        out = {"status": "ok"}
+        for label, a, b in (("built_twice", r1, r2), ("run_twice", r1, r3)):
+            same = (a.names == b.names and np.array_equal(a.time, b.time)
+                    and np.array_equal(a._values, b._values, equal_nan=True)
+                    and np.array_equal(a._modes, b._modes) and a.events == b.events
+                    and all(np.array_equal(a[n], b[n]) for n in ("energy.stored", "energy.supplied",
+                                                                   "energy.dissipated")))
+            out[label] = bool(same)
+        return out
+    return _outcome(go)
+
+
+def task_double(req):
+    """A doubled connection must change nothing: compare with the original model."""
+    import numpy as np
+
+    def go():
+        sim1, r1, _ = _simulate(req["spec"])
+        sim2, r2, _ = _simulate(req["spec"], req["mutation"])
+        return {"status": "ok", "same": bool(np.array_equal(r1.time, r2.time) and
+                                             np.array_equal(r1._values, r2._values) and
+                                             r1.events == r2.events)}
+    out = _outcome(go)
+    return out
+
+
+def task_build(req):
+    """Only build and reduce (Simulator construction): for mutations that must fail early."""
+    import gearlib
+
+    def go():
+        model, _ = build(req["spec"], req["mutation"])
+        gearlib.Simulator(model, **SIM)
+        return {"status": "ok"}
+    return _outcome(go)
+
+
+TASKS = {"run": task_run, "twice": task_twice, "double": task_double, "build": task_build}
+
+
+def worker_main():
+    """Serve tasks: one JSON request per stdin line, one JSON reply per line on the real stdout
+    (fd 1 is pointed at stderr so that nothing else can corrupt the protocol)."""
+    proto = os.fdopen(os.dup(1), "w")
+    os.dup2(2, 1)
+    import warnings
+    warnings.simplefilter("ignore")
+    import gearlib  # noqa: F401  (import before the first request)
+    proto.write(json.dumps({"status": "ready"}) + "\n")
+    proto.flush()
+    for line in sys.stdin:
+        req = json.loads(line)
+        try:
+            out = TASKS[req["task"]](req)
+        except BaseException:  # a crash: report it, keep serving
+            out = {"status": "crash", "traceback": traceback.format_exc()[-4000:]}
+        proto.write(json.dumps(out) + "\n")
+        proto.flush()
+
+
+if __name__ == "__main__" and "--worker" in sys.argv:
+    worker_main()
+    sys.exit(0)
+
+
+# ---- the tests ----------------------------------------------------------------------------------
+import pytest  # noqa: E402
+from hypothesis import assume, event, given, note, settings, strategies as st  # noqa: E402
+
+BUDGET = float(os.environ.get("GEARLIB_FUZZ_BUDGET", "60"))
+N = settings.default.max_examples  # per-test counts scale with the profile (ci: 20)
+
+
+class Worker:
+    """A worker process serving tasks, replaced after a hang or a crash."""
+
+    def __init__(self):
+        self.proc = None
+        self.log = None
+
+    def start(self):
+        self.log = tempfile.TemporaryFile()
+        env = dict(os.environ, PYTHONUNBUFFERED="1")
+        self.proc = subprocess.Popen([sys.executable, os.path.abspath(__file__), "--worker"],
+                                     stdin=subprocess.PIPE, stdout=subprocess.PIPE,
+                                     stderr=self.log, text=True, env=env, bufsize=1)
+        ready = self._read(120.0)
+        if ready is None or ready.get("status") != "ready":
+            raise RuntimeError(f"fuzz worker did not start: {self.stderr_tail()}")
+
+    def stderr_tail(self):
+        if self.log is None:
+            return ""
+        self.log.seek(0)
+        return self.log.read().decode(errors="replace")[-3000:]
+
+    def _read(self, timeout):
+        r, _, _ = select.select([self.proc.stdout], [], [], timeout)
+        if not r:
+            return None
+        line = self.proc.stdout.readline()
+        if not line:
+            return {"status": "crash", "traceback": f"worker exited ({self.proc.poll()}): "
+                                                     f"{self.stderr_tail()}"}
+        return json.loads(line)
+
+    def stop(self):
+        if self.proc is not None:
+            self.proc.kill()
+            self.proc.wait()
+            self.proc = None
+
+    def call(self, task, budget=BUDGET, **req):
+        if self.proc is None or self.proc.poll() is not None:
+            self.start()
+        self.log.seek(0)
+        self.log.truncate()
+        self.proc.stdin.write(json.dumps(dict(req, task=task)) + "\n")
+        self.proc.stdin.flush()
+        out = self._read(budget)
+        if out is None:
+            self.stop()
+            return {"status": "hang", "budget": budget}
+        if out["status"] == "crash":
+            self.stop()
+        return out
+
+
+_WORKER = Worker()
+
+
+@pytest.fixture(scope="module")
+def worker():
+    yield _WORKER
+    _WORKER.stop()
+
+
+def expect_finished(out, spec):
+    """The universal property: finished, or a gearlib error; never a hang or a crash."""
+    note(f"spec = {json.dumps(spec)}")
+    note(f"outcome = {json.dumps(out)[:3000]}")
+    assert out["status"] != "hang", f"over the {out['budget']} s budget (hang)"
+    assert out["status"] != "crash", out.get("traceback")
+    assert out["status"] in ("ok", "error"), out
+    if out["status"] == "error":
+        assert out["cls"] in ("ModelError", "ParameterError", "ConnectorError", "StructureError",
+                              "SimulationError", "EventBudgetError"), out
+        part = out.get("partial")
+        if part is not None:
+            assert part["finite"], "partial result holds NaN/inf"
+            assert not part["complete"]
+    event(f"outcome: {out['status']}" + (f" {out['cls']}" if out["status"] == "error" else ""))
+
+
+def expect_properties(out, spec):
+    expect_finished(out, spec)
+    if out["status"] != "ok":
+        return
+    if out.get("lock_with_slip", 0.0) > 1e-6:
+        # a clutch or brake locked while slipping: the known bug pinned by
+        # test_clutch_engaging_with_slip_slides_when_the_brake_behind_it_cannot_hold (its energy
+        # and momentum are then wrong); quarantined so that fuzzing can find other bugs
+        event("quarantined: lock with slip (pinned bug)")
+        return
+    assert out["finite"], "NaN/inf in the results"
+    # time never decreases, except by rounding where a chunk ends on a breakpoint (pinned by
+    # test_time_does_not_run_backwards_at_a_breakpoint)
+    assert out["time_reversal"] <= 4 * sys.float_info.epsilon * spec["t_end"], "time runs backwards"
+    assert out["energy_error"] <= 1e-6, f"energy balance off by {out['energy_error']:.3g} of the throughput"
+    assert out["dissipation_decrease"] <= 1e-12
+    assert out["stuck_excess"] <= 0, f"a stuck element exceeds its capacity by {out['stuck_excess']:.3g} (of its nominal torque)"
+    assert out["sliding_push"] <= 0, f"a sliding element drives its slip ({out['sliding_push']:.3g})"
+    assert out["free_torque"] == 0
+    assert out.get("capacity_mismatch", 0.0) <= 1e-12, "tau0_max is not peak mu0 cgeo fn"
+    if "momentum_drift" in out:
+        assert out["momentum_drift"] <= 1e-7, f"angular momentum drifts by {out['momentum_drift']:.3g}"
+    event(f"events: {'0' if not out['events'] else '1-9' if out['events'] < 10 else '10+'}")
+
+
+# ---- strategies ---------------------------------------------------------------------------------
+def log_uniform(lo, hi):
+    """Floats spread evenly over the decades from 10^lo to 10^hi."""
+    return st.floats(lo, hi).map(lambda e: float(f"{10.0 ** e:.6g}"))
+
+
+def schedule(t_end, lo=0.0, hi=1.0, allow_sine=True):
+    """A signal schedule (normal force or drive) with values roughly in [lo, hi]."""
+    val = st.floats(lo, hi).map(lambda v: round(v, 4))
+    time = st.floats(0.0, t_end).map(lambda v: round(v, 4))
+    kinds = [
+        st.builds(lambda k: {"kind": "const", "k": k}, val),
+        st.builds(lambda o, h, s: {"kind": "step", "offset": o, "height": round(h - o, 4), "start": s},
+                  val, val, time),
+        st.builds(lambda o, h, s, d: {"kind": "ramp", "offset": o, "height": round(h - o, 4),
+                                      "start": s, "duration": d},
+                  val, val, time, st.floats(0.01, t_end).map(lambda v: round(v, 4))),
+        st.integers(2, 5).flatmap(lambda n: st.builds(
+            lambda ts, vs: {"kind": "table", "times": sorted(ts), "values": vs},
+            st.lists(time, min_size=n, max_size=n, unique=True), st.lists(val, min_size=n, max_size=n))),
+    ]
+    if allow_sine:
+        kinds.append(st.builds(lambda o, a, f, p: {"kind": "sine", "offset": o, "amplitude": a,
+                                                   "f": f, "phase": p},
+                               val, st.floats(0.0, (hi - lo) / 2).map(lambda v: round(v, 4)),
+                               st.floats(0.5, 20.0).map(lambda v: round(v, 3)),
+                               st.floats(0.0, 6.3).map(lambda v: round(v, 3))))
+    return st.one_of(kinds)
+
+
+@st.composite
+def friction(draw, J_scale):
+    """Friction parameters; the capacity is tied to the inertias so that runs stay cheap, while
+    cgeo and fn_max themselves span several decades."""
+    mu_k = round(draw(st.floats(0.05, 0.6)), 4)
+    stribeck = draw(st.booleans())
+    cgeo = draw(log_uniform(-2, 0))
+    # torque capacity ~ J_scale * (1 .. 1e3) rad/s^2
+    cap = J_scale * draw(log_uniform(0, 3))
+    fn_max = float(f"{cap / (mu_k * cgeo):.6g}")
+    return {"mu_k": mu_k, "mu_s": round(mu_k * draw(st.floats(1.0, 1.6)), 4) if stribeck else None,
+            "w_stb": draw(log_uniform(-1, 1)), "delta": draw(st.sampled_from([1.0, 2.0])),
+            "peak": round(draw(st.floats(1.0, 1.5)), 4), "cgeo": cgeo, "fn_max": fn_max}
+
+
+@st.composite
+def drivetrains(draw, free=False, max_nodes=5):
+    """A random valid drivetrain spec: a tree (often a chain) of inertias.
+
+    ``free``: no gears, brakes, drives or grounds (no external torque: momentum is conserved).
+    """
+    t_end = round(draw(st.floats(0.1, 0.6)), 3)
+    n = draw(st.integers(2, max_nodes))
+    J = [draw(log_uniform(-3, 1)) for _ in range(n)]
+    chainlike = draw(st.booleans())
+    nodes, edges = [], []
+    geared = set()
+    for k in range(n):
+        nodes.append({"J": J[k], "w0": None})
+    for k in range(1, n):
+        p = k - 1 if chainlike else draw(st.integers(0, k - 1))
+        kinds = ["spring", "damper", "clutch"] if free else ["spring", "damper", "gear", "clutch", "clutch"]
+        kind = draw(st.sampled_from(kinds))
+        Jm = min(J[p], J[k])
+        e = {"kind": kind, "a": p, "b": k}
+        if kind == "spring":
+            omega = draw(log_uniform(0.5, 2.5))  # natural frequency of the pair [rad/s]
+            e["c"] = float(f"{Jm * omega ** 2:.6g}")
+            e["d"] = 0.0 if draw(st.booleans()) else float(f"{2 * Jm * omega * draw(log_uniform(-3, 0)):.6g}")
+        elif kind == "damper":
+            e["d"] = float(f"{Jm * draw(log_uniform(-1, 2)):.6g}")
+        elif kind == "gear":
+            e["ratio"] = draw(st.sampled_from([-1.0, 1.0])) * draw(log_uniform(-0.7, 0.7))
+            geared.add(k)
+        else:
+            e["fric"] = draw(friction(Jm))
+            e["fn"] = draw(schedule(t_end, -0.2, 1.0))
+        edges.append(e)
+    # fixed start speeds: not on the driven side of a gear (its speed follows from the other)
+    for k in range(n):
+        if k not in geared and draw(st.integers(0, 4)):  # mostly given
+            nodes[k]["w0"] = round(draw(st.floats(-50.0, 50.0)), 3)
+    spec = {"t_end": t_end, "nodes": nodes, "edges": edges, "free": free}
+    if not free:
+        Jtot = sum(J)
+        spec["brakes"] = [{"node": draw(st.integers(0, n - 1)), "fric": draw(friction(Jtot)),
+                           "fn": draw(schedule(t_end, -0.2, 1.0))}
+                          for _ in range(draw(st.integers(0, 1)))]
+        spec["grounds"] = []
+        for _ in range(draw(st.integers(0, 1))):
+            i = draw(st.integers(0, n - 1))
+            omega = draw(log_uniform(0.5, 2.0))
+            spec["grounds"].append({"node": i, "c": float(f"{J[i] * omega ** 2:.6g}"),
+                                    "d": float(f"{J[i] * omega * draw(log_uniform(-2, 0)):.6g}")})
+        drives = []
+        for _ in range(draw(st.sampled_from([0, 1, 1, 2]))):
+            i = draw(st.integers(0, n - 1))
+            T = Jtot * draw(log_uniform(0, 2.5))
+            if draw(st.booleans()):
+                drives.append({"node": i, "kind": "torque", "signal": draw(schedule(t_end, -T, T))})
+            else:
+                kp = float(f"{Jtot * draw(log_uniform(0, 2)):.6g}")
+                drives.append({"node": i, "kind": "speed", "kp": kp,
+                               "kI": float(f"{kp * draw(log_uniform(-1, 1)):.6g}"),
+                               "setpoint": draw(schedule(t_end, -50.0, 50.0, allow_sine=False))})
+        spec["drives"] = drives
+    return spec
+
+
+def n_connections(spec):
+    model, info = build(spec)
+    return info["connections"]
+
+
+# ---- properties ---------------------------------------------------------------------------------
+@settings(max_examples=N)
+@given(spec=drivetrains())
+def test_random_drivetrains_finish_with_their_physics_intact(worker, spec):
+    out = worker.call("run", spec=spec)
+    expect_properties(out, spec)
+
+
+@settings(max_examples=max(2, N // 2))
+@given(spec=drivetrains(free=True))
+def test_free_trees_conserve_angular_momentum(worker, spec):
+    out = worker.call("run", spec=spec)
+    expect_properties(out, spec)
+    if out["status"] == "ok":
+        assert "momentum_drift" in out
+
+
+@settings(max_examples=max(2, N // 4))
+@given(spec=drivetrains(max_nodes=4))
+def test_same_model_built_twice_gives_identical_results(worker, spec):
+    out = worker.call("twice", spec=spec, budget=3 * BUDGET)
+    expect_finished(out, spec)
+    if out["status"] == "ok":
+        assert out["built_twice"], "two builds of one model differ"
+        assert out["run_twice"], "two runs of one simulator differ"
+
+
+@settings(max_examples=N)
+@given(spec=drivetrains(max_nodes=4), data=st.data())
+def test_malformed_variants_raise_a_gearlib_error(worker, spec, data):
+    kinds = st.sampled_from(["cut_signal", "cut_flange", "wrong_domain", "join_inertia",
+                             "double", "short_edge"])
+    kind = data.draw(kinds, label="mutation")
+    conns = n_connections(spec)
+    signal_idx = [k for k, s in enumerate(conns) if s]
+    flange_idx = [k for k, s in enumerate(conns) if not s]
+    springs = [k for k, e in enumerate(spec["edges"]) if e["kind"] in ("spring", "damper")]
+    if kind == "cut_signal":
+        assume(signal_idx)
+        mut = {"drop": data.draw(st.sampled_from(signal_idx), label="connection")}
+        out = worker.call("build", spec=spec, mutation=mut)
+        note(f"outcome = {out}")
+        assert out["status"] == "error" and out["cls"] == "ConnectorError", out
+        assert "not connected" in out["msg"] or "no source" in out["msg"]
+    elif kind == "wrong_domain":
+        mut = {"wrong_domain": data.draw(st.integers(0, len(spec["nodes"]) - 1), label="node")}
+        out = worker.call("build", spec=spec, mutation=mut)
+        assert out["status"] == "error" and out["cls"] == "ConnectorError", out
+        assert "cannot connect" in out["msg"] and "rotational" in out["msg"], out
+    elif kind == "join_inertia":
+        i = data.draw(st.integers(0, len(spec["nodes"]) - 1), label="node")
+        out = worker.call("build", spec=spec, mutation={"join_inertia": i})
+        assert out["status"] == "error" and out["cls"] == "StructureError", out
+        assert "over-determined" in out["msg"], out
+    elif kind == "double":
+        mut = {"double": data.draw(st.sampled_from(flange_idx + signal_idx), label="connection")}
+        out = worker.call("double", spec=spec, mutation=mut, budget=2 * BUDGET)
+        expect_finished(out, spec)
+        if out["status"] == "ok":
+            assert out["same"], "a doubled connection changed the results"
+    else:  # legitimately valid or a gearlib error; if it runs, its physics must hold
+        if kind == "cut_flange":
+            mut = {"drop": data.draw(st.sampled_from(flange_idx), label="connection")}
+        else:
+            assume(springs)
+            mut = {"short_edge": data.draw(st.sampled_from(springs), label="edge")}
+        out = worker.call("run", spec=spec, mutation=mut)
+        expect_properties(out, spec)
+
+
+# ---- regression cases found by fuzzing ----------------------------------------------------------
+import numpy as np  # noqa: E402
+
+import gearlib  # noqa: E402
+from gearlib import Model  # noqa: E402
+from gearlib.components.blocks import Constant, Step  # noqa: E402
+from gearlib.components.friction import BACKWARD, FORWARD, FREE, STUCK, Brake, Clutch  # noqa: E402
+from gearlib.components.rotational import Inertia, Spring, SpringDamper, Torque  # noqa: E402
+
+
+@pytest.mark.xfail(strict=True, reason="simulate.py _Run.execute: the samples of a chunk that ends "
+                   "on a breakpoint are t + H * tau, whose last one can round 1 ulp past the "
+                   "breakpoint; t is then snapped to the breakpoint and the post-breakpoint sample "
+                   "recorded there, so time decreases (by 2.8e-17 s here at 0.2422 s)")
+def test_time_does_not_run_backwards_at_a_breakpoint():
+    """Found by fuzzing (test_random_drivetrains...): two zero-height steps, nothing moves."""
+    m = Model("m")
+    m.J = Inertia(J=1.0, phi0=0.0, w0=0.0)
+    for k, t in ((1, 0.1083), (2, 0.2422)):
+        m.add(f"s{k}", Step(start_time=t, height=0.0))
+        m.add(f"t{k}", Torque())
+        m.connect(m[f"s{k}"].y, m[f"t{k}"].tau)
+    m.connect(m.t1.flange, m.J.flange_a)
+    m.connect(m.t2.flange, m.J.flange_b)
+    res = gearlib.simulate(m, 0.5, dt=0.0025)
+    assert np.all(np.diff(res.time) >= 0)
+
+
+def _engage_against_a_slipping_brake():
+    m = Model("m")
+    m.A = Inertia(J=1.0, phi0=0.0, w0=1.0)
+    m.c = Clutch(mu_k=0.5, cgeo=1.0, fn_max=2.0)  # kinetic torque 1 N m once engaged
+    m.B = Inertia(J=1.0, phi0=0.0, w0=0.0)
+    m.brake = Brake(mu_k=0.5, cgeo=1.0, fn_max=1.25)  # holds at most 0.625 N m
+    m.pedal = Step(start_time=0.25)
+    m.f = Constant(k=1.0)
+    m.connect(m.A.flange_b, m.c.flange_a)
+    m.connect(m.c.flange_b, m.B.flange_a)
+    m.connect(m.B.flange_b, m.brake.flange_a)
+    m.connect(m.pedal.y, m.c.f_normalized)
+    m.connect(m.f.y, m.brake.f_normalized)
+    return m
+
+
+@pytest.mark.xfail(strict=True, reason="simulate.py _Run.resolve/evaluate: at the breakpoint the "
+                   "search accepts [c=stuck, brake=stuck] (queued before [c=backward, "
+                   "brake=forward]) although c slips at 1 rad/s: a newly stuck element's zero-slip "
+                   "condition is never checked, the state projection drops the slip and A jumps "
+                   "from 1 to 0 rad/s (0.5 J vanish, momentum not conserved)")
+def test_clutch_engaging_with_slip_slides_when_the_brake_behind_it_cannot_hold():
+    """Found by fuzzing (energy balance off by 100 %). Closed form after the engagement at
+    0.25 s: A decelerates at 1 rad/s^2, B (brake sliding) accelerates at (1 - 0.625) rad/s^2."""
+    res = gearlib.simulate(_engage_against_a_slipping_brake(), 0.5, energy=True, rtol=1e-10,
+                           atol=1e-12)
+    assert [(e.component, e.from_mode, e.to_mode) for e in res.events] in (
+        [("c", FREE, BACKWARD), ("brake", STUCK, FORWARD)],
+        [("brake", STUCK, FORWARD), ("c", FREE, BACKWARD)])
+    assert res.final("A.w") == pytest.approx(1.0 - 0.25, rel=1e-9)
+    assert res.final("B.w") == pytest.approx(0.375 * 0.25, rel=1e-9)
+    E, S, D = res["energy.stored"], res["energy.supplied"], res["energy.dissipated"]
+    assert np.max(np.abs(E - E[0] - S + D)) < 1e-8
+
+
+def _dangling(shaft):
+    m = Model("m")
+    m.J0 = Inertia(J=1.0)
+    m.J1 = Inertia(J=1.0)
+    m.J2 = Inertia(J=1.0)
+    m.s0 = shaft  # its flange_a is left open (a cut connection)
+    m.s1 = SpringDamper(c=100.0, d=20.0)
+    m.connect(m.s0.flange_b, m.J1.flange_a)
+    m.connect(m.J1.flange_b, m.s1.flange_a)
+    m.connect(m.s1.flange_b, m.J2.flange_a)
+    return m
+
+
+def test_spring_on_a_free_end_carries_no_torque():
+    res = gearlib.simulate(_dangling(Spring(c=100.0)), 0.5)
+    assert np.all(res["s0.tau"] == 0) and np.all(np.isfinite(res._values))
+
+
+@pytest.mark.xfail(strict=True, reason="reduce.py: a SpringDamper with a free flange is reduced "
+                   "structurally (d symbolic) to der(s0.flange_a.phi) = c phi_rel / d + w; with "
+                   "d = 0 that is 0/0: IDACalcIC fails at t = 0 (NaN in the ODE) and the partial "
+                   "result holds NaN (s0.w_rel). A zero pivot of a symbolic solve should be caught")
+def test_undamped_spring_damper_on_a_free_end():
+    """Found by fuzzing (a cut flange connection). Valid: it behaves like the Spring above;
+    a StructureError naming s0 would be acceptable too, NaN is not."""
+    try:
+        res = gearlib.simulate(_dangling(SpringDamper(c=100.0, d=0.0)), 0.5)
+    except gearlib.StructureError as exc:
+        assert "s0" in str(exc)
+    else:
+        assert np.all(res["s0.tau"] == 0) and np.all(np.isfinite(res._values))
