@@ -184,6 +184,7 @@ class Clutch(FrictionElement):
     """Friction clutch between two flanges (``w_rel = der(flange_b.phi - flange_a.phi)``,
     ``flange_b.tau = tau``, ``flange_a.tau = -tau``)."""
 
+    slip_flanges = ("flange_a", "flange_b")  # read by gearlib.checks
     flange_a = Flange("driving side")
     flange_b = Flange("driven side")
     phi_rel = Variable("rad", "relative angle flange_b.phi - flange_a.phi", nominal=1e-3)
@@ -205,6 +206,8 @@ class Brake(FrictionElement):
     (fixed frame without ``use_support``); ``w_rel`` is their speed relative to the support and
     ``flange_a.tau + flange_b.tau = tau``."""
 
+    slip_flanges = ("flange_a",)  # read by gearlib.checks; both flanges move together
+    rigid_groups = (("flange_a", "flange_b"),)
     use_support = Option(False, "True: a support flange carries the reaction torque")
     flange_a = Flange("braked flange")
     flange_b = Flange("braked flange (other side)")

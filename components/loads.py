@@ -23,6 +23,7 @@ __all__ = ["SpeedDependentLoad", "TanhDynamometer", "EddyCurrentBrake"]
 class SpeedDependentLoad(PartialOneFlangeAndSupport):
     """A braking torque ``tau = braking_torque(w)`` on the flange (see module docstring)."""
 
+    compliant = True  # a speed-dependent torque, like a damper (read by gearlib.checks)
     w = Variable("rad/s", "flange speed relative to the support")
     tau = Variable("N.m", "braking torque (opposes w)")
 

@@ -23,6 +23,7 @@ class PartialTwoFlanges(Component):
 class PartialCompliant(PartialTwoFlanges):
     """Two flanges coupled by a torque ``tau`` that depends on the relative motion."""
 
+    compliant = True  # read by gearlib.checks (friction on a massless node)
     phi_rel = Variable("rad", "relative angle flange_b.phi - flange_a.phi", nominal=1e-3)
     w_rel = Variable("rad/s", "relative speed der(phi_rel)")
     tau = Variable("N.m", "torque transmitted (flange_b.tau)")
@@ -55,6 +56,7 @@ class PartialOneFlangeAndSupport(Component):
 class Fixed(Component):
     """Flange fixed in the housing at angle ``phi0``: ``flange.phi = phi0``."""
 
+    fixes_motion = True  # read by gearlib.checks
     phi0 = Parameter(0.0, "rad", "fixed angle")
     flange = Flange("fixed flange")
 
@@ -68,6 +70,8 @@ class Inertia(PartialTwoFlanges):
     ``phi0``/``w0`` [rad, rad/s] fix the initial angle and speed when given.
     """
 
+    inertial = True  # read by gearlib.checks; both flanges move rigidly together
+    rigid_groups = (("flange_a", "flange_b"),)
     J = Parameter(description="moment of inertia", unit="kg.m2", positive=True)
     phi0 = Parameter(None, "rad", "initial angle (fixed if given)")
     w0 = Parameter(None, "rad/s", "initial speed (fixed if given)")
@@ -137,6 +141,7 @@ class IdealGear(PartialTwoFlanges):
     the direction (negative ratio, e.g. ``-Z2/Z1``). Without ``use_support`` the reaction goes to
     the fixed frame."""
 
+    rigid_groups = (("flange_a", "flange_b"),)  # read by gearlib.checks
     ratio = Parameter(description="transmission ratio w_a / w_b", unit="1", nonzero=True)
     use_support = Option(False, "True: a support flange carries the reaction torque")
     support = Support("housing", required=True, condition="use_support")
@@ -222,6 +227,7 @@ class RelAngleSensor(PartialTwoFlanges):
 class TorqueSensor(PartialTwoFlanges):
     """Torque in a rigid cut between ``flange_a`` and ``flange_b`` [N.m] (``tau = flange_a.tau``)."""
 
+    rigid_groups = (("flange_a", "flange_b"),)  # read by gearlib.checks
     tau = RealOutput("N.m", "cut torque")
 
     def equations(self):

@@ -11,12 +11,22 @@ reference-needing ports of one domain of a leaf component are conductively joine
 class can say otherwise with ``pin_groups`` (a tuple of tuples of port names, each tuple one
 conductive group, e.g. ``(("p",), ("n",))`` for an ideal voltmeter or the two windings of a
 transformer). Composite components are joined only through their children.
+
+:func:`check_massless_friction`: warns when a friction element (a class with ``slip_flanges``,
+the names of its flanges that slide) sits on a rotational node without inertia that a compliance
+drives. Nodes are connection sets joined through ``rigid_groups`` (port names of a component
+that move rigidly together, e.g. both flanges of an inertia or of a gear); a node has inertia if
+it holds a port of a class with ``inertial = True``, is held if it holds one of a class with
+``fixes_motion = True``, and is driven by a compliance through a port of a class with
+``compliant = True``.
 """
 from __future__ import annotations
 
+import warnings
+
 from .errors import StructureError
 
-__all__ = ["check_references"]
+__all__ = ["check_references", "check_massless_friction"]
 
 
 def _needs_reference(port):
@@ -101,3 +111,70 @@ def check_references(flat):
         + "; ".join(lines)
         + ". Its potentials are determined only up to a constant: connect a Ground (or another "
           "component providing a reference) to one of its pins.")
+
+
+def check_massless_friction(flat):
+    """Warn (``UserWarning``) about friction elements on a massless node driven by a compliance.
+
+    There the slip speed is not a state but the root of an algebraic balance between the friction
+    torque and the spring/damper torque: with velocity-weakening (Stribeck) friction that balance
+    can lose its solution (the solver fails or stalls), without damping the sliding mode cannot be
+    formed. ``flat`` is a :class:`gearlib.FlatSystem` (its ``components``) or a root component.
+    """
+    components = getattr(flat, "components", None)
+    if components is None:
+        components = list(flat.walk())
+    parent = {}
+
+    def find(k):
+        while parent[k] != k:
+            parent[k] = parent[parent[k]]
+            k = parent[k]
+        return k
+
+    def union(a, b):
+        ra, rb = find(a), find(b)
+        if ra != rb:
+            parent[ra] = rb
+
+    ports = {}
+    for comp in components:
+        for port in comp._ports.values():
+            if port.domain == "rotational":
+                parent[id(port)] = id(port)
+                ports[id(port)] = port
+    if not ports:
+        return
+    for comp in components:
+        for a, b in comp._connections:
+            if id(a) in ports and id(b) in ports:
+                union(id(a), id(b))
+        for group in getattr(type(comp), "rigid_groups", ()):
+            ids = [id(comp._ports[n]) for n in group if n in comp._ports]
+            for k in ids[1:]:
+                union(ids[0], k)
+    held, driven = set(), {}
+    for comp in components:
+        own = [find(id(p)) for p in comp._ports.values() if id(p) in ports]
+        if getattr(type(comp), "inertial", False) or getattr(type(comp), "fixes_motion", False):
+            held.update(own)
+        if getattr(type(comp), "compliant", False):
+            for r in own:
+                driven.setdefault(r, []).append(comp)
+    for comp in components:
+        for name in getattr(type(comp), "slip_flanges", ()):
+            port = comp._ports.get(name)
+            if port is None:
+                continue
+            r = find(id(port))
+            if r in held or r not in driven:
+                continue
+            members = [p.full_name for k, p in ports.items() if find(k) == r]
+            by = ", ".join(c.describe() for c in driven[r][:4])
+            warnings.warn(
+                f"{comp.describe()}: the node at {port.full_name} ({', '.join(members[:8])}) has "
+                f"no inertia and is driven by {by}: the slip speed is then an algebraic unknown "
+                f"of the balance of friction and shaft torque, which is ill-posed for "
+                f"velocity-weakening (Stribeck) friction and without damping (the solver may "
+                f"fail or stall). Put an inertia on {port.full_name} (a small one will do).",
+                UserWarning, stacklevel=3)

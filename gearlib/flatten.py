@@ -14,7 +14,7 @@ from dataclasses import dataclass, field
 
 import casadi as ca
 
-from .checks import check_references
+from .checks import check_massless_friction, check_references
 from .component import Component, Hold, ModeSet
 from .connectors import Connector
 from .errors import ConnectorError, ModelError, ParameterError
@@ -73,6 +73,7 @@ class FlatSystem:
         self._collect()
         self._connections()
         check_references(self)
+        check_massless_friction(self)
         self._parameters()
         self._substitute_bound()
 

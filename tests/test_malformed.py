@@ -33,6 +33,7 @@ import re
 import subprocess
 import sys
 import textwrap
+import warnings
 
 import numpy as np
 import pytest
@@ -684,11 +685,58 @@ except gearlib.GearlibError as exc:
 """
 
 
+def _launch(disk):
+    """README's launch drivetrain, with or without the clutch disk inertia."""
+    m = Model("launch")
+    m.motor = Inertia(J=0.01, phi0=0.0, w0=100.0)
+    m.clutch = Clutch(mu_k=0.3, mu_s=0.4, cgeo=0.05, fn_max=2000.0)
+    if disk:
+        m.disk = Inertia(J=0.002, phi0=0.0, w0=0.0)
+    m.gear = IdealGear(ratio=-3.5)
+    m.shaft = SpringDamper(c=2e4, d=5.0)
+    m.load = Inertia(J=0.5, phi0=0.0, w0=0.0)
+    m.pedal = Step(start_time=0.1)
+    chain(m, *([m.motor, m.clutch] + ([m.disk] if disk else []) + [m.gear, m.shaft, m.load]))
+    m.connect(m.pedal.y, m.clutch.f_normalized)
+    return m
+
+
+def test_massless_node_behind_a_clutch_is_pointed_at_when_the_model_is_built():
+    with pytest.warns(UserWarning, match=r"Clutch 'clutch': the node at clutch\.flange_b "
+                      r"\(clutch\.flange_b, gear\.flange_a, gear\.flange_b, shaft\.flange_a\) "
+                      r"has no inertia and is driven by SpringDamper 'shaft'.*Stribeck.*"
+                      r"Put an inertia on clutch\.flange_b"):
+        gearlib.FlatSystem(_launch(disk=False))
+
+
+def test_massless_node_at_a_brake_is_pointed_at():
+    m = Model("m")
+    m.J = Inertia(J=1.0, phi0=0.0, w0=1.0)
+    m.shaft = Spring(c=1e3)
+    m.brake = Brake(mu_k=0.3, mu_s=0.5, cgeo=0.1, fn_max=100.0)
+    m.f = Constant(k=1.0)
+    chain(m, m.J, m.shaft, m.brake)
+    m.connect(m.f.y, m.brake.f_normalized)
+    with pytest.warns(UserWarning, match=r"Brake 'brake': the node at brake\.flange_a .*"
+                                         r"driven by Spring 'shaft'"):
+        gearlib.FlatSystem(m)
+
+
+def test_no_massless_warning_for_well_formed_drivetrains():
+    from gearlib import registry
+    models = [_launch(disk=True)] + [spec.build() for spec in registry.systems().values()]
+    with warnings.catch_warnings():
+        warnings.simplefilter("error", UserWarning)
+        for model in models:
+            gearlib.FlatSystem(model)
+
+
 @pytest.mark.xfail(strict=True, reason="simulate.py: Clutch -> IdealGear -> SpringDamper without "
                    "an inertia on the clutch's driven side fails in IDAS (IDA_CONV_FAIL / "
                    "TOO_MUCH_WORK) with a message that names the mode but not the cause: the slip "
                    "speed is then an algebraic unknown of a velocity-weakening friction law "
-                   "against a damper (ill-posed); the message should say so")
+                   "against a damper (ill-posed); the error should say so (the model build now "
+                   "warns, see the test above, but the error itself does not)")
 def test_massless_node_between_stribeck_clutch_and_spring_damper_is_pointed_at():
     out = _in_subprocess(_MASSLESS.format(shaft="SpringDamper(c=2e4, d=5.0)"), budget=12)
     assert out is not None, "no answer within 12 s"
