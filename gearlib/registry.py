@@ -39,6 +39,8 @@ class SystemSpec:
     simulator_options: dict = field(default_factory=dict)
     units: dict = field(default_factory=dict)  # parameter name -> unit, where the model lacks it
     sources: dict = field(default_factory=dict)  # parameter name -> source text
+    #: ``optimise(scenario, objective=, deadline=, knots=, max_iter=, sets=, out=) -> dict``
+    optimise: Callable = None
 
     def scenario(self, name=None) -> Scenario:
         name = name or self.default_scenario or next(iter(self.scenarios), None)

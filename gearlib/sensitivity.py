@@ -34,13 +34,12 @@ from .symbolic import segment_time, substitute, time as TIME
 # ---- what to differentiate -----------------------------------------------------------------------
 @dataclass(frozen=True)
 class Functional:
-    """An output of a run: ``kind`` is "at", "integral", "max", "min" or "crossing".
+    """An output of a run: ``kind`` is "at", "integral", "max", "min", "crossing" or "event".
 
     ``signal``: a model variable name or a name in the ``signals`` table passed to
-    :func:`sensitivity`; ``t``: time for "at"; ``a, b``: window; ``level`` for "crossing" (a
-    number, or ``("initial"|"final", fraction)`` meaning ``y0 + fraction (y1 - y0)`` with ``y0``
-    the value at ``a`` and ``y1`` at ``b``); ``which``: "first" or "last" crossing; ``label``: the
-    key in the result.
+    :func:`sensitivity` (for "event": a mode element, e.g. a clutch); ``t``: time for "at";
+    ``a, b``: window; ``level``: the level of a "crossing", or the mode code an "event" switches
+    to; ``which``: "first" or "last" crossing or event; ``label``: the key in the result.
     """
     kind: str
     signal: str
@@ -59,6 +58,8 @@ class Functional:
             return f"{self.signal}@{self.t:g}"
         if self.kind == "crossing":
             return f"cross({self.signal}, {self.level})[{self.a:g}:{self.b:g}]"
+        if self.kind == "event":
+            return f"event({self.signal}->{self.level})[{self.a:g}:{self.b:g}]"
         return f"{self.kind}({self.signal})[{self.a:g}:{self.b:g}]"
 
 
@@ -83,11 +84,18 @@ def crossing(signal, level, a, b, which="first", label=None):
                       label=label)
 
 
+def event_time(component, to_mode, a=-math.inf, b=math.inf, which="first", label=None):
+    """Time of the first (last) switch of ``component`` into mode ``to_mode`` in ``[a, b]``."""
+    return Functional("event", component, a=float(a), b=float(b), level=int(to_mode),
+                      which=which, label=label)
+
+
 def parse(spec):
     """Parse an output spec of the command line.
 
     ``name@6.0`` (value at a time), ``int:name@3:8`` (integral), ``max:name@3:8``,
-    ``min:name@3:8``, ``cross:name@3:8=120`` (first crossing of 120), ``crosslast:...``.
+    ``min:name@3:8``, ``cross:name@3:8=120`` (first crossing of 120), ``crosslast:...``,
+    ``event:clutch_high@3:8=0`` (time of the first switch of clutch_high into mode 0, stuck).
     """
     s = spec.strip()
     kind = "at"
@@ -111,6 +119,11 @@ def parse(spec):
             a, b = (float(v) for v in win.split(":"))
             return crossing(name, float(lev), a, b, "last" if kind == "crosslast" else "first",
                             label=spec)
+        if kind in ("event", "eventlast"):
+            win, lev = rest.split("=")
+            a, b = (float(v) for v in win.split(":"))
+            return event_time(name, int(lev), a, b, "last" if kind == "eventlast" else "first",
+                              label=spec)
     except ValueError:
         pass
     raise GearlibError(f"output {spec!r}: cannot parse (see gearlib sensitivity --help)")
@@ -142,13 +155,20 @@ class _ModeMaps:
         qf = ca.Function("q", [x, c, t, ts], [ca.densify(ca.vertcat(*qexpr)) if qexpr else ca.SX(0, 1)])
         qd = qf(X[:self.nx], P[:self.nc], tt, P[self.nc + 2])
         ode = ca.densify(ca.vertcat(H * xdot, H * qd, ca.SX(1, 1)))
-        opts = {"reltol": sim.rtol, "abstol": sim.atol, "max_num_steps": 10 * sim.max_steps,
+        rtol = getattr(sim, "sens_rtol", None) or sim.rtol
+        opts = {"reltol": rtol, "abstol": rtol * sim.atol / sim.rtol, "max_num_steps": 10 * sim.max_steps,
                 "calc_ic": True, "disable_internal_warnings": True,
                 "fsens_err_con": True}  # forward sensitivities under the same error control
         opts.update(sim.solver_options)
         from .simulate import quiet_stderr
         with quiet_stderr():
             self.F = ca.integrator("seg", "idas", {"x": X, "p": P, "t": tau, "ode": ode}, 0.0, [1.0], opts)
+            # for the pieces next to a fast unstable transient (a Stribeck breakaway or
+            # lock-up): at most ~1/1000 of the piece per step (see Sensitivity._split), since
+            # BDF underestimates the growth of unstable modes with long steps
+            self._opts_fine = dict(opts, max_step_size=1.0 / 1000)
+            self.Ff = ca.integrator("seg_fine", "idas", {"x": X, "p": P, "t": tau, "ode": ode}, 0.0,
+                                    [1.0], self._opts_fine)
         self._X, self._P, self._tau, self._ode, self._opts = X, P, tau, ode, opts
         self._fwd = {}
         self._rev = {}
@@ -158,6 +178,7 @@ class _ModeMaps:
                                [ca.densify(g), ca.densify(ca.jacobian(g, x)), ca.densify(ca.jacobian(g, c)),
                                 ca.densify(ca.jacobian(g, t))]) if g.numel() else None
         self.f = ca.Function("f", [x, c, t, ts], [ca.densify(dae.xdot), ca.densify(qf(x, c, t, ts))])
+        self.fx = ca.Function("fx", [x, c, t, ts], [ca.densify(ca.jacobian(dae.xdot, x))])
         V = dae.V
         self.V = ca.Function("V", [x, c, t, ts], [ca.densify(V), ca.densify(ca.jacobian(V, x)),
                                                  ca.densify(ca.jacobian(V, c)), ca.densify(ca.jacobian(V, t))])
@@ -171,10 +192,11 @@ class _ModeMaps:
             dae, m = self.dae, self.sim.modes
             y = dae._to_mode(self.signals(name))
             ydot = dae.time_derivative(y)
+            yddot = dae.time_derivative(ydot)
             f = ca.Function("y", [dae.x, m.c, TIME, segment_time],
                             [ca.densify(y), ca.densify(ca.jacobian(y, dae.x)),
                              ca.densify(ca.jacobian(y, m.c)), ca.densify(ca.jacobian(y, TIME)),
-                             ca.densify(ydot)])
+                             ca.densify(ydot), ca.densify(yddot)])
             self._sig[name] = f
         return f
 
@@ -182,16 +204,26 @@ class _ModeMaps:
         """State [x; q] at t0 + H starting from (x0, q0) at t0."""
         X0 = np.concatenate([x0, q0, [0.0]])
         P = np.concatenate([seg.c, [t0, H, seg.ts]])
-        out = self.F(x0=X0, p=P)
+        fine = getattr(seg, "fine", False)
+        out = (self.Ff if fine else self.F)(x0=X0, p=P)
+        out = dict(out, fine=fine)
         return np.array(out["xf"]).ravel(), X0, P, out
+
+    def growth_rate(self, x, c, t, ts):
+        """Largest real part of the eigenvalues of df/dx (> 0: an unstable transient)."""
+        J = np.array(self.fx(x, c, t, ts))
+        if not J.size or not np.all(np.isfinite(J)):
+            return 0.0
+        return float(np.max(np.linalg.eigvals(J).real))
 
     def forward(self, X0, P, out, dX0, dP):
         """Directional derivatives of the flow for the columns of (dX0, dP)."""
         n = dX0.shape[1]
-        Ff = self._fwd.get(n)
+        fine = bool(out.get("fine", False)) if isinstance(out, dict) else False
+        Ff = self._fwd.get((n, fine))
         if Ff is None:
-            Ff = self.F.forward(n)
-            self._fwd[n] = Ff
+            Ff = (self.Ff if fine else self.F).forward(n)
+            self._fwd[(n, fine)] = Ff
         r = Ff(x0=X0, p=P, out_xf=out["xf"], fwd_x0=dX0, fwd_p=dP)
         return np.array(r["fwd_xf"]).reshape(len(X0), n)
 
@@ -203,18 +235,20 @@ class _ModeMaps:
         then integrates their adjoints with the adjoint state, under error control (its
         backward quadratures for adj_p are not, and were off by ~10 % in tests)."""
         idx = tuple(idx)
-        Fr = self._rev.get(idx)
+        fine = bool(out.get("fine", False)) if isinstance(out, dict) else False
+        Fr = self._rev.get((idx, fine))
         if Fr is None:
             X, P_, tau, ode = self._X, self._P, self._tau, self._ode
             Pc = ca.SX.sym("Pc", len(idx))
             Pfull = ca.vertcat(*[Pc[idx.index(k)] if k in idx else P_[k] for k in range(P_.numel())])
             ode_a = ca.vertcat(substitute(ode, P_, Pfull), ca.SX.zeros(len(idx)))
             from .simulate import quiet_stderr
+            opts = self._opts_fine if fine else self._opts
             with quiet_stderr():
                 Fa = ca.integrator("seg_adj", "idas", {"x": ca.vertcat(X, Pc), "p": P_, "t": tau,
-                                                        "ode": ca.densify(ode_a)}, 0.0, [1.0], self._opts)
+                                                        "ode": ca.densify(ode_a)}, 0.0, [1.0], opts)
             Fr = (Fa, Fa.reverse(1))
-            self._rev[idx] = Fr
+            self._rev[(idx, fine)] = Fr
         Fa, R = Fr
         Pi = np.asarray(P)[list(idx)]
         Xa0 = np.concatenate([X0, Pi])
@@ -308,18 +342,81 @@ class Sensitivity:
         return mp
 
     def _split(self, segments):
-        """Cut segments at integral window edges (fixed times: identity transitions)."""
+        """Cut segments at integral window edges, and off their ends where a fast unstable
+        transient sits (fixed times: identity transitions); the latter pieces are integrated
+        with short steps (``fine``)."""
         cuts = sorted({t for fi in self.f if fi.kind == "integral" for t in (fi.a, fi.b)})
         out = []
         for s in segments:
-            inner = [t for t in cuts if s.t0 < t < s.t1]
-            bounds = [s.t0] + inner + [s.t1]
+            inner = {t: False for t in cuts if s.t0 < t < s.t1}
+            fine_lo = fine_hi = None
+            whole_fine = False
+            mp = self.maps(s.combo)
+            H = s.t1 - s.t0
+            for end, x in (("lo", self._after_start(s, mp)), ("hi", self._before_event(s, mp))):
+                if x is None or not len(x):
+                    continue
+                lam = mp.growth_rate(x, s.c, s.t0 if end == "lo" else s.t1, s.ts)
+                if not lam > 0:
+                    continue
+                # graded pieces at distances 300/lam, 3000/lam, ... from the end (up to a third
+                # of the segment), each integrated with steps of ~1/1000 of its length (~0.3, 3,
+                # 30, ... / lam): the growth rate falls off with the distance from the transient
+                for k in range(8):
+                    d = 300.0 * 10 ** k / lam
+                    if d >= H / 3:
+                        if k == 0 and 3000.0 / lam >= H:  # short segment: all of it
+                            whole_fine = True
+                        break
+                    inner[s.t0 + d if end == "lo" else s.t1 - d] = True
+                    if end == "lo":
+                        fine_lo = s.t0 + d
+                    else:
+                        fine_hi = s.t1 - d
+            bounds = [s.t0] + sorted(inner) + [s.t1]
             for k, (a, b) in enumerate(zip(bounds, bounds[1:])):
                 last = k == len(bounds) - 2
-                out.append(_copy_segment(s, a, b, s.end if last else ("split", None),
-                                         s.next_combo if last else s.combo,
-                                         s.next_ts if last else s.ts, s.captured if last else ()))
+                piece = _copy_segment(s, a, b, s.end if last else ("split", None),
+                                      s.next_combo if last else s.combo,
+                                      s.next_ts if last else s.ts, s.captured if last else ())
+                piece.fine = whole_fine or (fine_lo is not None and b <= fine_lo) or \
+                    (fine_hi is not None and a >= fine_hi)
+                piece.x1 = s.x1 if (last and len(bounds) == 2) else None
+                out.append(piece)
         return out
+
+    def _after_start(self, s, mp):
+        """The start state of ``s`` nudged off the boundary of the invariants it starts on (a
+        sliding element starts at zero slip, where its friction law is continued flat), to
+        read the growth rate of a breakaway transient."""
+        x = np.array(s.x0, float)
+        if mp.inv is None or not len(x):
+            return x
+        g, gx, _, _ = (np.array(v) for v in mp.inv(x, s.c, s.t0, s.ts))
+        g = np.ravel(g)
+        tol = self.sim.event_tol * self.sim.modes.dae(s.combo).inv_nominal
+        for i in np.nonzero(np.abs(g) < 100 * tol)[0]:
+            n2 = float(gx[i] @ gx[i])
+            if n2 > 0:
+                x = x + gx[i] * (100 * tol[i] - g[i]) / n2
+        return x
+
+    def _before_event(self, s, mp):
+        """The end state of ``s`` stepped back along the trajectory to just inside the mode:
+        events are located slightly past the boundary, where a friction law is already
+        continued flat, and the growth rate of the transient must be read before it."""
+        x = s.x1
+        if x is None or s.end[0] != "event" or mp.inv is None:
+            return x
+        g, gx, _, gt = (np.array(v) for v in mp.inv(x, s.c, s.t1, s.ts))
+        i = s.end[1]
+        f = np.array(mp.f(x, s.c, s.t1, s.ts)[0]).ravel()
+        gdot = float(gx[i] @ f + gt[i, 0])
+        if gdot >= 0:
+            return x
+        tol = self.sim.event_tol * self.sim.modes.dae(s.combo).inv_nominal[i]
+        back = (abs(float(np.ravel(g)[i])) + 10 * tol) / -gdot
+        return x - f * back
 
     # ---- locating the times of features (extrema, crossings) from the recorded run --------
     def _feature_time(self, fi):
@@ -327,10 +424,25 @@ class Sensitivity:
             return fi.t
         if fi.kind == "integral":
             return None
+        if fi.kind == "event":
+            names = [el.name for el in self.sim.modes.elements]
+            if fi.signal not in names:
+                raise GearlibError(f"{fi.name}: {fi.signal!r} is not a component with modes"
+                                   + _hint(fi.signal, names))
+            k = names.index(fi.signal)
+            hits = [j for j, s in enumerate(self.segments) if s.end[0] in ("event", "breakpoint")
+                    and s.next_combo is not None and s.combo[k] != s.next_combo[k]
+                    and s.next_combo[k] == fi.level and fi.a <= s.t1 <= fi.b]
+            if not hits:
+                raise GearlibError(f"{fi.name}: {fi.signal} does not switch to mode {fi.level} in "
+                                   f"[{fi.a:g}, {fi.b:g}] s")
+            return ("segment", hits[0] if fi.which == "first" else hits[-1])
         res = self.res
         m = self.sim.modes
-        y = np.array(ca.Function("y", [m.var_syms], [self.sig(fi.signal)]).map(len(res.time))(
-            np.vstack([res[n] for n in m.var_names])), dtype=float).ravel()
+        f = ca.Function("y", [m.var_syms], [self.sig(fi.signal)])
+        V = np.vstack([res[n] for n in m.var_names])
+        y = np.array([float(f(V[:, j])) for j in range(V.shape[1])]) if V.shape[1] < 50 else \
+            np.array(f.map(V.shape[1], "serial")(V), dtype=float).ravel()
         t = res.time
         sel = (t >= fi.a) & (t <= fi.b)
         idx = np.nonzero(sel)[0]
@@ -349,10 +461,12 @@ class Sensitivity:
         return self._refine(fi, 0.5 * (t[j] + t[j + 1]), extremum=False, bracket=(t[j], t[j + 1]))
 
     def _segment_at(self, t):
-        for s in self.segments:
+        """The recorded (unsplit) segment containing ``t``."""
+        segs = self.tape.segments
+        for s in segs:
             if s.t0 <= t < s.t1:
                 return s
-        return self.segments[-1]
+        return segs[-1]
 
     def _state_at(self, s, t):
         """State of the recorded trajectory at ``t`` inside segment ``s`` (re-integrated)."""
@@ -362,27 +476,23 @@ class Sensitivity:
         return mp.flow(s, s.x0, np.zeros(mp.nq), s.t0, t - s.t0)[0][:mp.nx]
 
     def _refine(self, fi, t, extremum, bracket=None):
-        """Newton on ``dy/dt = 0`` (extremum, with the exact second derivative by a short
-        re-integration) or on ``y = level`` (crossing), inside the segment of ``t``."""
+        """Newton on ``dy/dt = 0`` (extremum) or ``y = level`` (crossing) inside the segment
+        of ``t``, with exact time derivatives of the signal; each step re-integrates from the
+        sample before it."""
         s = self._segment_at(t)
         mp = self.maps(s.combo)
         sig = mp.signal(fi.signal)
         lo, hi = bracket if bracket else (max(s.t0, fi.a), min(s.t1, fi.b))
         lo, hi = max(lo, s.t0), min(hi, s.t1)
-        for _ in range(50):
+        for _ in range(30):
             x = self._state_at(s, t)
-            y, _, _, _, yd = (float(np.array(v).ravel()[0]) for v in sig(x, s.c, t, s.ts))
+            y, _, _, _, yd, ydd = (float(np.array(v).ravel()[0]) for v in sig(x, s.c, t, s.ts))
             if extremum:
-                h = 1e-6 * max(1e-3, hi - lo)
-                th = min(t + h, hi) if t + h <= hi else t - h
-                x2 = self._state_at(s, th)
-                yd2 = float(np.array(sig(x2, s.c, th, s.ts)[4]).ravel()[0])
-                slope = (yd2 - yd) / (th - t)
-                step = -yd / slope if slope != 0 else 0.0
+                step = -yd / ydd if ydd != 0 else 0.0
             else:
                 step = -(y - float(fi.level)) / yd if yd != 0 else 0.0
             tn = min(max(t + step, lo), hi)
-            if abs(tn - t) <= 1e-14 * max(1.0, abs(t)):
+            if abs(tn - t) <= 1e-13 * max(1.0, abs(t)):
                 return tn
             t = tn
         return t
@@ -391,9 +501,11 @@ class Sensitivity:
     def run(self, mode="forward"):
         """Values and derivatives: ``{name: {"value": v, "d": {wrt: dv/dwrt}}}``; ``mode`` is
         "forward" (one tangent per parameter) or "adjoint" (one reverse sweep per output)."""
-        if mode not in ("forward", "adjoint"):
+        if mode not in ("forward", "adjoint", "values"):
             raise GearlibError(f"mode must be 'forward' or 'adjoint', got {mode!r}")
         nodes, values, D = self._forward_sweep(tangents=(mode == "forward"))
+        if mode == "values":
+            return {fi.name: {"value": float(values[k]), "d": {}} for k, fi in enumerate(self.f)}
         if mode == "adjoint":
             D = np.vstack([self._reverse_sweep(nodes, k) for k in range(len(self.f))])
         return {fi.name: {"value": float(values[k]), "d": dict(zip(self.wrt, map(float, D[k])))}
@@ -408,11 +520,15 @@ class Sensitivity:
                 for sign, t in ((-1.0, fi.a), (1.0, fi.b)):
                     if (s.t0 < t <= s.t1) or (t == s.t0 == self.segments[0].t0):
                         out.append((k, sign, t))
-            else:
+            elif fi.kind != "event":
                 t = self.times[k]
                 if (s.t0 <= t < s.t1) or (last and t == s.t1):
                     out.append((k, 1.0, t))
         return out
+
+    def _event_functionals(self, si):
+        """Functionals that are the time of the event ending segment ``si``."""
+        return [k for k, fi in enumerate(self.f) if fi.kind == "event" and self.times[k][1] == si]
 
     def _forward_sweep(self, tangents=True):
         """Primal quantities of every segment and, with ``tangents``, the forward derivatives.
@@ -438,7 +554,10 @@ class Sensitivity:
         values = np.zeros(len(self.f))
         D = np.zeros((len(self.f), n))
         nodes = []
+        t_last = self._last_time()
         for si, s in enumerate(segs):
+            if s.t0 > t_last:
+                break  # no output depends on the rest of the run
             mp = self.maps(s.combo)
             node = _Node(s, mp)
             nodes.append(node)
@@ -448,7 +567,7 @@ class Sensitivity:
                 X0 = np.concatenate([x, [0.0]])
                 P = np.concatenate([c, [s.t0, s.t1 - s.t0, s.ts]])
                 xe = np.concatenate([s.x1, [0.0]])
-                out = {"xf": xe}
+                out = {"xf": xe, "fine": getattr(s, "fine", False)}
             else:
                 s.x0, s.c = x, c  # re-integrated here (with the quadratures)
                 xe, X0, P, out = mp.flow(s, x, q, s.t0, s.t1 - s.t0)
@@ -457,12 +576,22 @@ class Sensitivity:
             A = mp.forward(X0, P, out, *seeds)[:-1] if tangents else None
             for k, sign, t in self._probes(s):
                 fi = self.f[k]
-                xo, X0o, Po, outo = mp.flow(s, x, q, s.t0, t - s.t0)
+                if t == s.t1:  # at the end of the segment: the segment's own flow
+                    xo, X0o, Po, outo = xe, X0, P, out
+                elif t == s.t0:  # at its start: no flow at all
+                    xo, X0o, Po, outo = np.concatenate([X0[:-1], [0.0]]), None, None, None
+                else:
+                    xo, X0o, Po, outo = mp.flow(s, x, q, s.t0, t - s.t0)
                 node.probes.append((k, sign, t, X0o, Po, outo, xo))
                 values[k] += sign * self._output_value(fi, mp, s, xo, t)
                 if tangents:
                     w, wc = self._output_row(fi, mp, s, xo, t)
-                    Ao = mp.forward(X0o, Po, outo, *seeds)[:-1]
+                    if X0o is None:
+                        Ao = S
+                    elif X0o is X0:
+                        Ao = A
+                    else:
+                        Ao = mp.forward(X0o, Po, outo, *seeds)[:-1]
                     D[k] += sign * (w @ Ao + wc @ dC)
             x_end = xe[:mp.nx]
             fe, qe = (np.array(v).ravel() for v in mp.f(x_end, s.c, s.t1, s.ts))
@@ -481,7 +610,19 @@ class Sensitivity:
                 node.kind, node.ginfo = "breakpoint", row
             else:
                 node.kind = s.end[0]
-            if s.next_combo is None or si == len(segs) - 1:
+            for k in self._event_functionals(si):
+                values[k] = s.t1
+            if tangents:
+                if node.kind == "event":
+                    gx, gc, gdot = node.ginfo
+                    dte = -(gx @ A + gc @ dC) / gdot
+                elif node.kind == "breakpoint":
+                    dte = node.ginfo @ dC
+                else:
+                    dte = np.zeros(n)
+                for k in self._event_functionals(si):
+                    D[k] = dte
+            if s.next_combo is None or si == len(segs) - 1 or s.t1 >= t_last:
                 break
             # transition into the next segment
             nmp = self.maps(s.next_combo)
@@ -499,19 +640,24 @@ class Sensitivity:
             f_plus = np.concatenate([fp, qp])
             node.trans = (Vx, Vc, Vt, f_minus, f_plus, Vv, sel)
             if tangents:
-                if node.kind == "event":
-                    gx, gc, gdot = node.ginfo
-                    dte = -(gx @ A + gc @ dC) / gdot
-                elif node.kind == "breakpoint":
-                    dte = node.ginfo @ dC
-                else:
-                    dte = np.zeros(n)
                 dxe = A + np.outer(f_minus, dte)  # total derivative of the state at the event
                 dV = Vx @ dxe[:mp.nx] + Vc @ dC + np.outer(Vt, dte)
                 dC = self._capture(s, Vv, dV, dC)
                 S = np.vstack([dV[sel], dxe[mp.nx:]]) - np.outer(f_plus, dte)
             x, q, c = x_new, xe[mp.nx:mp.nx + nq], c_new
         return nodes, values, D
+
+    def _last_time(self):
+        """The latest time any functional reads."""
+        t = -math.inf
+        for k, fi in enumerate(self.f):
+            if fi.kind == "integral":
+                t = max(t, fi.b)
+            elif fi.kind == "event":
+                t = max(t, self.segments[self.times[k][1]].t1)
+            else:
+                t = max(t, self.times[k])
+        return t
 
     def _output_value(self, fi, mp, s, xo, t):
         if fi.kind == "integral":
@@ -528,7 +674,7 @@ class Sensitivity:
         if fi.kind == "integral":
             w[nx + self.integrands.index(fi.signal)] = 1.0
             return w, wc
-        y, yx, yc, yt, yd = (np.array(v) for v in mp.signal(fi.signal)(xo[:nx], s.c, t, s.ts))
+        y, yx, yc, yt, yd, _ = (np.array(v) for v in mp.signal(fi.signal)(xo[:nx], s.c, t, s.ts))
         scale = 1.0
         if fi.kind == "crossing":  # y(t_c) = level: dt_c = -dy / (dy/dt)
             scale = -1.0 / float(np.ravel(yd)[0])
@@ -558,14 +704,16 @@ class Sensitivity:
         self._radj = sorted(set(self.iw) | set(range(np_, nc)))
         Sn = None  # cotangent of the next segment's start sensitivity
         Cn = np.zeros(nc)  # ... of its constants
-        for node in reversed(nodes):
+        for si in range(len(nodes) - 1, -1, -1):
+            node = nodes[si]
             s, mp = node.seg, node.maps
             nx, nq = mp.nx, mp.nq
             Cb = np.zeros(nc)
             A_b = np.zeros(nx + nq)
+            dte_b = 1.0 if k in self._event_functionals(si) else 0.0
             if node.trans is not None and Sn is not None:
                 Vx, Vc, Vt, f_minus, f_plus, Vv, sel = node.trans
-                dte_b = -float(f_plus @ Sn)
+                dte_b -= float(f_plus @ Sn)
                 nn = len(sel)
                 dV_b = np.zeros(Vx.shape[0])
                 dV_b[sel] += Sn[:nn]
@@ -586,19 +734,25 @@ class Sensitivity:
                 dte_b += float(Vt @ dV_b)
                 A_b += dxe_b
                 dte_b += float(f_minus @ dxe_b)
-                if node.kind == "event":
-                    gx, gc, gdot = node.ginfo
-                    A_b -= gx * (dte_b / gdot)
-                    Cb -= gc * (dte_b / gdot)
-                elif node.kind == "breakpoint":
-                    Cb += node.ginfo * dte_b
+            if node.kind == "event":
+                gx, gc, gdot = node.ginfo
+                A_b -= gx * (dte_b / gdot)
+                Cb -= gc * (dte_b / gdot)
+            elif node.kind == "breakpoint":
+                Cb += node.ginfo * dte_b
             Sb = np.zeros(nx + nq)
-            pairs = [(node.X0, node.P, node.out, A_b)]
+            pairs = []
             for (kk, sign, t, X0o, Po, outo, xo) in node.probes:
                 if kk == k:
                     w, wc = self._output_row(self.f[k], mp, s, xo, t)
                     Cb += sign * wc
-                    pairs.append((X0o, Po, outo, sign * w))
+                    if X0o is None:
+                        Sb += sign * w  # read at the segment start
+                    elif X0o is node.X0:
+                        A_b = A_b + sign * w  # read at the segment end
+                    else:
+                        pairs.append((X0o, Po, outo, sign * w))
+            pairs.insert(0, (node.X0, node.P, node.out, A_b))
             for X0_, P_, out_, seed in pairs:
                 if not np.any(seed):
                     continue

@@ -1,0 +1,178 @@
+"""Gradient-based optimisation of simulation outputs with IPOPT (CasADi ``nlpsol``).
+
+The objective and constraints are functionals of a hybrid simulation; their exact gradients
+come from :mod:`gearlib.sensitivity` (through every mode switch). IPOPT sees them through CasADi
+callbacks, with a limited-memory Hessian approximation. Evaluations are cached by the decision
+vector, since IPOPT asks for values and gradients at the same point.
+"""
+from __future__ import annotations
+
+import time as _time
+from dataclasses import dataclass, field
+
+import casadi as ca
+import numpy as np
+
+from .errors import GearlibError
+
+
+@dataclass
+class OptimisationResult:
+    x: np.ndarray
+    f: float
+    g: np.ndarray
+    f0: float
+    g0: np.ndarray
+    iterations: int
+    status: str
+    success: bool
+    evaluations: int
+    wall_s: float
+    history: list = field(default_factory=list)  # (evaluation, f, max constraint violation)
+
+
+class _Problem:
+    def __init__(self, evaluate, n, m, lbg, ubg, log):
+        self.evaluate = evaluate
+        self.n, self.m = n, m
+        self.lbg, self.ubg = np.asarray(lbg, float), np.asarray(ubg, float)
+        self._key = None
+        self._val = None
+        self.count = 0
+        self.log = log
+        self.history = []
+
+    def at(self, x):
+        x = np.asarray(x, float).ravel()
+        key = x.tobytes()
+        if key != self._key:
+            f, g, df, dg = self.evaluate(x)
+            self._key, self._val = key, (float(f), np.asarray(g, float).ravel(),
+                                         np.asarray(df, float).ravel(),
+                                         np.asarray(dg, float).reshape(self.m, self.n))
+            self.count += 1
+            g = self._val[1]
+            viol = float(np.max(np.concatenate([[0.0], self.lbg - g, g - self.ubg])))
+            self.history.append((self.count, self._val[0], viol))
+            if self.log:
+                self.log(f"evaluation {self.count}: objective {self._val[0]:.6g}, "
+                         f"max constraint violation {viol:.3g}")
+        return self._val
+
+
+class _Values(ca.Callback):
+    def __init__(self, prob):
+        ca.Callback.__init__(self)
+        self.prob = prob
+        self.construct("values", {"enable_fd": False})
+
+    def get_n_in(self):
+        return 1
+
+    def get_n_out(self):
+        return 2
+
+    def get_sparsity_in(self, i):
+        return ca.Sparsity.dense(self.prob.n, 1)
+
+    def get_sparsity_out(self, i):
+        return ca.Sparsity.dense(1, 1) if i == 0 else ca.Sparsity.dense(self.prob.m, 1)
+
+    def eval(self, arg):
+        f, g, _, _ = self.prob.at(np.array(arg[0]))
+        return [f, g]
+
+    def has_jacobian(self):
+        return True
+
+    def get_jacobian(self, name, inames, onames, opts):
+        self._jac = _Jacobian(self.prob, name, opts)
+        return self._jac
+
+
+class _Jacobian(ca.Callback):
+    def __init__(self, prob, name, opts):
+        ca.Callback.__init__(self)
+        self.prob = prob
+        self.construct(name, opts)
+
+    def get_n_in(self):
+        return 3
+
+    def get_n_out(self):
+        return 2
+
+    def get_sparsity_in(self, i):
+        return [ca.Sparsity.dense(self.prob.n, 1), ca.Sparsity.dense(1, 1),
+                ca.Sparsity.dense(self.prob.m, 1)][i]
+
+    def get_sparsity_out(self, i):
+        return ca.Sparsity.dense(1, self.prob.n) if i == 0 else ca.Sparsity.dense(self.prob.m, self.prob.n)
+
+    def eval(self, arg):
+        _, _, df, dg = self.prob.at(np.array(arg[0]))
+        return [df.reshape(1, -1), dg]
+
+
+def minimize(evaluate, x0, lbx, ubx, lbg, ubg, *, max_iter=40, tol=1e-6, log=print,
+             ipopt_options=None) -> OptimisationResult:
+    """Minimise ``f(x)`` subject to ``lbg <= g(x) <= ubg``, ``lbx <= x <= ubx`` with IPOPT.
+
+    ``evaluate(x)`` returns ``(f, g, df/dx, dg/dx)`` as numpy values (exact gradients)."""
+    x0 = np.asarray(x0, float)
+    n = len(x0)
+    m = len(lbg)
+    if np.any(np.asarray(lbx) > np.asarray(ubx)):
+        raise GearlibError("optimisation: a lower bound exceeds its upper bound")
+    prob = _Problem(evaluate, n, m, lbg, ubg, log)
+    f0, g0, _, _ = prob.at(x0)
+    cb = _Values(prob)
+    x = ca.MX.sym("x", n)
+    f, g = cb(x)
+    opts = {"ipopt.hessian_approximation": "limited-memory", "ipopt.max_iter": int(max_iter),
+            "ipopt.tol": tol, "ipopt.acceptable_tol": 10 * tol, "ipopt.print_level": 5 if log else 0,
+            "print_time": False, "ipopt.sb": "yes"}
+    opts.update(ipopt_options or {})
+    solver = ca.nlpsol("shift", "ipopt", {"x": x, "f": f, "g": g}, opts)
+    tic = _time.perf_counter()
+    sol = solver(x0=x0, lbx=lbx, ubx=ubx, lbg=lbg, ubg=ubg)
+    wall = _time.perf_counter() - tic
+    st = solver.stats()
+    xs = np.array(sol["x"]).ravel()
+    fs, gs, _, _ = prob.at(xs)
+    return OptimisationResult(xs, fs, gs, f0, g0, int(st.get("iter_count", -1)),
+                              str(st.get("return_status", "")), bool(st.get("success", False)),
+                              prob.count, wall, prob.history)
+
+
+def add_cli(sub):
+    """``gearlib optimise SYSTEM --scenario NAME --objective NAME [--deadline S] --out DIR``."""
+    p = sub.add_parser("optimise", help="optimise a clutch schedule with IPOPT and exact gradients")
+    p.add_argument("system")
+    p.add_argument("--scenario", default=None)
+    p.add_argument("--objective", required=True)
+    p.add_argument("--deadline", type=float, default=None, metavar="S",
+                   help="the shift must be complete (on-coming clutch locked) by this time [s]")
+    p.add_argument("--knots", type=int, default=3, help="knots of each clutch voltage profile")
+    p.add_argument("--max-iter", type=int, default=30)
+    p.add_argument("--set", action="append", default=[], metavar="NAME=VALUE")
+    p.add_argument("--out", required=True, metavar="DIR")
+    p.set_defaults(func=_cmd_optimise)
+
+
+def _cmd_optimise(args):
+    from .cli import _writable
+    from .registry import get
+    spec = get(args.system)
+    if spec.optimise is None:
+        raise GearlibError(f"system {spec.name!r} has no schedule optimisation")
+    _writable(args.out)
+    sc = spec.scenario(args.scenario)
+    result = spec.optimise(sc.name, objective=args.objective, deadline=args.deadline,
+                           knots=args.knots, max_iter=args.max_iter, sets=args.set, out=args.out)
+    print(f"objective {args.objective}: {result['objective_before']:.6g} -> "
+          f"{result['objective_after']:.6g} in {result['iterations']} iterations "
+          f"({result['status']})")
+    for k, v in result["paths"].items():
+        print(f"wrote {v}")
+    return 0
