@@ -340,6 +340,8 @@ class Worker:
         self.log = None
 
     def start(self):
+        if self.log is not None:
+            self.log.close()
         self.log = tempfile.TemporaryFile()
         env = dict(os.environ, PYTHONUNBUFFERED="1")
         self.proc = subprocess.Popen([sys.executable, os.path.abspath(__file__), "--worker"],
@@ -369,7 +371,15 @@ class Worker:
         if self.proc is not None:
             self.proc.kill()
             self.proc.wait()
+            for f in (self.proc.stdin, self.proc.stdout):
+                f.close()
             self.proc = None
+
+    def close(self):
+        self.stop()
+        if self.log is not None:
+            self.log.close()
+            self.log = None
 
     def call(self, task, budget=BUDGET, **req):
         if self.proc is None or self.proc.poll() is not None:
@@ -393,7 +403,7 @@ _WORKER = Worker()
 @pytest.fixture(scope="module")
 def worker():
     yield _WORKER
-    _WORKER.stop()
+    _WORKER.close()
 
 
 def expect_finished(out, spec):
