@@ -32,32 +32,54 @@ class OptimisationResult:
 
 
 class _Problem:
+    """Caches values (line-search points need only these) and gradients by decision vector."""
+
     def __init__(self, evaluate, n, m, lbg, ubg, log):
         self.evaluate = evaluate
         self.n, self.m = n, m
         self.lbg, self.ubg = np.asarray(lbg, float), np.asarray(ubg, float)
-        self._key = None
-        self._val = None
+        self._vals = {}
+        self._grads = {}
         self.count = 0
+        self.gradients = 0
         self.log = log
         self.history = []
 
-    def at(self, x):
+    def values(self, x):
         x = np.asarray(x, float).ravel()
         key = x.tobytes()
-        if key != self._key:
-            f, g, df, dg = self.evaluate(x)
-            self._key, self._val = key, (float(f), np.asarray(g, float).ravel(),
-                                         np.asarray(df, float).ravel(),
-                                         np.asarray(dg, float).reshape(self.m, self.n))
-            self.count += 1
-            g = self._val[1]
-            viol = float(np.max(np.concatenate([[0.0], self.lbg - g, g - self.ubg])))
-            self.history.append((self.count, self._val[0], viol))
-            if self.log:
-                self.log(f"evaluation {self.count}: objective {self._val[0]:.6g}, "
-                         f"max constraint violation {viol:.3g}")
-        return self._val
+        if key not in self._vals:
+            if key in self._grads:
+                f, g, _, _ = self._grads[key]
+            else:
+                f, g = self.evaluate(x, False)[:2]
+            self._remember(key, float(f), np.asarray(g, float).ravel())
+        return self._vals[key]
+
+    def grads(self, x):
+        x = np.asarray(x, float).ravel()
+        key = x.tobytes()
+        if key not in self._grads:
+            f, g, df, dg = self.evaluate(x, True)
+            self.gradients += 1
+            g = np.asarray(g, float).ravel()
+            self._grads[key] = (float(f), g, np.asarray(df, float).ravel(),
+                                np.asarray(dg, float).reshape(self.m, self.n))
+            if key not in self._vals:
+                self._remember(key, float(f), g)
+        return self._grads[key]
+
+    def _remember(self, key, f, g):
+        self._vals[key] = (f, g)
+        self.count += 1
+        viol = float(np.max(np.concatenate([[0.0], self.lbg - g, g - self.ubg])))
+        self.history.append((self.count, f, viol))
+        if self.log:
+            self.log(f"evaluation {self.count}: objective {f:.6g}, max constraint violation "
+                     f"{viol:.3g}")
+
+    def at(self, x):
+        return self.grads(x)
 
 
 class _Values(ca.Callback):
@@ -79,7 +101,7 @@ class _Values(ca.Callback):
         return ca.Sparsity.dense(1, 1) if i == 0 else ca.Sparsity.dense(self.prob.m, 1)
 
     def eval(self, arg):
-        f, g, _, _ = self.prob.at(np.array(arg[0]))
+        f, g = self.prob.values(np.array(arg[0]))
         return [f, g]
 
     def has_jacobian(self):
@@ -110,7 +132,7 @@ class _Jacobian(ca.Callback):
         return ca.Sparsity.dense(1, self.prob.n) if i == 0 else ca.Sparsity.dense(self.prob.m, self.prob.n)
 
     def eval(self, arg):
-        _, _, df, dg = self.prob.at(np.array(arg[0]))
+        _, _, df, dg = self.prob.grads(np.array(arg[0]))
         return [df.reshape(1, -1), dg]
 
 
@@ -118,14 +140,15 @@ def minimize(evaluate, x0, lbx, ubx, lbg, ubg, *, max_iter=40, tol=1e-6, log=pri
              ipopt_options=None) -> OptimisationResult:
     """Minimise ``f(x)`` subject to ``lbg <= g(x) <= ubg``, ``lbx <= x <= ubx`` with IPOPT.
 
-    ``evaluate(x)`` returns ``(f, g, df/dx, dg/dx)`` as numpy values (exact gradients)."""
+    ``evaluate(x, gradients)`` returns ``(f, g, df/dx, dg/dx)`` as numpy values (exact
+    gradients; ignored when ``gradients`` is false)."""
     x0 = np.asarray(x0, float)
     n = len(x0)
     m = len(lbg)
     if np.any(np.asarray(lbx) > np.asarray(ubx)):
         raise GearlibError("optimisation: a lower bound exceeds its upper bound")
     prob = _Problem(evaluate, n, m, lbg, ubg, log)
-    f0, g0, _, _ = prob.at(x0)
+    f0, g0 = prob.values(x0)
     cb = _Values(prob)
     x = ca.MX.sym("x", n)
     f, g = cb(x)
@@ -139,7 +162,7 @@ def minimize(evaluate, x0, lbx, ubx, lbg, ubg, *, max_iter=40, tol=1e-6, log=pri
     wall = _time.perf_counter() - tic
     st = solver.stats()
     xs = np.array(sol["x"]).ravel()
-    fs, gs, _, _ = prob.at(xs)
+    fs, gs = prob.values(xs)
     return OptimisationResult(xs, fs, gs, f0, g0, int(st.get("iter_count", -1)),
                               str(st.get("return_status", "")), bool(st.get("success", False)),
                               prob.count, wall, prob.history)

@@ -10,8 +10,18 @@ from . import model, scenarios
 from .parameters import PARAMETERS
 
 
+def _optimise(name, objective, deadline=None, knots=3, max_iter=30, sets=None, out=None):
+    from .optimise import optimise
+    return optimise(name, objective, deadline=deadline, knots=knots, max_iter=max_iter,
+                    sets=sets, out=out)
+
+
 def _scenario(name):
-    def run(sim, params, **_):
+    def run(sim, params, profile=None, **_):
+        if profile:  # a schedule from gearlib optimise: the model with those voltage knots
+            from gearlib.simulate import Simulator
+            from .optimise import load_profile
+            sim = Simulator(model.build(schedule=load_profile(profile)), **SIM_OPTIONS)
         return scenarios.run(name, sim, params)
 
     def fig(res, path):
@@ -24,13 +34,16 @@ def _scenario(name):
                     sens)
 
 
+SIM_OPTIONS = {"rtol": 1e-7, "atol": 1e-9, "dt": 1e-3}
+
 register(SystemSpec(
     name="chariot",
     description="NASA Chariot two-speed dual-clutch gearbox (motors, PID, EMA clutches, dyno)",
     build=model.build,
     scenarios={n: _scenario(n) for n in scenarios.SCENARIOS},
     default_scenario="upshift",
-    simulator_options={"rtol": 1e-7, "atol": 1e-9, "dt": 1e-3},
+    simulator_options=SIM_OPTIONS,
+    optimise=_optimise,
     units={n: e.unit for n, e in PARAMETERS.items()},
     sources={n: e.source for n, e in PARAMETERS.items()},
 ))

@@ -123,9 +123,9 @@ class ScheduleProblem:
         funcs = self.functionals()
         sens = Sensitivity(self.sim, res, list(funcs.values()), self.names,
                            signals=scenarios.bind_signals(self.sim), x0_jacobian=J0)
-        # fewer functionals than decision variables: one adjoint sweep per functional is cheaper
-        mode = ("adjoint" if len(funcs) < len(self.names) else "forward") if tangents else "values"
-        r = sens.run(mode)
+        # forward mode: through the Stribeck transients its tangents are the more accurate
+        # (the adjoint's backward IDAS solve does not take the short steps there)
+        r = sens.run("forward" if tangents else "values")
         return res, {k: r[fi.name] for k, fi in funcs.items()}
 
     def constraints(self, x):
@@ -142,10 +142,11 @@ class ScheduleProblem:
             k += self.K + self.K - 2
         return np.array(rows), lbg, ubg
 
-    def evaluate(self, x):
-        _, r = self.run(x)
+    def evaluate(self, x, gradients=True):
+        _, r = self.run(x, tangents=gradients)
         n = len(x)
-        grad = lambda key: np.array([r[key]["d"][w] for w in self.names])  # noqa: E731
+        grad = (lambda key: np.array([r[key]["d"][w] for w in self.names])) if gradients else \
+            (lambda key: np.zeros(n))  # noqa: E731
         if self.objective == "duration":
             f, df = r["lock"]["value"], grad("lock")
         else:
@@ -206,7 +207,6 @@ def optimise(name, objective, deadline=None, knots=3, max_iter=30, sets=None, ou
 
 
 def _constraint_report(prob, res):
-    _, r0 = prob.run(prob.x0, tangents=False)
     names = ["knot gap"] * (2 * (prob.K - 1))
     if prob.objective != "duration" and prob.deadline is not None:
         names.append("lock time [s] <= deadline")
