@@ -29,6 +29,7 @@ class OptimisationResult:
     evaluations: int
     wall_s: float
     history: list = field(default_factory=list)  # (evaluation, f, max constraint violation)
+    returned: str = "ipopt"  # "ipopt": IPOPT's last iterate; "best": the best evaluated point
 
 
 class _Problem:
@@ -44,6 +45,7 @@ class _Problem:
         self.gradients = 0
         self.log = log
         self.history = []
+        self._x = {}
 
     def values(self, x):
         x = np.asarray(x, float).ravel()
@@ -74,12 +76,17 @@ class _Problem:
         self.count += 1
         viol = float(np.max(np.concatenate([[0.0], self.lbg - g, g - self.ubg])))
         self.history.append((self.count, f, viol))
+        self._x[self.count] = np.frombuffer(key, float).copy()
         if self.log:
             self.log(f"evaluation {self.count}: objective {f:.6g}, max constraint violation "
                      f"{viol:.3g}")
 
-    def at(self, x):
-        return self.grads(x)
+    def best(self, feas_tol):
+        """The evaluated point with the lowest objective among those violating no constraint by
+        more than ``feas_tol`` (or, if none does, the least infeasible one)."""
+        feas = [h for h in self.history if h[2] <= feas_tol]
+        k = min(feas, key=lambda h: h[1]) if feas else min(self.history, key=lambda h: h[2])
+        return self._x[k[0]], k
 
 
 class _Values(ca.Callback):
@@ -136,36 +143,66 @@ class _Jacobian(ca.Callback):
         return [df.reshape(1, -1), dg]
 
 
-def minimize(evaluate, x0, lbx, ubx, lbg, ubg, *, max_iter=40, tol=1e-6, log=print,
+def minimize(evaluate, x0, lbx, ubx, lbg, ubg, *, max_iter=40, tol=1e-6, feas_tol=1e-6, log=print,
              ipopt_options=None) -> OptimisationResult:
     """Minimise ``f(x)`` subject to ``lbg <= g(x) <= ubg``, ``lbx <= x <= ubx`` with IPOPT.
 
     ``evaluate(x, gradients)`` returns ``(f, g, df/dx, dg/dx)`` as numpy values (exact
-    gradients; ignored when ``gradients`` is false)."""
+    gradients; ignored when ``gradients`` is false). The objective is scaled by ``1/|f(x0)|``
+    so that IPOPT's tolerances and barrier parameter mean the same for joules and seconds.
+
+    IPOPT's filter line search is not monotone in the objective (it trades objective against
+    infeasibility), and a run stopped by ``max_iter`` may end on a worse iterate than one it
+    visited. The result is therefore the best evaluated point that violates no constraint by
+    more than ``feas_tol`` when that point beats IPOPT's last iterate (``returned == "best"``,
+    and the status says so); the full evaluation history is kept either way."""
     x0 = np.asarray(x0, float)
+    lbx, ubx = np.broadcast_to(np.asarray(lbx, float), x0.shape), np.broadcast_to(
+        np.asarray(ubx, float), x0.shape)
     n = len(x0)
     m = len(lbg)
-    if np.any(np.asarray(lbx) > np.asarray(ubx)):
-        raise GearlibError("optimisation: a lower bound exceeds its upper bound")
+    if len(ubg) != m:
+        raise GearlibError(f"optimisation: {m} lower but {len(ubg)} upper constraint bounds")
+    if np.any(lbx > ubx):
+        i = int(np.argmax(lbx > ubx))
+        raise GearlibError(f"optimisation: the lower bound of decision variable {i} "
+                           f"({lbx[i]:g}) exceeds its upper bound ({ubx[i]:g})")
+    if np.any(x0 < lbx) or np.any(x0 > ubx):
+        i = int(np.argmax((x0 < lbx) | (x0 > ubx)))
+        raise GearlibError(f"optimisation: the start value of decision variable {i} ({x0[i]:g}) "
+                           f"lies outside its bounds [{lbx[i]:g}, {ubx[i]:g}]")
     prob = _Problem(evaluate, n, m, lbg, ubg, log)
     f0, g0 = prob.values(x0)
+    if not np.isfinite(f0) or not np.all(np.isfinite(g0)):
+        raise GearlibError(f"optimisation: the objective or a constraint is not finite at the "
+                           f"start point (objective {f0}, constraints {list(g0)})")
     cb = _Values(prob)
     x = ca.MX.sym("x", n)
     f, g = cb(x)
     opts = {"ipopt.hessian_approximation": "limited-memory", "ipopt.max_iter": int(max_iter),
-            "ipopt.tol": tol, "ipopt.acceptable_tol": 10 * tol, "ipopt.print_level": 5 if log else 0,
-            "print_time": False, "ipopt.sb": "yes"}
+            "ipopt.tol": tol, "ipopt.acceptable_tol": 10 * tol,
+            "ipopt.constr_viol_tol": feas_tol,
+            "ipopt.obj_scaling_factor": 1.0 / max(abs(f0), 1e-12),
+            "ipopt.print_level": 5 if log else 0, "print_time": False, "ipopt.sb": "yes"}
     opts.update(ipopt_options or {})
-    solver = ca.nlpsol("shift", "ipopt", {"x": x, "f": f, "g": g}, opts)
+    solver = ca.nlpsol("optimise", "ipopt", {"x": x, "f": f, "g": g}, opts)
     tic = _time.perf_counter()
     sol = solver(x0=x0, lbx=lbx, ubx=ubx, lbg=lbg, ubg=ubg)
     wall = _time.perf_counter() - tic
     st = solver.stats()
     xs = np.array(sol["x"]).ravel()
     fs, gs = prob.values(xs)
-    return OptimisationResult(xs, fs, gs, f0, g0, int(st.get("iter_count", -1)),
-                              str(st.get("return_status", "")), bool(st.get("success", False)),
-                              prob.count, wall, prob.history)
+    status = str(st.get("return_status", ""))
+    success = bool(st.get("success", False))
+    returned = "ipopt"
+    viol = float(np.max(np.concatenate([[0.0], prob.lbg - gs, gs - prob.ubg])))
+    xb, (kb, fb, vb) = prob.best(feas_tol)
+    if vb <= feas_tol and (viol > feas_tol or fb < fs):
+        xs, returned = xb, "best"
+        fs, gs = prob.values(xs)
+        status += f"; returned the best feasible evaluated point (evaluation {kb})"
+    return OptimisationResult(xs, fs, gs, f0, g0, int(st.get("iter_count", -1)), status, success,
+                              prob.count, wall, prob.history, returned)
 
 
 def add_cli(sub):
