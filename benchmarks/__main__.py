@@ -11,12 +11,13 @@ Cases (``--cases``, default all):
   multiples of a plain run, at rtol 1e-10 (the sensitivity CLI's) and 1e-7;
 - ``scaling``: synthetic drivetrains of N inertias (``benchmarks/synthetic.py``): build and
   simulation time against N with fitted exponents;
-- ``optimise``: the Chariot shift-schedule optimisation, if ``gearlib.optimise`` provides it.
+- ``optimise``: the Chariot upshift schedule optimisation (``benchmarks/optimise_case.py``:
+  least clutch heat, lock-up by 6.5 s, 3 knots per clutch, at most 8 IPOPT iterations).
 
 Prints a markdown table and writes ``benchmarks/results.json`` (a list of records ``{"case",
 "metric", "value", "unit"}``; medians also carry ``"spread"`` = [min, max] and ``"n"``).
-``--quick`` runs everything small (one repetition, shortened horizons, N = 10), to check
-that the suite works, not to measure.
+``--quick`` runs everything small (one repetition, shortened horizons, N = 10, one IPOPT
+iteration), to check that the suite works, not to measure.
 """
 from __future__ import annotations
 
@@ -50,7 +51,9 @@ def parse_args(argv=None):
                     help="horizon of the Chariot runs [s] (default: the scenarios' 8 s)")
     ap.add_argument("--quick", action="store_true",
                     help="tiny sizes for a smoke test: 1 repetition, the upshift to 4.2 s only, "
-                         "N = 10, no JIT, sensitivities at rtol 1e-7 only")
+                         "N = 10, no JIT, sensitivities at rtol 1e-7 only, 1 IPOPT iteration")
+    ap.add_argument("--opt-max-iter", type=int, default=None,
+                    help="IPOPT iterations of the optimisation case (default 8; --quick: 1)")
     ap.add_argument("--out", default=os.path.join(HERE, "results.json"), help="JSON output file")
     ap.add_argument("--quiet", action="store_true", help="no progress lines")
     args = ap.parse_args(argv)
@@ -66,6 +69,8 @@ def parse_args(argv=None):
         args.sizes = [10]
         args.no_jit = True
         args.t_end = args.t_end or 4.2
+        if args.opt_max_iter is None:
+            args.opt_max_iter = 1
     return args
 
 
@@ -93,14 +98,15 @@ def meta(rec, args, started):
     rec.add("meta", "started", time.strftime("%Y-%m-%d %H:%M:%S", time.localtime(started)), "")
 
 
-def optimise_case(rec, log):
+def optimise_case(rec, log, max_iter=None):
     """The upshift optimisation, when the library provides an entry point for it."""
     try:
-        from .optimise_case import optimise
+        from .optimise_case import MAX_ITER, optimise
     except ImportError as exc:
         log(f"[optimise] skipped: {exc}")
+        rec.add("optimise", "skipped", True, "bool", note=f"ImportError: {exc}")
         return
-    optimise(rec, log=log)
+    optimise(rec, max_iter=MAX_ITER if max_iter is None else max_iter, log=log)
 
 
 def main(argv=None):
@@ -125,7 +131,7 @@ def main(argv=None):
         from .scaling import scaling
         scaling(rec, sizes=args.sizes, reps=args.scaling_reps, log=log)
     if "optimise" in args.cases:
-        optimise_case(rec, log)
+        optimise_case(rec, log, args.opt_max_iter)
     rec.add("meta", "load_average_end", round(os.getloadavg()[0], 2), "1")
     rec.add("meta", "total_wall_s", time.time() - started, "s")
     rec.write(args.out)
