@@ -20,6 +20,7 @@ differentiates (see :mod:`gearlib.sensitivity`).
 from __future__ import annotations
 
 import contextlib
+import difflib
 import math
 import os
 import sys
@@ -407,6 +408,16 @@ class _Run:
     def initial(self, t, ts):
         V, fixed = self.start_values()
         elements = self.m.elements
+        known = [el.name for el in elements]
+        unknown = [k for k in self.initial_mode if k not in known]
+        if unknown:
+            close = difflib.get_close_matches(str(unknown[0]), known, n=1)
+            hint = (f" (did you mean {close[0]!r}?)" if close else "")
+            raise ModelError(
+                f"initial_mode: {', '.join(repr(k) for k in unknown)} "
+                f"{'is not an element' if len(unknown) == 1 else 'are not elements'} with modes"
+                f"{hint}; the elements with modes are "
+                f"{', '.join(repr(k) for k in known) if known else '(none)'}")
         combo = []
         for el in elements:
             code = self.initial_mode.get(el.name, el.modeset.start_order[0])
@@ -730,7 +741,7 @@ class _Run:
         raise SimulationError(
             f"could not locate an event in mode {self.m.describe(dae.combo)} between t = {ta:.12g} "
             f"and {tb:.12g} s", time=ta, mode=self.m.describe(dae.combo),
-            result=self.results(False, "event location failed"))
+            state=self.state_dict(self.last_values()), result=self.results(False, "event location failed"))
 
     def _inv_at(self, dae, t, X, z, c, ts):
         h, hd = self.inv_values(dae, np.asarray(X).reshape(-1, 1), np.asarray(z).reshape(-1, 1), c,
@@ -790,7 +801,8 @@ class _Run:
                 f"Zeno behaviour: {len(self.recent)} mode switches within {self.sim.zeno_window:g} s "
                 f"before t = {t:.9g} s, the last of {name}; the switches accumulate. Check the "
                 f"friction and normal-force parameters of {name}.",
-                time=t, mode=self.m.describe(self.current), result=self.results(False, "Zeno"))
+                time=t, mode=self.m.describe(self.current), state=self.state_dict(self.last_values()),
+                result=self.results(False, "Zeno"))
         if self.n_events > self.sim.max_events:
             top, _ = self.switch_count.most_common(1)[0]
             top_name = self.m.elements[top].name
@@ -800,7 +812,8 @@ class _Run:
                 f"{top_name} chatters ({self.switch_count[top]} switches, the last {len(times)} "
                 f"between {times[0]:.6g} and {times[-1]:.6g} s). Raise max_events or check the "
                 f"friction and normal-force parameters of {top_name}.", time=t,
-                mode=self.m.describe(self.current), result=self.results(False, "event budget exhausted"))
+                mode=self.m.describe(self.current), state=self.state_dict(self.last_values()),
+                result=self.results(False, "event budget exhausted"))
 
 
 

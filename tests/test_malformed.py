@@ -399,9 +399,6 @@ def test_brake_told_to_start_stuck_while_its_inertia_spins():
     assert res.at("J.w", 1.0) == pytest.approx(4.5, rel=1e-8)
 
 
-@pytest.mark.xfail(strict=True, reason="simulate.py _Run.initial: an initial_mode key that names "
-                   "no friction element is ignored and the error blames another element "
-                   "('initial_mode is not consistent ... for brake')")
 def test_initial_mode_names_an_unknown_element():
     m = Model("m")
     m.J = Inertia(J=1.0, phi0=0.0, w0=5.0)
@@ -829,9 +826,6 @@ def test_event_budget_error_reports_time_mode_component_and_keeps_results():
     assert np.all(np.isfinite(res._values))
 
 
-@pytest.mark.xfail(strict=True, reason="simulate.py _Run.check_budget raises EventBudgetError "
-                   "without state=: err.state is None, so the last good state is not reported "
-                   "(the Zeno error likewise)")
 def test_event_budget_error_carries_the_last_good_state():
     sim = gearlib.Simulator(chatter(), max_events=6, dt=5e-4)
     with pytest.raises(EventBudgetError) as info:
