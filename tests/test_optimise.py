@@ -106,3 +106,43 @@ def test_minimize_rejects_inconsistent_bounds_and_a_non_finite_start():
         minimize(evaluate, [3.0], [0.0], [1.0], [-1.0], [1.0], log=None)
     with pytest.raises(GearlibError, match="not finite at the start"):
         minimize(evaluate, [6.0], [0.0], [10.0], [-1.0], [1.0], log=None)
+
+
+def test_chariot_optimiser_improves_a_poor_upshift_schedule(tmp_path):
+    """A slow 2.5-s cross-ramp misses the 6.5-s deadline; a few IPOPT iterations on the clutch
+    energy bring the lock before the deadline with less heat, and 'gearlib run --profile'
+    reproduces the optimised run: lock time, current rating and energy from the CSV."""
+    from gearlib.cli import main
+    from gearlib.systems.chariot.optimise import optimise
+
+    poor = {"low": ([3.0, 5.5], [24.0, 0.0]), "high": ([3.0, 5.5], [0.0, 24.0])}
+    s = optimise("upshift", "energy", deadline=6.5, knots=2, max_iter=3, schedule=poor,
+                 out=str(tmp_path / "opt"), log=None, rtol=1e-7)
+    lock_before, current_before = (c["before"] for c in s["constraints"])
+    assert lock_before > 6.5  # the start is infeasible
+    assert s["objective_after"] < s["objective_before"]
+    lock_after, current_after = (c["after"] for c in s["constraints"])
+    assert lock_after <= 6.5 + 1e-6 and current_after <= 8.0
+    doc = json.loads((tmp_path / "opt" / "optimal_profile.json").read_text())
+    assert doc["objective_after"] == s["objective_after"]
+    assert (tmp_path / "opt" / "optimal_profile.png").stat().st_size > 10_000
+
+    out = tmp_path / "run"
+    assert main(["run", "chariot", "--scenario", "upshift", "--profile",
+                 str(tmp_path / "opt" / "optimal_profile.json"), "--out", str(out)]) == 0
+    data = np.genfromtxt(out / "upshift.csv", delimiter=",", names=True)
+    events = np.genfromtxt(out / "upshift_events.csv", delimiter=",", names=True, dtype=None,
+                           encoding="utf-8")
+    locks = [e["time_s"] for e in np.atleast_1d(events)
+             if e["component"] == "clutch_high" and int(e["to_mode"]) == 0]
+    assert locks and locks[0] <= 6.5 + 1e-6
+    assert np.max(data["motor_current_A"]) <= 8.0
+    # the schedule really is the optimised one
+    t = data["time_s"]
+    knots = doc["knots"]["high"]
+    np.testing.assert_allclose(np.interp(knots["times"], t, data["v_clutch_high_V"]),
+                               knots["values"], atol=1e-6)
+    power = (data["clutch_lowtau"] * data["clutch_loww_rel"]
+             + data["clutch_hightau"] * data["clutch_highw_rel"])
+    energy = float(np.sum(0.5 * (power[1:] + power[:-1]) * np.diff(t)))
+    assert energy == pytest.approx(s["objective_after"], rel=2e-3)
