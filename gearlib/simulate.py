@@ -625,6 +625,11 @@ class _Run:
                 z = Zf[:, k] if dae.nz else z
                 E_int = Xf[dae.nx:dae.nx + ne, k] if ne else E_int
                 t = T[k]
+            # t + H * tau can round one unit past the end of the segment: samples never lie
+            # beyond a breakpoint (time would run backwards when t snaps to it below)
+            np.minimum(T, seg_end, out=T)
+            if seg_end - T[-1] <= 1e-12 * max(1.0, abs(seg_end)):
+                T[-1] = seg_end
                 continue
             t_e, Xe, z_e, i_inv = found
             x_e = Xe[:dae.nx]

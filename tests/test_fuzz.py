@@ -642,10 +642,6 @@ from gearlib.components.friction import BACKWARD, FORWARD, FREE, STUCK, Brake, C
 from gearlib.components.rotational import Inertia, Spring, SpringDamper, Torque  # noqa: E402
 
 
-@pytest.mark.xfail(strict=True, reason="simulate.py _Run.execute: the samples of a chunk that ends "
-                   "on a breakpoint are t + H * tau, whose last one can round 1 ulp past the "
-                   "breakpoint; t is then snapped to the breakpoint and the post-breakpoint sample "
-                   "recorded there, so time decreases (by 2.8e-17 s here at 0.2422 s)")
 def test_time_does_not_run_backwards_at_a_breakpoint():
     """Found by fuzzing (test_random_drivetrains...): two zero-height steps, nothing moves."""
     m = Model("m")
