@@ -20,7 +20,7 @@ import numpy as np
 from .errors import SimulationError, StructureError
 from .flatten import FlatSystem, pretty
 from .reduce import AliasState
-from .symbolic import DerMarker, lookup, segment_time, substitute, time as TIME
+from .symbolic import DerMarker, Var, lookup, segment_time, substitute, time as TIME
 
 
 class ModeDAE:
@@ -181,6 +181,7 @@ class ModeManager:
         self.var_names = [v.full_name for v in flat.variables]
         self._cache = {}
         self._base = None
+        self._base_alias = None
         self._state_index = {}
         hold_exprs = []
         for el in self.elements:
@@ -204,6 +205,40 @@ class ModeManager:
             pending = st.eliminate(flat.equations)
             self._base = (st, pending)
         return self._base
+
+    def propagate_start(self, V, fixed, c):
+        """Start values with the fixed ones carried through the mode-independent aliases
+        (connections, gears): every variable rigidly tied to a fixed one gets the value that
+        follows from it; the others keep their start values."""
+        if self._base_alias is None:
+            st, _ = self.base()
+            roots, A, B = [], [], []
+            for v in self.flat.variables:
+                r, a, b = st.find(st.uid[v.sym.element_hash()])
+                if r == -1:
+                    roots.append(-1)
+                elif isinstance(st.uvar[r], Var):
+                    roots.append(self.var_index[st.usym[r].element_hash()])
+                else:
+                    roots.append(-2)  # tied to a derivative: left as it is
+                A.append(a)
+                B.append(b)
+            fn = ca.Function("base_alias", [self.c], [ca.vertcat(*A), ca.vertcat(*B)])
+            self._base_alias = (np.array(roots, dtype=int), fn)
+        roots, fn = self._base_alias
+        A, B = (np.array(o).ravel() for o in fn(c))
+        root_val = {}
+        for k in np.nonzero(fixed)[0]:
+            r = roots[k]
+            if r >= 0 and A[k] != 0 and r not in root_val:
+                root_val[r] = (V[k] - B[k]) / A[k]
+        out = np.array(V, dtype=float)
+        for k in range(len(out)):
+            r = roots[k]
+            if fixed[k] or r == -2:
+                continue
+            out[k] = B[k] if r == -1 else A[k] * root_val.get(r, V[r]) + B[k]
+        return out
 
     def describe(self, combo):
         if not combo:

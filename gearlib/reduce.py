@@ -63,6 +63,7 @@ class Reduced:
         self.value = {}  # Var -> SX expression of the variable (in x, z, constants, time)
         self.der_value = {}  # Var -> SX expression of its derivative, where known
         self.alias_of = {}  # Var -> (root Var or None, a, b)
+        self.fixed_by = {}  # Var made constant -> origin of the equation that fixes it
         self.position_states = []  # indices of states whose derivative is another state
 
 
@@ -261,7 +262,8 @@ class AliasState:
             self.parent[roots[k]] = (-1, ca.SX(0), ca.simplify(-c0 / coef[k]))
             # report the source of the value, not the connection that carried it
             inherited = [self.const_origin.get(i) for i, f in zip(ids, found) if f[0] == -1]
-            self.const_origin[roots[k]] = next((o for o in inherited if o), eq.origin)
+            self.const_origin[roots[k]] = next((o for o in inherited if o),
+                                               getattr(eq, "source", None) or eq.origin)
             return True
         # two roots: keep the one preferred as state (higher priority, then earlier)
         r0, r1 = roots
@@ -299,7 +301,9 @@ class AliasState:
                 continue
             done.add(vid)
             if r == -1:
-                new.append(Equation(self.usym[did], f"derivative of constant {self.name(vid)}", ""))
+                eq = Equation(self.usym[did], f"derivative of constant {self.name(vid)}", "")
+                eq.source = self.const_origin.get(vid)  # what fixes the derivative: what fixes vid
+                new.append(eq)
                 continue
             if not isinstance(self.uvar[r], Var):
                 raise StructureError(f"{self.what}: {self.name(vid)} is an alias of a derivative; "
@@ -395,6 +399,8 @@ class AliasState:
                 out.value[ent] = value(i)
                 r, a, b = info[i]
                 out.alias_of[ent] = (self.uvar[r] if r != -1 else None, a, b)
+                if r == -1:
+                    out.fixed_by[ent] = self.const_origin.get(i)
                 if i in self.der_id:
                     out.der_value[ent] = value(self.der_id[i])
         state_index = {self.usym[i].element_hash(): k for k, i in enumerate(state_ids)}

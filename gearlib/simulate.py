@@ -239,6 +239,7 @@ class _Run:
         pidx = flat.param_index
         bound = {b[0]: k for k, b in enumerate(flat.bound)}
         bvals = None
+        self.start_source = {}  # variable index -> what fixes its start value (for messages)
         for k, v in enumerate(flat.variables):
             st = v.spec.start
             if isinstance(st, str):
@@ -253,17 +254,20 @@ class _Run:
                     if self.given[i]:
                         V[k] = self.pv[i]
                         fixed[k] = True
+                        self.start_source[k] = name
                 elif name in bound:
                     if bvals is None:
                         bvals = np.array(ca.Function("b", [flat.p], [flat.bound_exprs])(self.pv)).ravel()
                     V[k] = bvals[bound[name]]
                     fixed[k] = True
+                    self.start_source[k] = name
             elif st is not None:
                 V[k] = float(st)
         for name, value in self.initial_state.items():
             k = self._var_index(name)
             V[k] = float(value)
             fixed[k] = True
+            self.start_source[k] = f"initial_state[{name!r}]"
         return V, fixed
 
     def _var_index(self, name):
@@ -272,30 +276,52 @@ class _Run:
         except ValueError:
             raise ModelError(f"initial_state: no variable {name!r} in the model") from None
 
+    def _start_name(self, k):
+        v = self.flat.variables[k]
+        src = self.start_source.get(k)
+        return f"{v.full_name} = {self.values_start[k]:.6g}" + (f" (from {src})" if src and src != v.full_name else "")
+
+    def _unfix_hint(self, k):
+        src = self.start_source.get(k)
+        if src is None:
+            return "do not fix that start value"
+        return f"remove {src}" if src.startswith("initial_state") else f"leave {src} unset"
+
     def initial_x(self, dae, V, fixed, c):
-        """State of ``dae`` from start values; raises ModelError on conflicting fixed starts."""
+        """State of ``dae`` from start values.
+
+        Returns ``(x, None)``, or ``(None, why)`` when fixed start values contradict the rigid
+        constraints of ``dae``: two rigidly related variables fixed to disagreeing values, or a
+        fixed value of a variable that ``dae`` holds constant (a ``Fixed`` flange, a stuck
+        element). ``why`` is ``(message, mode_dependent)``."""
         flat = self.flat
         red = dae.red
-        roots = {}
-        f = dae.fn("alias") if "alias" in dae._fns else None
         a_b = self._alias_numeric(dae, c)
         x = np.zeros(dae.nx)
         pos = {v.sym.element_hash(): k for k, v in enumerate(dae.state_vars)}
         chosen = {}
+        self.values_start = V
         for k, v in enumerate(flat.variables):
             root, _, _ = red.alias_of[v]
+            a, b = a_b[k]
             if root is None:
+                if fixed[k] and not abs(V[k] - b) <= 1e-9 * (1 + abs(b)):
+                    by = red.fixed_by.get(v) or "a rigid constraint"
+                    return None, (f"the fixed start value {self._start_name(k)} contradicts {by}, "
+                                  f"which holds {v.full_name} at {b:.6g}; {self._unfix_hint(k)} "
+                                  f"or remove the constraint", " in mode " in by)
                 continue
             j = pos.get(root.sym.element_hash())
             if j is None:
                 continue
-            a, b = a_b[k]
             if fixed[k] and a != 0:
                 val = (V[k] - b) / a
                 if j in chosen:
                     prev_k, prev = chosen[j]
                     if abs(prev - val) > 1e-9 * (1 + abs(prev)):
-                        return None, (flat.variables[prev_k].full_name, v.full_name)
+                        return None, (f"fixed start values conflict: {self._start_name(prev_k)} and "
+                                      f"{self._start_name(k)} are rigidly related (gear, connection"
+                                      f" or stuck element) but disagree; fix only one of them", True)
                 else:
                     chosen[j] = (k, val)
         for j, v in enumerate(dae.state_vars):
@@ -407,6 +433,10 @@ class _Run:
 
     def initial(self, t, ts):
         V, fixed = self.start_values()
+        # held values (a stuck element's slip angle) from the start values carried through the
+        # connections and gears, so that a fixed start angle is not lost by a stuck start
+        V_held = (self.m.propagate_start(V, fixed, np.concatenate([self.pv, np.zeros(self.m.nh)]))
+                  if self.m.nh else V)
         elements = self.m.elements
         known = [el.name for el in elements]
         unknown = [k for k in self.initial_mode if k not in known]
@@ -444,17 +474,19 @@ class _Run:
                 bad = {k for k in range(len(C))}
                 dae = None
             if dae is not None:
-                h = self.m.hold_values(V, self.pv) if self.m.nh else np.zeros(0)
+                h = self.m.hold_values(V_held, self.pv) if self.m.nh else np.zeros(0)
                 c = np.concatenate([self.pv, h])
                 x, clash = self.initial_x(dae, V, fixed, c)
                 if clash is not None:
-                    conflict = clash
+                    why, by_mode = clash
+                    conflict = why
                     bad = {k for k, code in enumerate(C) if elements[k].modeset.modes[code].equations
-                           and any(True for _ in elements[k].holds)}
+                           and any(True for _ in elements[k].holds)} if by_mode else set()
                     if not bad:
-                        raise ModelError(f"fixed start values conflict: {clash[0]} and {clash[1]} are "
-                                         f"rigidly related (gear or connection) but their start "
-                                         f"values disagree; fix only one of them")
+                        raise ModelError(why)
+                    if C == combo and self.initial_mode:
+                        raise ModelError(f"initial_mode {self.m.describe(C)} is not consistent with "
+                                         f"the start values at t = {t:g} s: {why}")
                 else:
                     Vc = self.values(dae, x, c, t, ts, V)
                     bad, x, z, c = self.evaluate(C, t, ts, Vc, h, x_given=x)
@@ -470,9 +502,8 @@ class _Run:
                     if C2 not in seen:
                         seen.add(C2)
                         frontier.append(C2)
-        if isinstance(conflict, tuple):
-            raise ModelError(f"fixed start values conflict in every consistent mode: {conflict[0]} "
-                             f"and {conflict[1]}")
+        if isinstance(conflict, str):
+            raise ModelError(f"fixed start values conflict in every consistent mode: {conflict}")
         if isinstance(conflict, StructureError):
             raise conflict
         raise SimulationError(f"no consistent initial mode at t = {t:g} s"
@@ -594,6 +625,11 @@ class _Run:
                 h_limit *= 2.0
             taus = np.linspace(0.0, 1.0, sim.grid + 1)[1:]
             T = t + H * taus
+            # t + H * tau can round one unit past the end of the segment: samples never lie
+            # beyond a breakpoint (time would run backwards when t snaps to it below)
+            np.minimum(T, seg_end, out=T)
+            if seg_end - T[-1] <= 1e-12 * max(1.0, abs(seg_end)):
+                T[-1] = seg_end
             k, g_prev = self.first_crossing(dae, t, x, z, c, ts, Xf, Zf, T)
             if k is None:
                 self.record(combo, T, Xf[:dae.nx + ne], Zf, c, ts)
@@ -625,11 +661,6 @@ class _Run:
                 z = Zf[:, k] if dae.nz else z
                 E_int = Xf[dae.nx:dae.nx + ne, k] if ne else E_int
                 t = T[k]
-            # t + H * tau can round one unit past the end of the segment: samples never lie
-            # beyond a breakpoint (time would run backwards when t snaps to it below)
-            np.minimum(T, seg_end, out=T)
-            if seg_end - T[-1] <= 1e-12 * max(1.0, abs(seg_end)):
-                T[-1] = seg_end
                 continue
             t_e, Xe, z_e, i_inv = found
             x_e = Xe[:dae.nx]

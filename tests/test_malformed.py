@@ -370,9 +370,6 @@ def test_clutch_with_an_open_driven_flange_stays_stuck():
 
 
 # ==== start values that contradict the model ====================================================
-@pytest.mark.xfail(strict=True, reason="simulate.py _Run.initial_x skips variables that the "
-                   "reduction made constant (root None), so a fixed start value that contradicts "
-                   "a Fixed flange (J.phi0 = 0.5, J.w0 = 1) is silently replaced by phi = 0, w = 0")
 def test_fixed_start_speed_of_an_inertia_held_by_a_fixed_flange():
     m = Model("m")
     m.f = Fixed()
@@ -382,9 +379,6 @@ def test_fixed_start_speed_of_an_inertia_held_by_a_fixed_flange():
         gearlib.simulate(m, 0.1)
 
 
-@pytest.mark.xfail(strict=True, reason="simulate.py _Run.initial_x: a stuck start (start_mode) "
-                   "makes the brake's inertia constant and its fixed start speed w0 = 5 is "
-                   "discarded instead of rejecting the stuck mode; the run starts at rest")
 def test_brake_told_to_start_stuck_while_its_inertia_spins():
     m = Model("m")
     m.J = Inertia(J=1.0, phi0=0.0, w0=5.0)
@@ -462,10 +456,6 @@ def test_mode_without_any_state_holds_and_audits_energy():
     assert np.all(res["energy.supplied"] == 0) and np.all(res["energy.dissipated"] == 0)
 
 
-@pytest.mark.xfail(strict=True, reason="simulate.py _Run.initial: the held slip angle of a stuck "
-                   "start is computed from the raw start values (brake.flange_a.phi = 0) instead "
-                   "of the values propagated through the aliases (J.phi = phi0 = 0.25), so the "
-                   "fixed start angle is lost: J.phi = 0 throughout")
 def test_stuck_start_keeps_the_fixed_start_angle():
     res = gearlib.simulate(_held(phi0=0.25), 0.1)
     assert np.all(res["brake.mode"] == STUCK)
