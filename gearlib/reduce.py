@@ -100,6 +100,11 @@ class AliasState:
         self.propagated = set()
         self.const_origin = {}  # id of a constant unknown -> origin of the equation fixing it
         self.verdict = {}  # id(Equation) -> roots tuple for which it is known not to be an alias
+        self.link_origin = {}  # id of an aliased unknown -> origin of the equation that aliased it
+        # a loop of mode-independent rigid relations (gears, connections) that forces its
+        # kinematic variables to constants is a jammed mechanism: an error; within a mode (two
+        # stuck clutches across different ratios: a tie-up) it is physics, checked at run time
+        self.jam_is_error = True
         for v in variables:
             self._add_unknown(v.sym, v, v.spec.state)
 
@@ -108,11 +113,12 @@ class AliasState:
         c.__dict__.update(self.__dict__)
         for k in ("usym", "parent", "uvar", "uprio"):
             setattr(c, k, list(getattr(self, k)))
-        for k in ("uid", "der_id", "der_of", "verdict", "const_origin"):
+        for k in ("uid", "der_id", "der_of", "verdict", "const_origin", "link_origin"):
             setattr(c, k, dict(getattr(self, k)))
         c.propagated = set(self.propagated)
         if what is not None:
             c.what = what
+        c.jam_is_error = False
         return c
 
     def register(self, equations):
@@ -259,6 +265,8 @@ class AliasState:
                 # the other root has a zero coefficient: not an alias of it
                 self.verdict[id(eq)] = key
                 return False
+            if self.jam_is_error and sum(1 for f in found if f[0] == roots[k]) >= 2:
+                self.jammed(eq, roots[k], ca.simplify(-c0 / coef[k]))
             self.parent[roots[k]] = (-1, ca.SX(0), ca.simplify(-c0 / coef[k]))
             # report the source of the value, not the connection that carried it
             inherited = [self.const_origin.get(i) for i, f in zip(ids, found) if f[0] == -1]
@@ -272,7 +280,36 @@ class AliasState:
         a = ca.simplify(-ck / cd)
         b = ca.simplify(-c0 / cd)
         self.parent[drop] = (keep, a, b)
+        self.link_origin[drop] = eq.origin
         return True
+
+    def jammed(self, eq, root, value):
+        """``eq`` closes a loop of rigid relations whose ratios do not agree around it. If the
+        loop holds a variable whose derivative is used (an angle or a speed), the mechanism jams;
+        otherwise (accelerations and torques of a chain) the pass has merely solved a linear
+        system."""
+        members = [i for i in range(len(self.usym)) if self.find(i)[0] == root]
+        if not any(i in self.der_id for i in members):  # nothing differentiated: a linear solve
+            return
+        origins = []
+        for i in members:
+            o = self.link_origin.get(i)
+            if o and o not in origins:
+                origins.append(o)
+        if eq.origin not in origins:
+            origins.append(eq.origin)
+        comps = [o for o in origins if not o.startswith("connection")] or origins
+        try:
+            val = f"{self.num(value):.6g}"
+        except Exception:  # noqa: BLE001 - only for the message
+            val = pretty(value, self.names)
+        raise StructureError(
+            f"{self.what}: a rigid loop jams: the equation from {eq.origin} "
+            f"({pretty(eq.res, self.names)} = 0) closes a loop of rigid relations through "
+            f"{', '.join(comps[:8])} whose ratios do not agree around it, so "
+            f"{', '.join(self.name(i) for i in members[:4])} would be held at {val} (the mechanism "
+            f"cannot move). Check the gear ratios in the loop, or remove one of its branches "
+            f"(or join it through a compliance such as a SpringDamper).")
 
     def redundant(self, eq, c0):
         """An equation left with no unknown: redundant or contradictory."""

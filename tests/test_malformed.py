@@ -286,9 +286,6 @@ def test_rigid_gear_loop_with_consistent_ratios_is_over_determined():
         gearlib.Simulator(_gear_loop(2.0, 2.0))
 
 
-@pytest.mark.xfail(strict=True, reason="reduce.py: a rigid gear loop with inconsistent ratios "
-                   "is accepted; the alias pass turns the closing equation into phi = 0 (a jammed "
-                   "mechanism) and the fixed start speed w0 = 1 is silently discarded (A.w = 0)")
 def test_rigid_gear_loop_with_inconsistent_ratios_is_reported():
     with fails(StructureError, r"g1|g2", r"rigid loop|jam"):
         gearlib.simulate(_gear_loop(2.0, 3.0, w0=1.0), 0.1)
