@@ -168,13 +168,13 @@ def idas_counters(sim):
                 last[(key[0], key[2], k)] = st.get(k, 0.0)
     orig = S._Run.integrate
 
-    def integrate(run, dae, t, H, X0, z, c, ts, grid=None):
+    def integrate(run, dae, t, H, X0, z, c, ts, grid=None, **kw):
         if run.sim is not sim:
-            return orig(run, dae, t, H, X0, z, c, ts, grid)
+            return orig(run, dae, t, H, X0, z, c, ts, grid, **kw)
         g = run.sim.grid if grid is None else grid
         t0 = time.perf_counter()
         try:
-            return orig(run, dae, t, H, X0, z, c, ts, grid)
+            return orig(run, dae, t, H, X0, z, c, ts, grid, **kw)
         finally:
             acc["integrate_s"] += time.perf_counter() - t0
             acc["calls"] += 1

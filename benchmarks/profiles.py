@@ -41,9 +41,9 @@ def _record_calls(fn):
     rec = []
     orig = S._Run.integrate
 
-    def integrate(run, dae, t, H, X0, z, c, ts, grid=None):
+    def integrate(run, dae, t, H, X0, z, c, ts, grid=None, **kw):
         g = run.sim.grid if grid is None else grid
-        out = orig(run, dae, t, H, X0, z, c, ts, grid)
+        out = orig(run, dae, t, H, X0, z, c, ts, grid, **kw)
         st = run.sim._outmaps[(dae.combo, "integrator", g)].buf.stats()
         rec.append((t, H, g, run.m.describe(dae.combo), st["nsteps"]))
         return out
