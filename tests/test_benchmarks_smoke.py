@@ -72,3 +72,18 @@ def test_exponent_fit():
     assert e == pytest.approx(1.0) and resid < 1e-12
     e, _ = fit_exponent([10, 20], [1.0, 4.0])
     assert e == pytest.approx(2.0)
+
+
+def test_report_renders_the_targets(quick, tmp_path, capsys):
+    """``python -m benchmarks.report`` turns a run's records into the targets table."""
+    records, _ = quick
+    path = tmp_path / "results.json"
+    path.write_text(json.dumps(records))
+    sys.path.insert(0, ROOT)
+    from benchmarks.report import main
+    assert main([str(path)]) == 0
+    out = capsys.readouterr().out
+    with_target = [r for r in records if "target" in r]
+    assert with_target and "## Targets" in out
+    for r in with_target:
+        assert f"| {r['case']} | {r['metric']} | {r['target']} |" in out
