@@ -38,7 +38,7 @@ from .fastcall import FastFunction
 from .flatten import FlatSystem
 from .modes import ModeManager
 from .results import Event, Results
-from .symbolic import Var, segment_time, time as TIME
+from .symbolic import DerMarker, Var, lookup, segment_time, time as TIME
 
 
 @dataclass
@@ -167,8 +167,11 @@ class Simulator:
             d["alg"] = alg
         opts = {"reltol": self.rtol, "abstol": self.atol, "max_num_steps": self.max_steps,
                 "calc_ic": True, "disable_internal_warnings": True}
-        nominal = [float(v.spec.nominal) for v in dae.state_vars] + [1.0] * (ne + 1)
-        opts["abstolv"] = [self.atol * max(n, 1e-12) for n in nominal]
+        # CasADi copies 'abstolv' into IDAS's tolerance vector of length nx + nz: it must cover
+        # the algebraic unknowns too (a shorter one leaves their tolerances uninitialised)
+        nominal = ([float(v.spec.nominal) for v in dae.state_vars] + [1.0] * (ne + 1)
+                   + [_nominal_of(s) for s in ca.vertsplit(dae.z)])
+        opts["abstolv"] = [self.atol * max(abs(n), 1e-12) for n in nominal]
         if self.jit:
             opts.update(jit=True, compiler="shell", jit_options={"flags": ["-O2"], "verbose": False})
         opts.update(self.solver_options)
@@ -964,3 +967,14 @@ def simulate(model, t_end, *, t_start=0.0, params=None, initial_mode=None, initi
     sim = model if isinstance(model, Simulator) else Simulator(model, **options)
     return sim.run(t_end, t_start=t_start, params=params, initial_mode=initial_mode,
                    initial_state=initial_state)
+def _nominal_of(sym):
+    """Nominal value of a variable or of the derivative symbol of one (1 if unknown)."""
+    entry = lookup(sym)
+    var = entry.var if isinstance(entry, DerMarker) else entry
+    spec = getattr(var, "spec", None)
+    try:
+        return float(spec.nominal) if spec is not None and spec.nominal else 1.0
+    except (TypeError, ValueError):
+        return 1.0
+
+
