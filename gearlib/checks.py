@@ -42,6 +42,7 @@ def check_references(flat):
     if components is None:
         components = list(flat.walk())
     parent = {}
+    notes = []
     ports = {}
 
     def find(k):
@@ -61,7 +62,7 @@ def check_references(flat):
                 parent[id(port)] = id(port)
                 ports[id(port)] = port
     if not ports:
-        return
+        return notes
     for comp in components:
         for a, b in comp._connections:
             if id(a) in ports and id(b) in ports:
@@ -113,8 +114,10 @@ def check_references(flat):
           "component providing a reference) to one of its pins.")
 
 
-def check_massless_friction(flat):
-    """Warn (``UserWarning``) about friction elements on a massless node driven by a compliance.
+def check_massless_friction(flat, warn=True):
+    """Warn (``UserWarning``) about friction elements on a massless node driven by a compliance;
+    returns the findings as ``[(element full name, message)]`` (the simulator repeats them when
+    an integration in a mode where that element slides fails).
 
     There the slip speed is not a state but the root of an algebraic balance between the friction
     torque and the spring/damper torque: with velocity-weakening (Stribeck) friction that balance
@@ -125,6 +128,7 @@ def check_massless_friction(flat):
     if components is None:
         components = list(flat.walk())
     parent = {}
+    notes = []
 
     def find(k):
         while parent[k] != k:
@@ -144,7 +148,7 @@ def check_massless_friction(flat):
                 parent[id(port)] = id(port)
                 ports[id(port)] = port
     if not ports:
-        return
+        return notes
     for comp in components:
         for a, b in comp._connections:
             if id(a) in ports and id(b) in ports:
@@ -171,10 +175,12 @@ def check_massless_friction(flat):
                 continue
             members = [p.full_name for k, p in ports.items() if find(k) == r]
             by = ", ".join(c.describe() for c in driven[r][:4])
-            warnings.warn(
-                f"{comp.describe()}: the node at {port.full_name} ({', '.join(members[:8])}) has "
-                f"no inertia and is driven by {by}: the slip speed is then an algebraic unknown "
-                f"of the balance of friction and shaft torque, which is ill-posed for "
-                f"velocity-weakening (Stribeck) friction and without damping (the solver may "
-                f"fail or stall). Put an inertia on {port.full_name} (a small one will do).",
-                UserWarning, stacklevel=3)
+            text = (f"{comp.describe()}: the node at {port.full_name} ({', '.join(members[:8])}) "
+                    f"has no inertia and is driven by {by}: the slip speed is then an algebraic "
+                    f"unknown of the balance of friction and shaft torque, which is ill-posed for "
+                    f"velocity-weakening (Stribeck) friction and without damping (the solver may "
+                    f"fail or stall). Put an inertia on {port.full_name} (a small one will do).")
+            notes.append((comp.full_name, text))
+            if warn:
+                warnings.warn(text, UserWarning, stacklevel=3)
+    return notes

@@ -73,7 +73,7 @@ class FlatSystem:
         self._collect()
         self._connections()
         check_references(self)
-        check_massless_friction(self)
+        self.massless_notes = check_massless_friction(self)  # [(element, message)]
         self._parameters()
         self._substitute_bound()
 

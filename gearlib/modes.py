@@ -135,21 +135,60 @@ class ModeDAE:
         return d
 
     def _zsolver(self):
+        """Residual and Jacobian of the algebraic equations, for :meth:`consistent_z`.
+
+        (Not CasADi's 'newton' rootfinder: with its line search it never returns when the
+        Jacobian has underflowed to zero while the residual stays away from zero, e.g. the slip
+        speed of a Stribeck clutch against a massless spring that has no solution.)"""
         if not self.nz:
             return None
         m = self.manager
         other = ca.vertcat(self.x, m.c, TIME, segment_time)
-        g = ca.Function("g", [self.z, other], [self.alg])
-        return ca.rootfinder("zsolve", "newton", g, {"abstol": 1e-12, "max_iter": 50,
-                                                       "error_on_fail": False})
+        return ca.Function("g_gz", [self.z, other],
+                           [ca.densify(self.alg), ca.densify(ca.jacobian(self.alg, self.z))])
 
     # ---- numeric helpers --------------------------------------------------------------------
-    def consistent_z(self, x, c, t, ts, z_guess):
+    def consistent_z(self, x, c, t, ts, z_guess, abstol=1e-12, max_iter=50):
+        """Solve the algebraic equations for ``z`` from ``z_guess`` (damped Newton, at most
+        ``max_iter`` iterations). Returns the best iterate found; the caller checks what it
+        implies (non-finite or failing invariants), as an unsolvable system has no root."""
         if not self.nz:
             return np.zeros(0)
-        rf = self.fn("zsolve")
+        f = self.fn("zsolve")
         other = np.concatenate([x, c, [t, ts]])
-        return np.array(rf(z_guess, other)).ravel()
+        z = np.array(z_guess, dtype=float).ravel()
+
+        def resid(zz):
+            g, J = f(zz, other)
+            return np.array(g).ravel(), np.array(J)
+
+        g, J = resid(z)
+        norm = np.max(np.abs(g)) if g.size else 0.0
+        for _ in range(max_iter):
+            if not np.isfinite(norm) or norm <= abstol:
+                break
+            try:
+                dz = np.linalg.solve(J, -g)
+            except np.linalg.LinAlgError:
+                dz = np.linalg.lstsq(J, -g, rcond=None)[0]
+            if not np.all(np.isfinite(dz)) or not np.any(dz):
+                break
+            step, improved = 1.0, False
+            for _ in range(30):  # backtracking on the residual norm
+                zt = z + step * dz
+                gt, Jt = resid(zt)
+                nt = np.max(np.abs(gt))
+                if np.isfinite(nt) and nt < norm:
+                    improved = True
+                    break
+                step *= 0.5
+            if not improved:
+                break  # no descent along the Newton direction: no root nearby
+            converged = np.all(np.abs(zt - z) <= 1e-15 * (1.0 + np.abs(z)))
+            z, g, J, norm = zt, gt, Jt, nt
+            if converged:
+                break
+        return z
 
     def state_from_values(self, V):
         """This mode's state vector from values of all model variables (global order)."""

@@ -34,6 +34,7 @@ import casadi as ca
 import numpy as np
 
 from .errors import EventBudgetError, ModelError, SimulationError, StructureError
+from .component import Hold
 from .fastcall import FastFunction
 from .flatten import FlatSystem
 from .modes import ModeManager
@@ -126,14 +127,15 @@ class Simulator:
         return res
 
     # ---- integrators ------------------------------------------------------------------------
-    def integrator(self, dae, grid=None):
-        """Cached IDAS integrator of a mode with ``grid`` output samples (default: the grid)."""
+    def integrator(self, dae, grid=None, max_steps=None):
+        """Cached IDAS integrator of a mode with ``grid`` output samples (default: the grid)
+        and at most ``max_steps`` internal steps per call (default: ``self.max_steps``)."""
         grid = self.grid if grid is None else grid
-        key = (dae.combo, grid)
+        key = (dae.combo, grid) if max_steps is None else (dae.combo, grid, max_steps)
         F = self._integrators.get(key)
         if F is None:
             tic = _time.perf_counter()
-            F = self._build_integrator(dae, grid)
+            F = self._build_integrator(dae, grid, max_steps)
             self._integrators[key] = F
             self.stats["integrators_built"] += 1
             self.stats["build_s"] += _time.perf_counter() - tic
@@ -142,7 +144,7 @@ class Simulator:
     def n_energy(self):
         return 2 if self.energy else 0
 
-    def _build_integrator(self, dae, grid):
+    def _build_integrator(self, dae, grid, max_steps=None):
         """IDAS over ``tau in [0, 1]`` with ``t = t0 + H tau``; p = [c; t0; H; ts]."""
         m = self.modes
         nx, nz, nc = dae.nx, dae.nz, m.c.numel()
@@ -165,7 +167,8 @@ class Simulator:
         if nz:
             d["z"] = Z
             d["alg"] = alg
-        opts = {"reltol": self.rtol, "abstol": self.atol, "max_num_steps": self.max_steps,
+        opts = {"reltol": self.rtol, "abstol": self.atol,
+                "max_num_steps": self.max_steps if max_steps is None else int(max_steps),
                 "calc_ic": True, "disable_internal_warnings": True}
         # CasADi copies 'abstolv' into IDAS's tolerance vector of length nx + nz: it must cover
         # the algebraic unknowns too (a shorter one leaves their tolerances uninitialised)
@@ -189,12 +192,12 @@ class Simulator:
             self._outmaps[k] = f
         return f
 
-    def fast_integrator(self, dae, grid=None):
+    def fast_integrator(self, dae, grid=None, max_steps=None):
         grid = self.grid if grid is None else grid
-        k = (dae.combo, "integrator", grid)
+        k = (dae.combo, "integrator", grid, max_steps)
         f = self._outmaps.get(k)
         if f is None:
-            f = FastFunction(self.integrator(dae, grid))
+            f = FastFunction(self.integrator(dae, grid, max_steps))
             self._outmaps[k] = f
         return f
 
@@ -610,8 +613,12 @@ class _Run:
             if seg_end - (t + H) < 1e-12 * max(1.0, abs(seg_end)):
                 H = seg_end - t
             X0 = np.concatenate([x, E_int[:ne], [0.0]])
+            # after a failure, spans are shortened to close in on it; a span that still fails
+            # should fail fast, so those calls get a smaller step budget
+            recovering = h_limit < chunk_max
             try:
-                Xf, Zf = self.integrate(dae, t, H, X0, z, c, ts)
+                Xf, Zf = self.integrate(dae, t, H, X0, z, c, ts,
+                                        max_steps=min(sim.max_steps, _RETRY_STEPS) if recovering else None)
             except RuntimeError as exc:
                 # shorten the span to get as close to the failure as possible, then report
                 failures += 1
@@ -619,7 +626,8 @@ class _Run:
                     raise SimulationError(
                         f"integration failed in mode {m.describe(combo)} at t = {t:.9g} s (the "
                         f"last good state; no progress beyond t + {H:.3g} s): "
-                        f"{_sundials_message(exc)}{getattr(exc, 'sundials', '')}", time=t,
+                        f"{_sundials_message(exc)}{getattr(exc, 'sundials', '')}"
+                        f"{self.failure_diagnosis(dae, t, x, z, c, ts)}", time=t,
                         mode=m.describe(combo), state=self.state_dict(self.last_values()),
                         result=self.results(False, "integration failed")) from None
                 h_limit = 0.5 * H
@@ -685,10 +693,57 @@ class _Run:
         self.tape.segments.append(seg)
 
     # ---- integration and event location -----------------------------------------------------
-    def integrate(self, dae, t, H, X0, z, c, ts, grid=None):
+    def failure_diagnosis(self, dae, t, x, z, c, ts):
+        """What the last good state of a failed integration says about the cause: the state
+        that changes fastest (relative to its size), algebraic equations that have no solution
+        or have become singular, and a massless node at a sliding friction element."""
+        out = []
+        try:
+            if dae.nz:
+                g, J = (np.array(a) for a in dae.fn("zsolve")(z, np.concatenate([x, c, [t, ts]])))
+                g = g.ravel()
+                scale = 1.0 + np.max(np.abs(z))
+                names = ", ".join(dae.z_names[:6])
+                if not np.all(np.isfinite(g)) or np.max(np.abs(g)) > 1e-6 * scale:
+                    out.append(f"the algebraic equations for {names} have no solution there "
+                               f"(residual {np.max(np.abs(g)):.3g})")
+                else:
+                    seg = self._seg
+                    J0 = np.array(dae.fn("zsolve")(seg.z0, np.concatenate([seg.x0, seg.c, [seg.t0, seg.ts]]))[1])
+                    with np.errstate(all="ignore"):
+                        cond, cond0 = np.linalg.cond(J), np.linalg.cond(J0)
+                    if not np.isfinite(cond) or cond > 1e8 or cond > 30.0 * cond0:
+                        out.append(f"the algebraic equations for {names} are becoming singular "
+                                   f"(condition number of their Jacobian {cond0:.3g} when the mode "
+                                   f"began, {cond:.3g} there): their solution turns back, which "
+                                   f"no continuous trajectory can follow")
+            if dae.nx and not out:  # no algebraic cause: point at the state that runs away
+                xdot = np.array(dae.fn("ode")(x, z, c, t, ts)[0]).ravel()
+                nominal = np.array([max(abs(float(v.spec.nominal)), 1e-12) for v in dae.state_vars])
+                with np.errstate(all="ignore"):
+                    rate = np.abs(xdot) / (np.abs(x) + nominal)
+                rate = np.where(np.isfinite(rate), rate, np.inf)
+                j = int(np.argmax(rate))
+                if rate[j] > 0:
+                    out.append(f"the state changing fastest (relative to its size) is "
+                               f"{dae.state_names[j]} = {x[j]:.6g} (d/dt = {xdot[j]:.3g} per s)")
+        except Exception:  # noqa: BLE001 - a diagnosis must never hide the failure itself
+            pass
+        # elements not held rigid in this mode (a sliding one's slip speed may be algebraic)
+        sliding = {el.name for el, code in zip(self.m.elements, dae.combo)
+                   if not any(isinstance(e, Hold) for e in el.modeset.modes[code].equations)}
+        notes = [msg for name, msg in getattr(self.flat, "massless_notes", ()) if name in sliding]
+        text = ""
+        if out:
+            text += "; at the last good state " + "; ".join(out)
+        if notes and dae.nz:
+            text += ". Likely cause: " + " ".join(notes)
+        return text
+
+    def integrate(self, dae, t, H, X0, z, c, ts, grid=None, max_steps=None):
         """Integrate ``dae`` from ``t`` over ``H``; returns the states (and z) on the grid."""
         sim = self.sim
-        F = sim.fast_integrator(dae, grid)
+        F = sim.fast_integrator(dae, grid, max_steps)
         P = np.concatenate([c, [t, H, ts]])
         try:
             with quiet_stderr() as captured:
@@ -897,6 +952,8 @@ def quiet_stderr():
 
 
 _BATCH = 256
+#: internal step budget of an IDAS call while closing in on a failure
+_RETRY_STEPS = 1000
 
 
 def _batched(f, B, *cols):
@@ -956,17 +1013,6 @@ def _hermite_argmin(h0, d0, h1, d1):
     return best_s
 
 
-def _sundials_message(exc):
-    lines = [ln for ln in str(exc).splitlines() if ln.strip()]
-    return lines[-1] if lines else repr(exc)
-
-
-def simulate(model, t_end, *, t_start=0.0, params=None, initial_mode=None, initial_state=None,
-             **options) -> Results:
-    """Simulate ``model`` from ``t_start`` to ``t_end``; see :class:`Simulator` for options."""
-    sim = model if isinstance(model, Simulator) else Simulator(model, **options)
-    return sim.run(t_end, t_start=t_start, params=params, initial_mode=initial_mode,
-                   initial_state=initial_state)
 def _nominal_of(sym):
     """Nominal value of a variable or of the derivative symbol of one (1 if unknown)."""
     entry = lookup(sym)
@@ -978,3 +1024,14 @@ def _nominal_of(sym):
         return 1.0
 
 
+def _sundials_message(exc):
+    lines = [ln for ln in str(exc).splitlines() if ln.strip()]
+    return lines[-1] if lines else repr(exc)
+
+
+def simulate(model, t_end, *, t_start=0.0, params=None, initial_mode=None, initial_state=None,
+             **options) -> Results:
+    """Simulate ``model`` from ``t_start`` to ``t_end``; see :class:`Simulator` for options."""
+    sim = model if isinstance(model, Simulator) else Simulator(model, **options)
+    return sim.run(t_end, t_start=t_start, params=params, initial_mode=initial_mode,
+                   initial_state=initial_state)

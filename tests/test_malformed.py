@@ -715,12 +715,6 @@ def test_no_massless_warning_for_well_formed_drivetrains():
             gearlib.FlatSystem(model)
 
 
-@pytest.mark.xfail(strict=True, reason="simulate.py: Clutch -> IdealGear -> SpringDamper without "
-                   "an inertia on the clutch's driven side fails in IDAS (IDA_CONV_FAIL / "
-                   "TOO_MUCH_WORK) with a message that names the mode but not the cause: the slip "
-                   "speed is then an algebraic unknown of a velocity-weakening friction law "
-                   "against a damper (ill-posed); the error should say so (the model build now "
-                   "warns, see the test above, but the error itself does not)")
 def test_massless_node_between_stribeck_clutch_and_spring_damper_is_pointed_at():
     out = _in_subprocess(_MASSLESS.format(shaft="SpringDamper(c=2e4, d=5.0)"), budget=12)
     assert out is not None, "no answer within 12 s"
@@ -728,10 +722,6 @@ def test_massless_node_between_stribeck_clutch_and_spring_damper_is_pointed_at()
     assert re.search(r"clutch", out["msg"]) and re.search(r"inertia|massless", out["msg"]), out
 
 
-@pytest.mark.xfail(strict=True, reason="modes.py ModeDAE._zsolver: CasADi 3.8.2's 'newton' "
-                   "rootfinder (line search on) never returns when the Jacobian has underflowed to "
-                   "0 while the residual stays away from 0; here the slip speed of the sliding "
-                   "clutch against a massless pure spring has no solution (hang at t = 0.1 s)")
 def test_massless_node_between_stribeck_clutch_and_pure_spring_does_not_hang():
     out = _in_subprocess(_MASSLESS.format(shaft="Spring(c=2e4)"), budget=12)
     assert out is not None, "hang: no answer within 12 s"
@@ -791,9 +781,6 @@ def test_integration_failure_reports_time_mode_and_last_good_state(runaway_failu
     assert np.all(np.isfinite(res["J1.w"]))
 
 
-@pytest.mark.xfail(strict=True, reason="simulate.py: an integration failure names the time and the "
-                   "mode but not the component or state responsible (here J1.w, growing without "
-                   "bound); IDAS's error weights / local error estimates could tell")
 def test_integration_failure_names_the_state_that_diverges(runaway_failure):
     assert isinstance(runaway_failure, SimulationError)
     assert re.search(r"J1\.w|push", str(runaway_failure)), str(runaway_failure)
