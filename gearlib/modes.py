@@ -17,6 +17,7 @@ from __future__ import annotations
 import casadi as ca
 import numpy as np
 
+from .component import Hold
 from .errors import SimulationError, StructureError
 from .flatten import FlatSystem, pretty
 from .reduce import AliasState
@@ -121,6 +122,11 @@ class ModeDAE:
             return ca.Function("energy", a, [d(self.energy)], names, ["e"])
         if key == "zsolve":
             return self._zsolver()
+        if key == "hold_rate":
+            ex = [self._to_mode(el.hold_exprs[label]) for el in self.manager.elements
+                  for label in el.holds]
+            rate = self.time_derivative(ca.vertcat(*ex)) if ex else ca.SX(0, 1)
+            return ca.Function("hold_rate", a, [d(rate)], names, ["rate"])
         raise KeyError(key)
 
     def time_derivative(self, expr):
@@ -235,6 +241,16 @@ class ModeManager:
             n = len(el.holds)
             self.hold_slices.append(slice(self.np + k, self.np + k + n))
             k += n
+        # per element: which codes hold something rigid, and the scale of its slip speed (the
+        # nominal of its strict invariants, e.g. a clutch's w_rel >= 0), for the check that an
+        # element only becomes rigid when its held quantity is at rest
+        self.holding = [{code for code, mode in el.modeset.modes.items()
+                         if any(isinstance(e, Hold) for e in mode.equations)} for el in self.elements]
+        self.rate_nominal = []
+        for el in self.elements:
+            noms = [float(iv.nominal) for mode in el.modeset.modes.values()
+                    for iv in mode.invariants if iv.strict]
+            self.rate_nominal.append(min(noms) if noms else 1.0)
 
     def base(self):
         """Alias elimination of the mode-independent equations, done once."""

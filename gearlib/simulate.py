@@ -349,16 +349,28 @@ class _Run:
         return list(zip(np.array(A).ravel(), np.array(B).ravel()))
 
     # ---- mode resolution --------------------------------------------------------------------
-    def evaluate(self, combo, t, ts, V, holds, x_given=None):
+    def evaluate(self, combo, t, ts, V, holds, x_given=None, entering=None):
         """Check a candidate combination at a switching instant.
 
+        ``entering = (old combination, rates of the held expressions in it)``: an element that
+        becomes rigid (stuck) must have its held quantity at rest (a clutch cannot lock while
+        it slips; projecting the state would drop the slip and its energy).
         Returns (failing element indices, x, z, c)."""
         dae = self.m.dae(combo)
         c = np.concatenate([self.pv, holds])
         x = dae.state_from_values(V) if x_given is None else x_given
         z = dae.consistent_z(x, c, t, ts, dae.z_guess_from_values(V))
+        moving = set()
+        if entering is not None:
+            old, rates = entering
+            for k, (a, b) in enumerate(zip(old, combo)):
+                if b in self.m.holding[k] and a not in self.m.holding[k]:
+                    sl = self.m.hold_slices[k]
+                    r = rates[sl.start - self.m.np:sl.stop - self.m.np]
+                    if not np.all(np.abs(r) <= _LOCK_SLIP * self.tol * self.m.rate_nominal[k]):
+                        moving.add(k)
         if not dae.inv.numel():
-            return set(), x, z, c
+            return moving, x, z, c
         g, gd = dae.fn("inv")(x, z, c, t, ts)
         g = np.array(g).ravel()
         gd = np.array(gd).ravel()
@@ -373,7 +385,7 @@ class _Run:
                 continue  # on the boundary and moving inside
             else:
                 bad.add(dae.inv_owner[i])
-        return bad, x, z, c
+        return bad | moving, x, z, c
 
     def holds_for(self, combo, old_combo, old_holds, V):
         """Held values: kept for elements whose mode is unchanged, captured for the others."""
@@ -388,8 +400,9 @@ class _Run:
                 h[off] = new[off]
         return h
 
-    def resolve(self, t, ts, V, combo, holds, phase, budget=300):
-        """Breadth-first search for a consistent mode combination near ``combo``."""
+    def resolve(self, t, ts, V, combo, holds, phase, budget=300, hold_rate=None):
+        """Breadth-first search for a consistent mode combination near ``combo``
+        (``hold_rate``: rates of the held expressions before the switch, see :meth:`evaluate`)."""
         elements = self.m.elements
         start = tuple(combo)
         frontier = deque([start])
@@ -404,7 +417,8 @@ class _Run:
                 break
             h = self.holds_for(C, start if phase != "initial" else None, holds, V)
             try:
-                bad, x, z, c = self.evaluate(C, t, ts, V, h)
+                bad, x, z, c = self.evaluate(C, t, ts, V, h, entering=None if hold_rate is None
+                                             else (start, hold_rate))
             except StructureError as exc:
                 structural[C] = str(exc)
                 bad = {k for k in range(len(C)) if C[k] != start[k]} or set(range(len(C)))
@@ -870,7 +884,8 @@ class _Run:
             self._seg = Segment(combo, t, None, np.array(x, float), np.array(z, float),
                                 np.array(c, float), ts)
             return combo, x, z, c, h
-        new, x2, z2, c2, h2 = self.resolve(t, ts, Vnow, combo, h, phase)
+        rate = np.array(dae.fn("hold_rate")(x, z, c, t, ts)).ravel() if m.nh else None
+        new, x2, z2, c2, h2 = self.resolve(t, ts, Vnow, combo, h, phase, hold_rate=rate)
         self.record(new, t, np.concatenate([x2, E_int[:ne]]), z2, c2, ts)
         self._close_segment(t, x, end, new, ts, [k for k, (a, b) in enumerate(zip(combo, new)) if a != b])
         self._seg = Segment(new, t, None, np.array(x2, float), np.array(z2, float),
@@ -952,6 +967,9 @@ def quiet_stderr():
 
 
 _BATCH = 256
+#: an element may become rigid when its held quantity moves at most this many event tolerances
+#: (times its slip-speed nominal): events are located within a few tolerances of the zero
+_LOCK_SLIP = 50.0
 #: internal step budget of an IDAS call while closing in on a failure
 _RETRY_STEPS = 1000
 

@@ -672,11 +672,6 @@ def _engage_against_a_slipping_brake():
     return m
 
 
-@pytest.mark.xfail(strict=True, reason="simulate.py _Run.resolve/evaluate: at the breakpoint the "
-                   "search accepts [c=stuck, brake=stuck] (queued before [c=backward, "
-                   "brake=forward]) although c slips at 1 rad/s: a newly stuck element's zero-slip "
-                   "condition is never checked, the state projection drops the slip and A jumps "
-                   "from 1 to 0 rad/s (0.5 J vanish, momentum not conserved)")
 def test_clutch_engaging_with_slip_slides_when_the_brake_behind_it_cannot_hold():
     """Found by fuzzing (energy balance off by 100 %). Closed form after the engagement at
     0.25 s: A decelerates at 1 rad/s^2, B (brake sliding) accelerates at (1 - 0.625) rad/s^2."""
