@@ -69,6 +69,44 @@ class ModeDAE:
                                  self._to_mode(flat.supplied_power),
                                  self._to_mode(flat.dissipated_power))
         self._fns = {}
+        self._checked = {}  # parameter values (bytes) -> error message or None
+
+    def check_parameters(self, c):
+        """The parameter values ``c`` (with held values) against the decisions the reduction
+        took from the build-time values: coefficients taken as 0 must still be 0, and
+        coefficients divided by must not be 0. Returns an error message or None."""
+        red = self.red
+        if not red.assumed_zero and not red.divisors:
+            return None
+        key = np.asarray(c, dtype=float).tobytes()
+        if key in self._checked:
+            return self._checked[key]
+        fn = self._fns.get("assumptions")
+        if fn is None:
+            z = [e for e, *_ in red.assumed_zero] or [ca.SX(0)]
+            dv = [e for e, *_ in red.divisors] or [ca.SX(1)]
+            fn = ca.Function("assumptions", [self.manager.c], [ca.vertcat(*z), ca.vertcat(*dv)])
+            self._fns["assumptions"] = fn
+        zv, dv = (np.array(o).ravel() for o in fn(c))
+        names = self.manager.flat.names
+        msg = None
+        for (e, origin, text), v in zip(red.assumed_zero, zv):
+            if v != 0:
+                msg = (f"{origin}: the coefficient {pretty(e, names)} was 0 when the model was built, so the term "
+                       f"it multiplies in {text} = 0 was left out of the reduced equations; with "
+                       f"the parameters of this run it is {v:.6g}. Build a new Simulator with "
+                       f"these parameter values (set them on the model) instead of overriding them")
+                break
+        if msg is None:
+            for (e, origin, text, unknown), v in zip(red.divisors, dv):
+                if not (np.isfinite(v) and v != 0):
+                    msg = (f"{origin}: {text} = 0 is solved for {unknown} by dividing by "
+                           f"{pretty(e, names)}, which is {0.0 if v == 0 else v:g} with the parameters of this run; "
+                           f"check those parameters, or build a new Simulator with these values "
+                           f"(set them on the model) so that the equations are reduced for them")
+                    break
+        self._checked[key] = msg
+        return msg
 
     def _to_mode(self, expr):
         """Express a model expression (variables, their derivatives, parameters) in this mode."""

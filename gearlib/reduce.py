@@ -64,6 +64,9 @@ class Reduced:
         self.der_value = {}  # Var -> SX expression of its derivative, where known
         self.alias_of = {}  # Var -> (root Var or None, a, b)
         self.fixed_by = {}  # Var made constant -> origin of the equation that fixes it
+        # decisions taken from the parameter values at build time, checked for each run:
+        self.assumed_zero = []  # (coefficient, origin, equation text): dropped as zero
+        self.divisors = []  # (coefficient, origin, equation text, unknown): divided by
         self.position_states = []  # indices of states whose derivative is another state
 
 
@@ -101,6 +104,8 @@ class AliasState:
         self.const_origin = {}  # id of a constant unknown -> origin of the equation fixing it
         self.verdict = {}  # id(Equation) -> roots tuple for which it is known not to be an alias
         self.link_origin = {}  # id of an aliased unknown -> origin of the equation that aliased it
+        self.assumed_zero = []  # (coefficient, origin, text): symbolic, 0 at build time, dropped
+        self.divisors = []  # (coefficient, origin, text, unknown name): symbolic, divided by
         # a loop of mode-independent rigid relations (gears, connections) that forces its
         # kinematic variables to constants is a jammed mechanism: an error; within a mode (two
         # stuck clutches across different ratios: a tie-up) it is physics, checked at run time
@@ -116,6 +121,8 @@ class AliasState:
         for k in ("uid", "der_id", "der_of", "verdict", "const_origin", "link_origin"):
             setattr(c, k, dict(getattr(self, k)))
         c.propagated = set(self.propagated)
+        c.assumed_zero = list(self.assumed_zero)
+        c.divisors = list(self.divisors)
         if what is not None:
             c.what = what
         c.jam_is_error = False
@@ -262,11 +269,18 @@ class AliasState:
             k = nz[0]
             others = [m for m in range(len(coef)) if m != k]
             if others:
-                # the other root has a zero coefficient: not an alias of it
-                self.verdict[id(eq)] = key
-                return False
+                if not all(self._symbolic(coef[m]) for m in others):
+                    # the other root has a zero coefficient: not an alias of it
+                    self.verdict[id(eq)] = key
+                    return False
+                # a parameter-dependent coefficient that is 0 with the given values (a damper
+                # with d = 0): its term is absent, and the equation fixes the other root (the
+                # structure then depends on that value: checked for each run)
+                for m in others:
+                    self.assumed_zero.append((coef[m], eq.origin, pretty(eq.res, self.names)))
             if self.jam_is_error and sum(1 for f in found if f[0] == roots[k]) >= 2:
                 self.jammed(eq, roots[k], ca.simplify(-c0 / coef[k]))
+            self._divides(coef[k], eq, roots[k])
             self.parent[roots[k]] = (-1, ca.SX(0), ca.simplify(-c0 / coef[k]))
             # report the source of the value, not the connection that carried it
             inherited = [self.const_origin.get(i) for i, f in zip(ids, found) if f[0] == -1]
@@ -277,11 +291,21 @@ class AliasState:
         r0, r1 = roots
         keep, drop = (r0, r1) if (self.uprio[r0], -r0) >= (self.uprio[r1], -r1) else (r1, r0)
         ck, cd = (coef[0], coef[1]) if keep == r0 else (coef[1], coef[0])
+        self._divides(cd, eq, drop)
         a = ca.simplify(-ck / cd)
         b = ca.simplify(-c0 / cd)
         self.parent[drop] = (keep, a, b)
         self.link_origin[drop] = eq.origin
         return True
+
+    def _symbolic(self, coef):
+        """Whether a coefficient depends on parameters (so its value may change per run)."""
+        return not ca.SX(coef).is_constant()
+
+    def _divides(self, coef, eq, uid, text=None):
+        if self._symbolic(coef):
+            self.divisors.append((ca.SX(coef), eq.origin, text or pretty(eq.res, self.names),
+                                  self.name(uid)))
 
     def jammed(self, eq, root, value):
         """``eq`` closes a loop of rigid relations whose ratios do not agree around it. If the
@@ -397,6 +421,16 @@ class AliasState:
             if linear and len(uids) <= MAX_SYMBOLIC_BLOCK:
                 b = substitute(rv, uv, ca.DM.zeros(len(uids)))
                 if len(uids) == 1:
+                    eq = pending[block[0]]
+                    if self.only_constants(A) and not abs(self.num(A)) > 1e-300:
+                        raise StructureError(
+                            f"{self.what}: the equation from {eq.origin} "
+                            f"({pretty(residuals[block[0]], self.names)} = 0) is the only one left "
+                            f"for {self.name(uids[0])}, but its coefficient "
+                            f"{pretty(A, self.names)} is 0 with the parameter values given, so it "
+                            f"does not determine it. Check the parameters of {eq.origin} (a zero "
+                            f"damping or stiffness where that quantity is needed).")
+                    self._divides(A, eq, uids[0], pretty(residuals[block[0]], self.names))
                     sol = [-b / A]
                 else:
                     self._check_nonsingular(A, block, pending, uids)
@@ -414,6 +448,8 @@ class AliasState:
         out.z = ca.vertcat(*z_syms) if z_syms else ca.SX(0, 1)
         out.z_names = z_names
         out.alg = ca.vertcat(*alg) if alg else ca.SX(0, 1)
+        out.assumed_zero = list(self.assumed_zero)
+        out.divisors = list(self.divisors)
 
         def root_value(i):
             if i in solved:

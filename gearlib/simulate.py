@@ -33,7 +33,7 @@ from dataclasses import dataclass, field
 import casadi as ca
 import numpy as np
 
-from .errors import EventBudgetError, ModelError, SimulationError, StructureError
+from .errors import EventBudgetError, ModelError, ParameterError, SimulationError, StructureError
 from .component import Hold
 from .fastcall import FastFunction
 from .flatten import FlatSystem
@@ -358,6 +358,7 @@ class _Run:
         Returns (failing element indices, x, z, c)."""
         dae = self.m.dae(combo)
         c = np.concatenate([self.pv, holds])
+        self.check_parameters(dae, c)
         x = dae.state_from_values(V) if x_given is None else x_given
         z = dae.consistent_z(x, c, t, ts, dae.z_guess_from_values(V))
         moving = set()
@@ -496,6 +497,7 @@ class _Run:
             if dae is not None:
                 h = self.m.hold_values(V_held, self.pv) if self.m.nh else np.zeros(0)
                 c = np.concatenate([self.pv, h])
+                self.check_parameters(dae, c)
                 x, clash = self.initial_x(dae, V, fixed, c)
                 if clash is not None:
                     why, by_mode = clash
@@ -528,6 +530,11 @@ class _Run:
             raise conflict
         raise SimulationError(f"no consistent initial mode at t = {t:g} s"
                               + (f": {conflict}" if conflict else ""), time=t)
+
+    def check_parameters(self, dae, c):
+        msg = dae.check_parameters(c)
+        if msg:
+            raise ParameterError(msg)
 
     def values(self, dae, x, c, t, ts, V_guess=None, z=None):
         """All variable values at a state (z solved if not given)."""

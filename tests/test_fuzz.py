@@ -704,10 +704,6 @@ def test_spring_on_a_free_end_carries_no_torque():
     assert np.all(res["s0.tau"] == 0) and np.all(np.isfinite(res._values))
 
 
-@pytest.mark.xfail(strict=True, reason="reduce.py: a SpringDamper with a free flange is reduced "
-                   "structurally (d symbolic) to der(s0.flange_a.phi) = c phi_rel / d + w; with "
-                   "d = 0 that is 0/0: IDACalcIC fails at t = 0 (NaN in the ODE) and the partial "
-                   "result holds NaN (s0.w_rel). A zero pivot of a symbolic solve should be caught")
 def test_undamped_spring_damper_on_a_free_end():
     """Found by fuzzing (a cut flange connection). Valid: it behaves like the Spring above;
     a StructureError naming s0 would be acceptable too, NaN is not."""

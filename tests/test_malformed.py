@@ -21,8 +21,8 @@ Decisions documented here (see also docs/checks.md):
   forced to zero), which no real gear train is built to do. Both must be reported.
 - Connecting the same pair of ports twice is harmless (a connection set is a set).
 
-Bugs in gearlib/simulate.py, reduce.py and modes.py (not edited here) are pinned by
-``xfail(strict=True)`` tests with the reason; they pass once the bug is fixed.
+A bug found here in the engine (gearlib/simulate.py, reduce.py, modes.py) is pinned by an
+``xfail(strict=True)`` test with the reason until it is fixed (none at present).
 """
 import contextlib
 import io
