@@ -401,6 +401,20 @@ def test_initial_mode_names_an_unknown_element():
         gearlib.simulate(m, 0.1, initial_mode={"brak": FORWARD})
 
 
+def test_initial_mode_that_the_fixed_start_speed_rules_out():
+    """An explicit initial_mode is not second-guessed: stuck contradicts w0 = 5."""
+    m = Model("m")
+    m.J = Inertia(J=1.0, phi0=0.0, w0=5.0)
+    m.brake = Brake(mu_k=0.5, cgeo=1.0, fn_max=1.0)
+    m.f = Constant(k=1.0)
+    m.connect(m.J.flange_b, m.brake.flange_a)
+    m.connect(m.f.y, m.brake.f_normalized)
+    with fails(ModelError, r"initial_mode \[brake=stuck\] is not consistent with the start values",
+               r"J\.w = 5 \(from J\.w0\) contradicts Brake 'brake' in mode stuck",
+               r"leave J\.w0 unset"):
+        gearlib.simulate(m, 0.1, initial_mode={"brake": STUCK})
+
+
 # ==== models without differential states (valid) ================================================
 def test_purely_algebraic_circuit_simulates():
     m = Model("divider")
@@ -460,6 +474,33 @@ def test_stuck_start_keeps_the_fixed_start_angle():
 
 
 # ==== parameter values ===========================================================================
+def _free_end_spring_damper(d):
+    m = Model("m")
+    m.s = SpringDamper(c=100.0, d=d)  # flange_a left open
+    m.J = Inertia(J=1.0, phi0=0.0, w0=1.0)
+    m.connect(m.s.flange_b, m.J.flange_a)
+    return m
+
+
+def test_override_of_a_coefficient_the_reduction_took_as_zero():
+    """Built with d = 0 the damper term is left out of the reduced equations (the free end
+    follows like a Spring's); a run that sets d != 0 would need other equations."""
+    sim = gearlib.Simulator(_free_end_spring_damper(0.0))
+    res = sim.run(0.2)
+    assert np.all(res["s.tau"] == 0) and np.all(res["s.w_rel"] == 0)
+    with fails(ParameterError, r"SpringDamper 's'", r"s\.d\)? was 0 when the model was built",
+               r"with the parameters of this run it is -?2", r"Build a new Simulator"):
+        sim.run(0.2, params={"s.d": 2.0})
+
+
+def test_override_that_makes_a_divisor_zero():
+    sim = gearlib.Simulator(_free_end_spring_damper(2.0))
+    sim.run(0.2)
+    with fails(ParameterError, r"SpringDamper 's'", r"by dividing by \(-s\.d\), which is 0 with "
+                                                   r"the parameters of this run"):
+        sim.run(0.2, params={"s.d": 0.0})
+
+
 @pytest.mark.parametrize("make, pattern", [
     (lambda: SpringDamper(c=-1e3, d=1.0), r"x\.c \(SpringDamper 'x'\) = -1000 \[N\.m/rad\] must be > 0"),
     (lambda: Spring(c=0.0), r"x\.c .* must be > 0"),
