@@ -282,10 +282,11 @@ class _Run:
         except ValueError:
             raise ModelError(f"initial_state: no variable {name!r} in the model") from None
 
-    def _start_name(self, k):
+    def _start_name(self, k, V):
+        """``J.w = 5 (from J.w0)``: a fixed start value and where it comes from."""
         v = self.flat.variables[k]
         src = self.start_source.get(k)
-        return f"{v.full_name} = {self.values_start[k]:.6g}" + (f" (from {src})" if src and src != v.full_name else "")
+        return f"{v.full_name} = {V[k]:.6g}" + (f" (from {src})" if src and src != v.full_name else "")
 
     def _unfix_hint(self, k):
         src = self.start_source.get(k)
@@ -306,14 +307,13 @@ class _Run:
         x = np.zeros(dae.nx)
         pos = {v.sym.element_hash(): k for k, v in enumerate(dae.state_vars)}
         chosen = {}
-        self.values_start = V
         for k, v in enumerate(flat.variables):
             root, _, _ = red.alias_of[v]
             a, b = a_b[k]
             if root is None:
                 if fixed[k] and not abs(V[k] - b) <= 1e-9 * (1 + abs(b)):
                     by = red.fixed_by.get(v) or "a rigid constraint"
-                    return None, (f"the fixed start value {self._start_name(k)} contradicts {by}, "
+                    return None, (f"the fixed start value {self._start_name(k, V)} contradicts {by}, "
                                   f"which holds {v.full_name} at {b:.6g}; {self._unfix_hint(k)} "
                                   f"or remove the constraint", " in mode " in by)
                 continue
@@ -325,8 +325,8 @@ class _Run:
                 if j in chosen:
                     prev_k, prev = chosen[j]
                     if abs(prev - val) > 1e-9 * (1 + abs(prev)):
-                        return None, (f"fixed start values conflict: {self._start_name(prev_k)} and "
-                                      f"{self._start_name(k)} are rigidly related (gear, connection"
+                        return None, (f"fixed start values conflict: {self._start_name(prev_k, V)} and "
+                                      f"{self._start_name(k, V)} are rigidly related (gear, connection"
                                       f" or stuck element) but disagree; fix only one of them", True)
                 else:
                     chosen[j] = (k, val)
@@ -715,9 +715,9 @@ class _Run:
 
     # ---- integration and event location -----------------------------------------------------
     def failure_diagnosis(self, dae, t, x, z, c, ts):
-        """What the last good state of a failed integration says about the cause: the state
-        that changes fastest (relative to its size), algebraic equations that have no solution
-        or have become singular, and a massless node at a sliding friction element."""
+        """What the last good state of a failed integration says about the cause: algebraic
+        equations that have no solution there or are becoming singular, otherwise the state that
+        changes fastest relative to its size; and a massless node at a sliding friction element."""
         out = []
         try:
             if dae.nz:
