@@ -183,7 +183,8 @@ def minimize(evaluate, x0, lbx, ubx, lbg, ubg, *, max_iter=40, tol=1e-6, feas_to
             "ipopt.tol": tol, "ipopt.acceptable_tol": 10 * tol,
             "ipopt.constr_viol_tol": feas_tol,
             "ipopt.obj_scaling_factor": 1.0 / max(abs(f0), 1e-12),
-            "ipopt.print_level": 5 if log else 0, "print_time": False, "ipopt.sb": "yes"}
+            # IPOPT's iteration table goes to the process's stdout, so only with the default log
+            "ipopt.print_level": 5 if log is print else 0, "print_time": False, "ipopt.sb": "yes"}
     opts.update(ipopt_options or {})
     solver = ca.nlpsol("optimise", "ipopt", {"x": x, "f": f, "g": g}, opts)
     tic = _time.perf_counter()

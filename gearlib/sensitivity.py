@@ -805,7 +805,9 @@ def add_cli(sub):
     p = sub.add_parser(
         "sensitivity", help="exact derivatives of outputs w.r.t. parameters, through the events",
         description="Outputs: NAME@T (value at time T), int:NAME@A:B (integral), max:/min:NAME@A:B, "
-                    "cross:/crosslast:NAME@A:B=LEVEL (time of the first/last crossing).")
+                    "cross:/crosslast:NAME@A:B=LEVEL (time of the first/last crossing), "
+                    "event:/eventlast:ELEMENT@A:B=MODE (time of the first/last switch of a clutch "
+                    "or brake into MODE, e.g. event:clutch_high@3:8=0 for its lock).")
     p.add_argument("system")
     p.add_argument("--scenario", default=None)
     p.add_argument("--of", action="append", required=True, metavar="OUTPUT")
