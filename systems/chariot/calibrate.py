@@ -58,7 +58,10 @@ PAPER_TARGETS = (
 
 #: parameter -> (plausible range, why): a fit outside it is reported as implausible
 PLAUSIBLE = {
-    "h_eff": ((0.1e-3, 3e-3), "an EMA working gap of 0.1-3 mm (Table IV's h0 plus disk clearances)"),
+    # the clutch force goes as 1/h_eff^2 at the saturated coil current, and the nominal h_eff
+    # makes the static capacity equal to the 70 lb-ft rating of Table IV
+    "h_eff": ((0.444e-3, 0.888e-3), "static clutch capacity 0.5-2x the 70 lb-ft rating (Table IV), "
+              "force ~ 1/h_eff^2"),
     "kp": ((0.0095, 0.95), "within 10x of Table II's 0.01 V/rpm"),
     "kI": ((0.095, 9.5), "within 10x of Table II's 0.1 V/(rpm s)"),
     "kd": ((0.00095, 0.095), "within 10x of Table II's 0.001 V s/rpm"),
@@ -280,7 +283,7 @@ def markdown(rep):
              "|---|---|---|---|---|---|"]
     for n, d in rep["parameters"].items():
         sd = f"{100 * d['rel_std']:.0f} %" if d["rel_std"] is not None else "not identified"
-        ok = "yes" if d["plausible"] else f"**no** (outside {d['why']})"
+        ok = "yes" if d["plausible"] else f"**no** (plausible: {d['why']})"
         lines.append(f"| `{n}` | {d['nominal']:.5g} | {d['fitted']:.5g} | {d['ratio']:.4g} | {sd} | {ok} |")
     lines += ["", "| scenario | metric | paper | uncalibrated | calibrated | residual |",
               "|---|---|---|---|---|---|"]
