@@ -34,6 +34,7 @@ import select
 import subprocess
 import sys
 import tempfile
+import time
 import traceback
 
 # ---- model builder (used by the worker; plain data in, model out) -----------------------------
@@ -79,7 +80,7 @@ def build(spec, mutation=None):
     from gearlib.components.blocks import PID, Constant
     from gearlib.components.friction import Brake, Clutch
     from gearlib.components.rotational import (Damper, Fixed, IdealGear, Inertia, SpeedSensor,
-                                               Spring, SpringDamper, Torque)
+                                               SpringDamper, Torque)
     mutation = mutation or {}
     m = Model("fuzz")
     conns = []  # (a, b, is_signal)
@@ -95,9 +96,8 @@ def build(spec, mutation=None):
     for k, e in enumerate(spec["edges"]):
         a, b = nodes[e["a"]], nodes[e["b"]]
         if e["kind"] == "spring":
-            # undamped: a Spring (a SpringDamper with d = 0 on a free end gives NaN, pinned by
-            # test_undamped_spring_damper_on_a_free_end)
-            el = m.add(f"e{k}", SpringDamper(c=e["c"], d=e["d"]) if e["d"] > 0 else Spring(c=e["c"]))
+            # d may be 0: an undamped SpringDamper (reduced like a Spring where an end is free)
+            el = m.add(f"e{k}", SpringDamper(c=e["c"], d=e["d"]))
         elif e["kind"] == "damper":
             el = m.add(f"e{k}", Damper(d=e["d"]))
         elif e["kind"] == "gear":
@@ -228,11 +228,13 @@ def check_properties(sim, res, info, spec):
             worst["sliding_push"] = max(worst["sliding_push"], float(np.max(push)))
             wrong = -(sign * tau[sl]) - 3 * tol * tau_bound  # the torque has the mode's sign
             worst["sliding_push"] = max(worst["sliding_push"], float(np.max(wrong)) / tnom)
-        # a lock needs zero slip: the slip just before each switch into STUCK
+        # a lock needs zero slip: the slip just before each switch into STUCK, in event
+        # tolerances of the slip-speed nominal (the unit of gearlib's check at a switch)
         for e in res.events:
             if e.component == name and e.to_mode == STUCK and e.from_mode != STUCK:
                 k = int(np.searchsorted(res.time, e.time))  # first sample at the event: before it
-                out["lock_with_slip"] = max(out.get("lock_with_slip", 0.0), abs(float(w[k])) / wnom)
+                out["lock_with_slip"] = max(out.get("lock_with_slip", 0.0),
+                                            abs(float(w[k])) / (wnom * tol))
         fr = mode == FREE
         if np.any(fr):
             worst["free_torque"] = max(worst["free_torque"], float(np.max(np.abs(tau[fr]))))
@@ -330,6 +332,7 @@ from hypothesis import assume, event, given, note, settings, strategies as st  #
 
 BUDGET = float(os.environ.get("GEARLIB_FUZZ_BUDGET", "60"))
 N = settings.default.max_examples  # per-test counts scale with the profile (ci: 20)
+LOCK_SLIP = 50.0  # slip allowed at a lock, in event tolerances of the slip-speed nominal
 
 
 class Worker:
@@ -386,15 +389,31 @@ class Worker:
             self.start()
         self.log.seek(0)
         self.log.truncate()
+        t0 = time.monotonic()
         self.proc.stdin.write(json.dumps(dict(req, task=task)) + "\n")
         self.proc.stdin.flush()
         out = self._read(budget)
         if out is None:
             self.stop()
-            return {"status": "hang", "budget": budget}
-        if out["status"] == "crash":
+            out = {"status": "hang", "budget": budget}
+        elif out["status"] == "crash":
             self.stop()
+        _log_case(task, req, out, time.monotonic() - t0)
         return out
+
+
+def _log_case(task, req, out, seconds):
+    """With ``GEARLIB_FUZZ_LOG=path``: one JSON line per case (test, task, outcome, seconds), so
+    that a fuzzing session can say how many cases it ran and what they gave."""
+    path = os.environ.get("GEARLIB_FUZZ_LOG")
+    if not path:
+        return
+    test = os.environ.get("PYTEST_CURRENT_TEST", "").split("::")[-1].split(" ")[0]
+    rec = {"time": round(time.time(), 3), "test": test, "task": task, "status": out["status"],
+           "cls": out.get("cls"), "seconds": round(seconds, 3), "mutation": req.get("mutation"),
+           **{k: out[k] for k in ("events", "energy_error", "lock_with_slip") if k in out}}
+    with open(path, "a") as f:
+        f.write(json.dumps(rec) + "\n")
 
 
 _WORKER = Worker()
@@ -427,13 +446,14 @@ def expect_properties(out, spec):
     expect_finished(out, spec)
     if out["status"] != "ok":
         return
-    if out.get("lock_with_slip", 0.0) > 1e-6:
-        # a clutch or brake locked while slipping: the known bug pinned by
-        # test_clutch_engaging_with_slip_slides_when_the_brake_behind_it_cannot_hold (its energy
-        # and momentum are then wrong); quarantined so that fuzzing can find other bugs
-        event("quarantined: lock with slip (pinned bug)")
-        return
     assert out["finite"], "NaN/inf in the results"
+    # a clutch or brake may lock only when its slip is at rest: lock events are located within
+    # ~3 event tolerances of w_rel = 0, and gearlib accepts a switch into STUCK at most
+    # LOCK_SLIP tolerances away (gearlib.simulate._LOCK_SLIP); more is a lock while slipping,
+    # which drops the slip and its energy (test_clutch_engaging_with_slip_slides_...)
+    assert out.get("lock_with_slip", 0.0) <= LOCK_SLIP, (
+        f"an element locked while slipping at {out['lock_with_slip']:.3g} event tolerances of "
+        f"its slip-speed nominal")
     # time never decreases, except by rounding where a chunk ends on a breakpoint (pinned by
     # test_time_does_not_run_backwards_at_a_breakpoint)
     assert out["time_reversal"] <= 4 * sys.float_info.epsilon * spec["t_end"], "time runs backwards"
@@ -713,3 +733,9 @@ def test_undamped_spring_damper_on_a_free_end():
         assert "s0" in str(exc)
     else:
         assert np.all(res["s0.tau"] == 0) and np.all(np.isfinite(res._values))
+
+
+def test_lock_slip_tolerance_is_the_simulators():
+    """expect_properties allows the slip at a lock that gearlib's mode search accepts."""
+    from gearlib.simulate import _LOCK_SLIP
+    assert LOCK_SLIP == _LOCK_SLIP
