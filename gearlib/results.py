@@ -107,13 +107,17 @@ class Results:
 
     # ---- output -----------------------------------------------------------------------------
     def to_csv(self, path, columns=None, header_units=False):
-        """Write ``time_s`` then the given columns (default: all signals)."""
+        """Write ``time_s`` then the given columns (default: all signals).
+
+        ``header_units``: name each column with a unit as ``name [unit]`` (``J1.w [rad/s]``);
+        columns without a unit (mode codes) keep their plain name."""
         columns = list(columns) if columns is not None else self.signals()
         data = [self.time] + [self[c] for c in columns]
+        header = [f"{c} [{self.unit(c)}]" if header_units and self.unit(c) else c for c in columns]
         os.makedirs(os.path.dirname(os.path.abspath(path)), exist_ok=True)
         with open(path, "w", newline="") as fh:
             w = csv.writer(fh)
-            w.writerow(["time_s"] + columns)
+            w.writerow(["time_s"] + header)
             for row in zip(*data):
                 w.writerow([_fmt(v) for v in row])
         return path
