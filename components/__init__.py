@@ -6,7 +6,8 @@ Modules, one per family, in the spirit of the Modelica Standard Library:
   torque sources and sensors;
 - :mod:`~gearlib.components.blocks`: signal sources (Constant, Step, Ramp, Sine, TimeTable) and
   control blocks;
-- :mod:`~gearlib.components.friction`: Clutch, Brake, OneWayClutch (stick-slip with modes);
+- :mod:`~gearlib.components.friction`: Clutch, Brake (stick-slip with modes; Stribeck or
+  table friction, multi-disk geometry);
 - :mod:`~gearlib.components.electrical`: circuits, EMF and DCMotor;
 - :mod:`~gearlib.components.actuators`, :mod:`~gearlib.components.loads`: clutch coils and
   dynamometers.
