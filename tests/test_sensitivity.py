@@ -45,8 +45,10 @@ def test_lock_time_and_final_speed_derivatives_match_the_closed_form():
 
 CC_PARAMS = {"clutch1.peak": 1.1, "J3.J": 1.0, "sin1.amplitude": 10.0, "J1.w0": 10.0,
              "clutch1.fn_max": 20.0}
+# J3 slows through 2.7 rad/s at ~1.08 s, after clutch2 and clutch1 have locked (0.71, 0.79,
+# 0.91 s) and clutch1 has broken away twice (0.83, 1.00 s)
 CC_OUTPUTS = [at("J4.w", 1.45), integral("J1.w", 0.0, 1.2), maximum("J3.w", 0.9, 1.5),
-              minimum("clutch1.w_rel", 0.0, 0.5)]
+              minimum("clutch1.w_rel", 0.0, 0.5), crossing("J3.w", 2.7, 1.0, 1.2)]
 
 
 def _cc(params=None):
