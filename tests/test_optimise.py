@@ -146,3 +146,13 @@ def test_chariot_optimiser_improves_a_poor_upshift_schedule(tmp_path):
              + data["clutch_hightau"] * data["clutch_highw_rel"])
     energy = float(np.sum(0.5 * (power[1:] + power[:-1]) * np.diff(t)))
     assert energy == pytest.approx(s["objective_after"], rel=2e-3)
+
+
+def test_optimise_cli_rejects_bad_requests(tmp_path, capsys):
+    from gearlib.cli import main
+    out = str(tmp_path / "o")
+    assert main(["optimise", "chariot", "--scenario", "upshift", "--objective", "comfort",
+                 "--out", out]) == 2
+    assert "unknown objective 'comfort'" in capsys.readouterr().err
+    assert main(["optimise", "coupled_clutches", "--objective", "energy", "--out", out]) == 2
+    assert "has no schedule optimisation" in capsys.readouterr().err
