@@ -294,3 +294,196 @@ def test_msl_friction_energy_balance(friction_result):
     E, S, D = res["energy.stored"], res["energy.supplied"], res["energy.dissipated"]
     throughput = E[0] + np.max(np.abs(S)) + D[-1]
     assert np.max(np.abs(E - E[0] - S + D)) / throughput < 1e-6
+
+
+# ---- friction laws along sliding runs ------------------------------------------------------------
+def _slipping_pair(clutch, w1=0.0, w2=20.0, J1=1.0, J2=2.0):
+    """J1 -> clutch -> J2, the normal force ramped from 30 % to 100 % of fn_max over 1 s, so fn
+    varies while the clutch slides from |w_rel| = 20 rad/s down to the lock."""
+    m = Model("slip")
+    m.J1 = Inertia(J=J1, phi0=0.0, w0=w1)
+    m.J2 = Inertia(J=J2, phi0=0.0, w0=w2)
+    m.c = clutch
+    m.f = Ramp(height=0.7, offset=0.3, duration=1.0)
+    m.connect(m.J1.flange_b, m.c.flange_a)
+    m.connect(m.c.flange_b, m.J2.flange_a)
+    m.connect(m.f.y, m.c.f_normalized)
+    return m
+
+
+def _check_sliding(res, cgeo, mu_of_w, J1=1.0, J2=2.0, w1=0.0, w2=20.0):
+    """At every sliding sample: tau = sign(w_rel) cgeo fn mu(|w_rel|), and that torque is what
+    accelerates both inertias (J1 a1 = tau, J2 a2 = -tau; momentum conserved)."""
+    mode = res["c.mode"]
+    slide = (mode == FORWARD) | (mode == BACKWARD)
+    assert slide.sum() > 100
+    w, fn, tau = res["c.w_rel"][slide], res["c.fn"][slide], res["c.tau"][slide]
+    # the direction of the mode (at the lock instant w_rel is zero to the event tolerance, and
+    # may be just across zero: the law is evaluated at the slip clipped to the mode's domain)
+    direction = np.where(mode[slide] == FORWARD, 1.0, -1.0)
+    moving = np.abs(w) > 1e-9
+    assert np.all(np.sign(w[moving]) == direction[moving])
+    np.testing.assert_allclose(fn, 500.0 * (0.3 + 0.7 * np.minimum(res.time[slide], 1.0)), rtol=1e-13)
+    expected = direction * cgeo * fn * mu_of_w(np.maximum(direction * w, 0.0))
+    np.testing.assert_allclose(tau, expected, rtol=1e-12, atol=1e-12 * np.max(np.abs(expected)))
+    np.testing.assert_allclose(res["J1.a"][slide], tau / J1, rtol=1e-10)
+    np.testing.assert_allclose(res["J2.a"][slide], -tau / J2, rtol=1e-10)
+    p = J1 * res["J1.w"] + J2 * res["J2.w"]
+    np.testing.assert_allclose(p, J1 * w1 + J2 * w2, rtol=1e-8)
+    # the slip decays through the whole range to the lock, which holds (no external torque)
+    assert np.max(np.abs(w)) > 0.95 * abs(w2 - w1) and np.min(np.abs(w)) < 0.05
+    assert [e.to_mode for e in res.events] == [STUCK] and mode[-1] == STUCK
+    return np.abs(w)
+
+
+@pytest.mark.parametrize("w1, w2", [(0.0, 20.0), (20.0, 0.0)])
+def test_sliding_torque_follows_the_stribeck_law_of_eq_15(w1, w2):
+    """mu = mu_k + (mu_s - mu_k) exp(-(|w| / w_stb)^delta) (paper Eq. 15) with the multi-disk
+    geometry of Eq. 14, cgeo = N 4 (Ro^3 - Ri^3) / (3 (Ro^2 - Ri^2)), in both slip directions."""
+    mu_k, mu_s, w_stb, delta = 0.3, 0.5, 2.0, 1.5
+    N, Ro, Ri = 2, 0.1, 0.06
+    cgeo = N * 4.0 * (Ro ** 3 - Ri ** 3) / (3.0 * (Ro ** 2 - Ri ** 2))
+    c = Clutch(mu_k=mu_k, mu_s=mu_s, w_stb=w_stb, delta=delta, n_disks=N, r_outer=Ro,
+               r_inner=Ri, fn_max=500.0, peak=1.2)
+    res = gearlib.simulate(_slipping_pair(c, w1, w2), 1.0, rtol=1e-10, atol=1e-12)
+
+    def mu(w):
+        return mu_k + (mu_s - mu_k) * np.exp(-(w / w_stb) ** delta)
+
+    w = _check_sliding(res, cgeo, mu, w1=w1, w2=w2)
+    # the samples span the Stribeck drop and the kinetic plateau
+    assert np.sum(w < w_stb) > 20 and np.sum(w > 4 * w_stb) > 20
+    # the stuck capacity: peak mu(0) cgeo fn
+    np.testing.assert_allclose(res["c.tau0_max"], 1.2 * mu_s * cgeo * res["c.fn"], rtol=1e-13)
+
+
+def test_sliding_torque_follows_the_mu_table_interpolation():
+    """``mu_table``: linear between the knots, the last value held beyond the table (the slip
+    starts at 20 rad/s, past the last knot at 10 rad/s)."""
+    table = [(0.0, 0.55), (1.0, 0.5), (4.0, 0.38), (10.0, 0.3)]
+    ws, ms = np.array(table).T
+    c = Clutch(mu_k=0.3, mu_table=table, cgeo=0.2, fn_max=500.0)
+    res = gearlib.simulate(_slipping_pair(c), 1.0, rtol=1e-10, atol=1e-12)
+    w = _check_sliding(res, 0.2, lambda x: np.interp(x, ws, ms))
+    for lo, hi in [(0.0, 1.0), (1.0, 4.0), (4.0, 10.0), (10.0, 30.0)]:   # every segment sampled
+        assert np.sum((w > lo) & (w < hi)) >= 5, (lo, hi)
+    np.testing.assert_allclose(res["c.tau0_max"], 0.55 * 0.2 * res["c.fn"], rtol=1e-13)
+
+
+# ---- Zeno behaviour ------------------------------------------------------------------------------
+class LogPeriodicTorque(gearlib.Component):
+    """y = A sin(k ln(t_acc - t)): oscillations whose period shrinks geometrically (by exp(-pi/k)
+    per half period) towards t_acc, a finite accumulation point."""
+
+    y = gearlib.RealOutput("N.m", "torque")
+    amplitude = gearlib.Parameter(1.0, "N.m", "amplitude")
+    t_acc = gearlib.Parameter(1.0, "s", "accumulation time")
+    k = gearlib.Parameter(1.0, "1", "log-frequency")
+
+    def equations(self):
+        import casadi as ca
+        s = ca.fmax(self.t_acc - gearlib.time, 1e-300)
+        return [self.y == self.amplitude * ca.sin(self.k * ca.log(s))]
+
+
+ZENO = dict(A=1.5, t_acc=0.5, k=4.0, cap=1.0)  # capacity peak mu cgeo fn = 1 * 0.5 * 1 * 2
+
+
+def _zeno_model():
+    m = Model("zeno")
+    m.src = LogPeriodicTorque(amplitude=ZENO["A"], t_acc=ZENO["t_acc"], k=ZENO["k"])
+    m.torque = Torque()
+    m.J = Inertia(J=1.0, phi0=0.0, w0=0.0)
+    m.brake = Brake(mu_k=0.5, cgeo=1.0, fn_max=2.0, w_nominal=1e-3)
+    m.f = Constant(k=1.0)
+    m.connect(m.src.y, m.torque.tau)
+    m.connect(m.torque.flange, m.J.flange_a)
+    m.connect(m.J.flange_b, m.brake.flange_a)
+    m.connect(m.f.y, m.brake.f_normalized)
+    return m
+
+
+def test_zeno_accumulation_is_an_error_naming_the_brake_and_raised_quickly():
+    """A brake holding an inertia against a torque of amplitude 1.5 x its capacity whose period
+    shrinks geometrically towards t_acc = 0.5 s: each half period the brake breaks away (where
+    |torque| reaches the capacity), slides and locks again, ever faster, infinitely many switches
+    before t_acc. With a Zeno budget of 20 switches in 1 ms the run stops just before t_acc with
+    an EventBudgetError naming the brake, in well under a second of work."""
+    import time as _time
+    A, t_acc, k, cap = ZENO["A"], ZENO["t_acc"], ZENO["k"], ZENO["cap"]
+    sim = gearlib.Simulator(_zeno_model(), zeno_window=1e-3, zeno_count=20)
+    # the same budget is not exceeded while the switches are still slow
+    early = sim.run(0.45)
+    assert early.complete and 4 <= len(early.events) < 20
+    tic = _time.perf_counter()
+    with pytest.raises(EventBudgetError, match=r"Zeno behaviour: 21 mode switches within 0.001 s "
+                                               r"before t = .* the last of brake") as info:
+        sim.run(0.6)
+    assert _time.perf_counter() - tic < 5.0
+    err = info.value
+    assert "brake" in str(err) and err.time < t_acc and t_acc - err.time < 1e-3
+    res = err.result
+    assert res is not None and not res.complete and res.t_end <= err.time + 1e-12
+    ev = res.events
+    assert all(e.component == "brake" for e in ev)
+    # stuck -> slide -> stuck, alternating direction with the torque
+    assert [(e.from_mode, e.to_mode) for e in ev[:8]] == \
+        [(STUCK, FORWARD), (FORWARD, STUCK), (STUCK, BACKWARD), (BACKWARD, STUCK)] * 2
+    breakaway = [e for e in ev if e.from_mode == STUCK]
+    assert len(breakaway) >= 10
+    # each breakaway where |A sin(k ln s)| reaches the capacity, in the torque's direction ...
+    s = np.array([t_acc - e.time for e in breakaway])
+    phase = k * np.log(s)
+    np.testing.assert_allclose(np.abs(A * np.sin(phase)), cap, rtol=1e-7)
+    assert all(np.sign(np.sin(p)) == e.to_mode for p, e in zip(phase, breakaway))
+    # ... one half period apart: the time to t_acc shrinks by exp(-pi/k) per breakaway
+    np.testing.assert_allclose(s[1:] / s[:-1], math.exp(-math.pi / k), rtol=1e-5)
+    # the brake really holds between the slips
+    stuck = res["brake.mode"] == STUCK
+    assert np.all(res["J.w"][stuck] == 0.0)
+
+
+@pytest.mark.xfail(strict=True, reason="the default Zeno budget (200 switches within 1e-9 s) is "
+                   "out of reach of a geometric accumulation at t ~ 0.5 s in double precision: the "
+                   "run passes t_acc after ~70 switches (intervals down to ~1e-12 s) and reports a "
+                   "complete result, although README/docs/checks.md say Zeno behaviour is an error")
+def test_zeno_accumulation_is_an_error_with_the_default_options():
+    sim = gearlib.Simulator(_zeno_model())
+    with pytest.raises(EventBudgetError, match="brake"):
+        sim.run(0.6)
+
+
+# ---- lazy, cached mode DAEs ----------------------------------------------------------------------
+def test_mode_daes_are_built_lazily_and_reused():
+    """CoupledClutches has 3 friction elements (4^3 = 64 combinations). Nothing is built before
+    a run; a run builds the DAEs of the combinations it visits (and of the candidates its mode
+    search rejects, without their ODE functions or integrators); a second run builds nothing
+    and reuses the same objects."""
+    sim = gearlib.Simulator(coupled_clutches())
+    mm = sim.modes
+    assert mm.built == {}
+    res = sim.run(1.5)
+    names = [e.name for e in mm.elements]
+    visited = {tuple(int(v) for v in row) for row in np.column_stack([res[n + ".mode"] for n in names])}
+    built = mm.built
+    assert len(visited) >= 5 and visited <= set(built) and len(built) < 4 ** 3 // 2
+    # integrators and ODE functions only for the combinations integrated
+    assert {key[0] for key in sim._integrators} == visited
+    for combo, dae in built.items():
+        assert ("ode" in dae._fns) == (combo in visited), combo
+    n_int = sim.stats["integrators_built"]
+    objs = {combo: (dae, dict(dae._fns)) for combo, dae in built.items()}
+    integrators = dict(sim._integrators)
+
+    res2 = sim.run(1.5)
+    assert set(mm.built) == set(built)
+    assert sim.stats["integrators_built"] == n_int
+    assert all(sim._integrators[k] is F for k, F in integrators.items())
+    assert set(sim._integrators) == set(integrators)
+    for combo, (dae, fns) in objs.items():
+        assert mm.dae(combo) is dae and mm.built[combo] is dae
+        assert dae._fns == fns and all(dae.fn(k) is f for k, f in fns.items())
+    # same run, same answer
+    np.testing.assert_array_equal(res2.time, res.time)
+    np.testing.assert_array_equal(res2["J1.w"], res["J1.w"])
+    assert res2.events == res.events
