@@ -267,6 +267,74 @@ def test_downshift_sequence_and_end_state(runs):
     assert r["motor_current_A"][shift].min() < 0.1 * r["motor_current_A"][0]
 
 
+def test_downshift_starts_in_the_high_gear_steady_state(runs):
+    """No start-up transient before the shift (as the upshift's low-gear start): over
+    0 <= t < t_shift the high gear holds (paper mode III, no events), the output turns at
+    800 Z1/Z2 = 203.17 rpm, the motors at 800 rpm, the output torque is the dynamometer's
+    T_Lset tanh(V_d Omega_L) and the per-motor current the torque balance
+    2 k_t I = (Z1/Z2) T_L; all constant to 1e-9."""
+    r = runs["downshift"]
+    pre = r.time < P["t_shift"]
+    assert pre.sum() >= 3000 and r.time[pre][-1] > P["t_shift"] - 2e-3
+    assert not [e for e in r.events if e.time < P["t_shift"]]
+    assert np.all(r["mode"][pre] == 3)
+    assert np.all(r["clutch_high.mode"][pre] == STUCK) and np.all(r["clutch_low.mode"][pre] == FREE)
+    assert np.all(r["v_clutch_high_V"][pre] == 24.0) and np.all(r["v_clutch_low_V"][pre] == 0.0)
+    wL = HIGH * P["Omega_set"]
+    TL = P["T_Lset"] * math.tanh(P["V_d"] * wL)
+    current = HIGH * TL / (2.0 * P["k_mt"])
+    lbin = 1.0 / (4.4482216152605 * 0.0254)
+    np.testing.assert_allclose(r["output_speed_rpm"][pre], 800 * HIGH, rtol=1e-9)
+    np.testing.assert_allclose(r["motor_speed_rpm"][pre], 800.0, rtol=1e-9)
+    np.testing.assert_allclose(r["output_torque_lbin"][pre], TL * lbin, rtol=1e-9)
+    # the two motors together carry the torque balance; the split between them is set only by
+    # the start's min-norm solve (see test_steady_state_kinematics_and_current): 1e-6 each
+    I1, I2 = r["motor_current_A"][pre], r["motor2.inductor.i"][pre]
+    np.testing.assert_allclose(I1 + I2, 2.0 * current, rtol=1e-9)
+    np.testing.assert_allclose(I1, current, rtol=1e-6)
+    np.testing.assert_allclose(I2, current, rtol=1e-6)
+    assert np.ptp(I1) <= 1e-9 * current and np.ptp(I2) <= 1e-9 * current
+    # the coil of the engaged clutch carries its steady current, the other none
+    np.testing.assert_allclose(r["coil_high.i"][pre], P["I_cmax"], rtol=1e-9)
+    assert np.max(np.abs(r["coil_low.i"][pre])) <= 1e-12 * P["I_cmax"]
+
+
+def test_cli_set_overrides_change_the_steady_state_as_physics_says(tmp_path, capsys):
+    """``gearlib run chariot --scenario upshift --set T_Lset=400[lb.in] --set Omega_set=1000[rpm]``:
+    the dynamometer setting of the paper's text (400 lb-in, instead of Table III's 360) and a
+    1000 rpm set point. Before the shift (low gear) the output torque is 400 tanh(V_d Omega_L)
+    lb-in, the output speed 1000 rpm times the low-gear ratio, the motor current the torque
+    balance with the new load; the clutch voltages are unchanged."""
+    out = str(tmp_path)
+    assert cli_main(["run", "chariot", "--scenario", "upshift", "--set", "T_Lset=400[lb.in]",
+                     "--set", "Omega_set=1000[rpm]", "--out", out]) == 0
+    with open(os.path.join(out, "upshift.csv")) as fh:
+        rows = list(csv.reader(fh))
+    assert rows[0][:len(COLUMNS)] == COLUMNS
+    data = np.array(rows[1:], dtype=float)
+    col = {n: data[:, k] for k, n in enumerate(rows[0])}
+    pre = col["time_s"] < P["t_shift"]
+    assert pre.sum() >= 3000
+    wL = LOW * 1000.0 / RPM                        # rad/s at the output
+    TL = 400.0 * math.tanh(P["V_d"] * wL)          # lb-in
+    assert TL == pytest.approx(400.0, rel=1e-4) and TL < 400.0
+    N_m = 4.4482216152605 * 0.0254                  # N.m per lb-in
+    current = LOW * TL * N_m / (2.0 * P["k_mt"])
+    np.testing.assert_allclose(col["output_torque_lbin"][pre], TL, rtol=1e-8)
+    np.testing.assert_allclose(col["output_speed_rpm"][pre], 1000.0 * LOW, rtol=1e-9)
+    np.testing.assert_allclose(col["motor_speed_rpm"][pre], 1000.0, rtol=1e-9)
+    # per motor: the torque balance up to the split between the two motors (1e-6, see
+    # test_steady_state_kinematics_and_current), constant to 1e-9
+    np.testing.assert_allclose(col["motor_current_A"][pre], current, rtol=1e-6)
+    assert np.ptp(col["motor_current_A"][pre]) <= 1e-9 * current
+    assert np.all(col["mode"][pre] == 2)
+    assert col["v_clutch_low_V"][0] == 24.0 and col["v_clutch_high_V"][0] == 0.0
+    # visibly different from the defaults (360 lb-in of Table III, 800 rpm)
+    assert P["T_Lset"] / N_m == pytest.approx(360.0, rel=1e-12)
+    assert col["output_torque_lbin"][0] - 360.0 > 39.9
+    assert P["Omega_set"] * RPM == pytest.approx(800.0, rel=1e-12)
+
+
 COLUMNS = ["time_s", "v_clutch_low_V", "v_clutch_high_V", "output_speed_rpm",
            "output_torque_lbin", "motor_current_A", "motor_speed_rpm", "mode"]
 
