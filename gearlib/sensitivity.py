@@ -503,11 +503,25 @@ class Sensitivity:
         "forward" (one tangent per parameter) or "adjoint" (one reverse sweep per output)."""
         if mode not in ("forward", "adjoint", "values"):
             raise GearlibError(f"mode must be 'forward' or 'adjoint', got {mode!r}")
-        nodes, values, D = self._forward_sweep(tangents=(mode == "forward"))
-        if mode == "values":
-            return {fi.name: {"value": float(values[k]), "d": {}} for k, fi in enumerate(self.f)}
-        if mode == "adjoint":
-            D = np.vstack([self._reverse_sweep(nodes, k) for k in range(len(self.f))])
+        self._where = None
+        try:
+            nodes, values, D = self._forward_sweep(tangents=(mode == "forward"))
+            if mode == "values":
+                return {fi.name: {"value": float(values[k]), "d": {}} for k, fi in enumerate(self.f)}
+            if mode == "adjoint":
+                D = np.vstack([self._reverse_sweep(nodes, k) for k in range(len(self.f))])
+        except RuntimeError as exc:  # an IDAS failure inside CasADi
+            import re
+            m = re.search(r'returned "([A-Z_]+)"', str(exc))
+            reason = f"IDAS returned {m.group(1)}" if m else str(exc).strip().splitlines()[-1]
+            s = self._where
+            at = (f" in the segment [{s.t0:.9g}, {s.t1:.9g}] s, mode "
+                  f"{self.sim.modes.describe(s.combo)}" if s is not None else "")
+            raise SimulationError(
+                f"the {mode} sensitivity integration failed{at}: {reason}. Through long "
+                f"stick-slip chatter the sensitivities need more steps than the simulation; "
+                f"try a looser rtol or fewer parameters", time=None if s is None else s.t0,
+                mode=None if s is None else self.sim.modes.describe(s.combo)) from None
         return {fi.name: {"value": float(values[k]), "d": dict(zip(self.wrt, map(float, D[k])))}
                 for k, fi in enumerate(self.f)}
 
@@ -558,6 +572,7 @@ class Sensitivity:
         for si, s in enumerate(segs):
             if s.t0 > t_last:
                 break  # no output depends on the rest of the run
+            self._where = s
             mp = self.maps(s.combo)
             node = _Node(s, mp)
             nodes.append(node)
@@ -706,6 +721,7 @@ class Sensitivity:
         Cn = np.zeros(nc)  # ... of its constants
         for si in range(len(nodes) - 1, -1, -1):
             node = nodes[si]
+            self._where = node.seg
             s, mp = node.seg, node.maps
             nx, nq = mp.nx, mp.nq
             Cb = np.zeros(nc)

@@ -166,24 +166,28 @@ def test_sensitivity_cli_writes_the_json(tmp_path):
 
 @pytest.mark.xfail(strict=True, raises=AssertionError, reason="sensitivity.py: through the Chariot downshift's stick-slip "
                    "chatter (56 switches of clutch_high in 0.22 s, Stribeck breakaway growth "
-                   "rates ~1e5/s) the tangents are wrong by orders of magnitude: d(output speed at "
-                   "6 s)/d mu_s is 0.70 rpm by central differences (rtol 1e-9 and 1e-10, steps "
-                   "1e-4 and 1e-5), forward mode gives -113 and adjoint -591 (and +5e4 / +9e4 at "
-                   "rtol 1e-8): the chain rule over many near-tangential lock events of an "
-                   "unstable slip phase does not converge with the tolerance")
+                   "rates ~1e5/s) the tangents are ill-conditioned: d(output speed at 6 s)/d mu_s "
+                   "is 0.70 rpm by central differences (rtol 1e-9 and 1e-10, steps 1e-4 and "
+                   "1e-5); forward mode gives 0.645 for mu_s alone at rtol 1e-7, but -41 (adjoint "
+                   "-192) when h_eff is requested too, +5e4 at 1e-8 and -113 at 1e-9: the result "
+                   "follows the step sequence, the chain rule over many near-tangential lock "
+                   "events of an unstable slip phase does not converge with the tolerance")
 def test_chariot_downshift_derivative_through_the_chatter():
     from gearlib.systems.chariot.model import build
     from gearlib.systems.chariot import scenarios
 
-    def sim():
-        return gearlib.Simulator(build(), rtol=1e-9, atol=1e-11)
-
     out = "output_speed_rpm@6.0"
-    r, res = scenarios.sensitivity("downshift", sim(), [out], ["mu_s"])
+    # the tangents at the CLI simulator's tolerance (at 1e-9 they run out of IDAS steps)
+    r, res = scenarios.sensitivity("downshift", gearlib.Simulator(build(), rtol=1e-7, atol=1e-9),
+                                   [out], ["mu_s"])
     assert sum(e.component == "clutch_high" for e in res.events) > 50
     mu = res.parameters["mu_s"]
     h = 1e-4 * mu
-    v = [scenarios.sensitivity("downshift", sim(), [out], ["mu_s"], {"mu_s": mu + s * h})[0][out]["value"]
-         for s in (1, -1)]
+    sim = gearlib.Simulator(build(), rtol=1e-10, atol=1e-12)
+    v = []
+    for sign in (1, -1):
+        run = scenarios.run("downshift", sim, {"mu_s": mu + sign * h})
+        assert len(run.events) == len(res.events)  # the same switching sequence
+        v.append(np.interp(6.0, run.time, run["output_speed_rpm"]))
     fd = (v[0] - v[1]) / (2 * h)
     assert r[out]["d"]["mu_s"] == pytest.approx(fd, rel=0.05)
