@@ -85,6 +85,13 @@ class Simulator:
     grid : output samples per integrator call (a call spans at most ``grid * dt``)
     event_tol : relative tolerance of invariants (scaled by their nominal values)
     max_events : event budget of one run
+    zeno_window, zeno_count : more than ``zeno_count`` switches within ``zeno_window`` seconds
+        is Zeno behaviour (switching at one instant)
+    zeno_cycles : an element whose switching cycles (the time from a switch to the next-but-one
+        of the same element, compared with the cycle two switches earlier) shrink by at least
+        ``zeno_ratio`` ``zeno_cycles`` times in a row
+        accumulates geometrically: Zeno behaviour, reported with the extrapolated accumulation
+        time (0 disables this check)
     energy : integrate supplied and dissipated energy (for the energy audit)
     solver_options : extra IDAS options (e.g. ``{"max_multistep_order": 2}``)
     jit : compile the DAE functions with gcc (CasADi JIT, ``compiler='shell'``)
@@ -92,7 +99,8 @@ class Simulator:
 
     def __init__(self, model, *, rtol=1e-8, atol=1e-10, dt=1e-3, grid=200, event_tol=1e-10,
                  max_events=20000, energy=False, solver_options=None, jit=False,
-                 zeno_window=1e-9, zeno_count=200, max_steps=20000):
+                 zeno_window=1e-9, zeno_count=200, zeno_cycles=12, zeno_ratio=0.9,
+                 max_steps=20000):
         self.flat = model if isinstance(model, FlatSystem) else FlatSystem(model)
         self.modes = ModeManager(self.flat)
         self.modes.base()  # structural errors of the mode-independent equations surface here
@@ -103,6 +111,7 @@ class Simulator:
         self.solver_options = dict(solver_options or {})
         self.jit = jit
         self.zeno_window, self.zeno_count = zeno_window, zeno_count
+        self.zeno_cycles, self.zeno_ratio = int(zeno_cycles), float(zeno_ratio)
         self.max_steps = int(max_steps)
         self._integrators = {}
         self._outmaps = {}
@@ -218,6 +227,7 @@ class _Run:
         self.n_events = 0
         self.recent = deque()
         self.switch_count = Counter()
+        self.switch_times = {}  # element index -> its last switch times
         tol = sim.event_tol
         self.tol = tol
         self.tape = Tape(self.pv)
@@ -912,6 +922,27 @@ class _Run:
         while self.recent and t - self.recent[0] > self.sim.zeno_window:
             self.recent.popleft()
         name = self.m.elements[k].name
+        nc = self.sim.zeno_cycles
+        if nc > 0:
+            ts = self.switch_times.setdefault(k, deque(maxlen=nc + 4))
+            ts.append(t)
+            if len(ts) == nc + 4:
+                v = np.array(ts)
+                cyc = v[2:] - v[:-2]  # switch to next-but-one switch: one stick-slip cycle
+                if np.all(cyc > 0):
+                    # cycles of the same phase (they alternate: from a lock, from a breakaway)
+                    r = cyc[2:] / cyc[:-2]
+                    if np.all(r <= self.sim.zeno_ratio):
+                        q = float(np.exp(np.mean(np.log(r))))
+                        t_acc = t + cyc[-1] * q / (1.0 - q)
+                        raise EventBudgetError(
+                            f"Zeno behaviour: the stick-slip cycles of {name} shrink {nc} times in "
+                            f"a row (by a factor {q:.3g} per cycle, the last {cyc[-1]:.3g} s) before "
+                            f"t = {t:.9g} s; the switches accumulate towards t = {t_acc:.9g} s. "
+                            f"Check the friction and normal-force parameters of {name} and what "
+                            f"drives it there.", time=t, mode=self.m.describe(self.current),
+                            state=self.state_dict(self.last_values()),
+                            result=self.results(False, "Zeno"))
         if len(self.recent) > self.sim.zeno_count:
             raise EventBudgetError(
                 f"Zeno behaviour: {len(self.recent)} mode switches within {self.sim.zeno_window:g} s "

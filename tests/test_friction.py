@@ -411,7 +411,7 @@ def test_zeno_accumulation_is_an_error_naming_the_brake_and_raised_quickly():
     an EventBudgetError naming the brake, in well under a second of work."""
     import time as _time
     A, t_acc, k, cap = ZENO["A"], ZENO["t_acc"], ZENO["k"], ZENO["cap"]
-    sim = gearlib.Simulator(_zeno_model(), zeno_window=1e-3, zeno_count=20)
+    sim = gearlib.Simulator(_zeno_model(), zeno_window=1e-3, zeno_count=20, zeno_cycles=0)
     # the same budget is not exceeded while the switches are still slow
     early = sim.run(0.45)
     assert early.complete and 4 <= len(early.events) < 20
@@ -443,14 +443,19 @@ def test_zeno_accumulation_is_an_error_naming_the_brake_and_raised_quickly():
     assert np.all(res["J.w"][stuck] == 0.0)
 
 
-@pytest.mark.xfail(strict=True, reason="the default Zeno budget (200 switches within 1e-9 s) is "
-                   "out of reach of a geometric accumulation at t ~ 0.5 s in double precision: the "
-                   "run passes t_acc after ~70 switches (intervals down to ~1e-12 s) and reports a "
-                   "complete result, although README/docs/checks.md say Zeno behaviour is an error")
 def test_zeno_accumulation_is_an_error_with_the_default_options():
+    """With the defaults, the geometric accumulation is recognised from the shrinking stick-slip
+    cycles (exp(-pi/k) = 0.456 per cycle) and reported with its extrapolated accumulation time."""
+    t_acc, k = ZENO["t_acc"], ZENO["k"]
     sim = gearlib.Simulator(_zeno_model())
-    with pytest.raises(EventBudgetError, match="brake"):
+    with pytest.raises(EventBudgetError, match=r"Zeno behaviour: the stick-slip cycles of brake "
+                                               r"shrink 12 times in a row \(by a factor 0.456") as info:
         sim.run(0.6)
+    err = info.value
+    assert err.time < t_acc
+    t_pred = float(str(err).split("accumulate towards t = ")[1].split(" s")[0])
+    assert abs(t_pred - t_acc) < 1e-4 * (t_acc - err.time)
+    assert not err.result.complete and len(err.result.events) == 12 + 4
 
 
 # ---- lazy, cached mode DAEs ----------------------------------------------------------------------
