@@ -240,3 +240,22 @@ def test_plot_returns_a_figure_with_the_signals_and_units(clutch_result, tmp_pat
         assert len(ax.get_lines()) == 2
     finally:
         plt.close(fig)
+
+
+def test_readme_example_runs_and_locks_up():
+    """The README's Python example, executed as written: the clutch slides from 0.1 s and locks,
+    and the load then turns at the motor's speed over the gear ratio."""
+    import pathlib
+    import re
+    text = (pathlib.Path(__file__).resolve().parents[1] / "README.md").read_text()
+    code = re.search(r"```python\n(.*?)```", text, re.S).group(1)
+    assert len(code.strip().splitlines()) <= 15
+    ns = {}
+    exec(compile(code, "README.md", "exec"), ns)
+    res = ns["res"]
+    ev = [(e.component, e.from_mode, e.to_mode) for e in res.events]
+    assert ev[:2] == [("clutch", 2, -1), ("clutch", -1, 0)] and res.events[0].time == 0.1
+    assert res["clutch.mode"][-1] == 0
+    # stuck: disk and motor turn together; the load follows through the gear and the shaft
+    assert abs(res["disk.w"][-1] - res["motor.w"][-1]) < 1e-9 * abs(res["motor.w"][-1])
+    assert abs(res["load.w"][-1] * -3.5 - res["motor.w"][-1]) < 0.05 * abs(res["motor.w"][-1])
