@@ -165,13 +165,12 @@ def test_sensitivity_cli_writes_the_json(tmp_path):
 
 
 @pytest.mark.xfail(strict=True, raises=AssertionError, reason="sensitivity.py: through the Chariot downshift's stick-slip "
-                   "chatter (56 switches of clutch_high in 0.22 s, Stribeck breakaway growth "
-                   "rates ~1e5/s) the tangents are ill-conditioned: d(output speed at 6 s)/d mu_s "
+                   "chatter (56 switches of clutch_high in 0.22 s, Stribeck breakaway growth up to "
+                   "1e30 per slip phase) the tangents lose accuracy: d(output speed at 6 s)/d mu_s "
                    "is 0.70 rpm by central differences (rtol 1e-9 and 1e-10, steps 1e-4 and "
-                   "1e-5); forward mode gives 0.645 for mu_s alone at rtol 1e-7, but -41 (adjoint "
-                   "-192) when h_eff is requested too, +5e4 at 1e-8 and -113 at 1e-9: the result "
-                   "follows the step sequence, the chain rule over many near-tangential lock "
-                   "events of an unstable slip phase does not converge with the tolerance")
+                   "1e-5); forward mode gives 0.645 at rtol 1e-7 (h_eff: -689 against -709), and "
+                   "when an integral output is requested in the same sweep (segments re-integrated "
+                   "with quadratures) -41 at rtol 1e-7, +5e4 at 1e-8, -113 at 1e-9")
 def test_chariot_downshift_derivative_through_the_chatter():
     from gearlib.systems.chariot.model import build
     from gearlib.systems.chariot import scenarios
