@@ -149,7 +149,7 @@ def minimize(evaluate, x0, lbx, ubx, lbg, ubg, *, max_iter=40, tol=1e-6, feas_to
 
     ``evaluate(x, gradients)`` returns ``(f, g, df/dx, dg/dx)`` as numpy values (exact
     gradients; ignored when ``gradients`` is false). The objective is scaled by ``1/|f(x0)|``
-    so that IPOPT's tolerances and barrier parameter mean the same for joules and seconds.
+    (unless that is 0) so that IPOPT's tolerances and barrier parameter mean the same for joules and seconds.
 
     IPOPT's filter line search is not monotone in the objective (it trades objective against
     infeasibility), and a run stopped by ``max_iter`` may end on a worse iterate than one it
@@ -182,7 +182,7 @@ def minimize(evaluate, x0, lbx, ubx, lbg, ubg, *, max_iter=40, tol=1e-6, feas_to
     opts = {"ipopt.hessian_approximation": "limited-memory", "ipopt.max_iter": int(max_iter),
             "ipopt.tol": tol, "ipopt.acceptable_tol": 10 * tol,
             "ipopt.constr_viol_tol": feas_tol,
-            "ipopt.obj_scaling_factor": 1.0 / max(abs(f0), 1e-12),
+            "ipopt.obj_scaling_factor": 1.0 / abs(f0) if abs(f0) > 1e-12 else 1.0,
             # IPOPT's iteration table goes to the process's stdout, so only with the default log
             "ipopt.print_level": 5 if log is print else 0, "print_time": False, "ipopt.sb": "yes"}
     opts.update(ipopt_options or {})
