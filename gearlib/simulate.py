@@ -695,7 +695,18 @@ class _Run:
                 ta, Xa, za = t, X0, z
             else:
                 ta, Xa, za = T[k - 1], Xf[:, k - 1], (Zf[:, k - 1] if dae.nz else z)
-            found = self.locate(dae, ta, Xa, za, T[k], c, ts)
+            try:
+                found = self.locate(dae, ta, Xa, za, T[k], c, ts)
+            except RuntimeError as exc:
+                # IDAS fails on a span inside one it has just integrated: report it like any
+                # integration failure (never a bare CasADi RuntimeError)
+                raise SimulationError(
+                    f"integration failed in mode {m.describe(combo)} while locating an event "
+                    f"between t = {ta:.9g} s (the last good state) and t = {T[k]:.9g} s: "
+                    f"{_sundials_message(exc)}{getattr(exc, 'sundials', '')}"
+                    f"{self.failure_diagnosis(dae, ta, Xa[:dae.nx], za, c, ts)}", time=ta,
+                    mode=m.describe(combo), state=self.state_dict(self.last_values()),
+                    result=self.results(False, "integration failed")) from None
             if found is None:
                 # a suspected dip that is not there: continue from the sample after it
                 self.record(combo, T[k], Xf[:dae.nx + ne, k], Zf[:, k], c, ts)
