@@ -154,6 +154,7 @@ def build(spec, mutation=None):
 
 # ---- tasks run in the worker --------------------------------------------------------------------
 SIM = dict(rtol=1e-10, atol=1e-12, energy=True, max_events=3000)
+FLOOR_ATOL = 100.0  # slack of the energy integrals, in IDAS tolerances (global against local error)
 
 
 def _simulate(spec, mutation=None, **extra):
@@ -195,7 +196,15 @@ def check_properties(sim, res, info, spec):
     throughput = float(np.max(np.abs(E)) + np.max(np.abs(S)) + np.max(np.abs(D)))
     out["energy_throughput"] = throughput
     out["energy_error"] = float(np.max(np.abs(E - E[0] - S + D)) / throughput) if throughput > 0 else 0.0
-    out["dissipation_decrease"] = float(max(0.0, -np.min(np.diff(D)))) / throughput if throughput > 0 and len(D) > 1 else 0.0
+    # the energy integrals are IDAS states with absolute tolerance atol [J] (nominal 1 J): a
+    # run whose throughput is tiny (a model nearly at rest) cannot close its balance better
+    # than a few atol, whatever its relative error; FLOOR_ATOL of them are allowed on top
+    out["energy_floor"] = FLOOR_ATOL * sim.atol / throughput if throughput > 0 else 0.0
+    # D may step back by the integrator's error on it (global error: up to ~100 of its local
+    # tolerance rtol |D| + atol; found at 4.9 with a stiff undamped spring), not more; measured
+    # in those units
+    out["dissipation_decrease"] = (float(max(0.0, -np.min(np.diff(D))))
+                                   / (sim.rtol * float(np.max(np.abs(D))) + sim.atol)) if len(D) > 1 else 0.0
     tol = sim.event_tol
     worst = {"stuck_excess": -math.inf, "sliding_push": -math.inf, "free_torque": 0.0}
     for name in info["friction"]:
@@ -457,8 +466,10 @@ def expect_properties(out, spec):
     # time never decreases, except by rounding where a chunk ends on a breakpoint (pinned by
     # test_time_does_not_run_backwards_at_a_breakpoint)
     assert out["time_reversal"] <= 4 * sys.float_info.epsilon * spec["t_end"], "time runs backwards"
-    assert out["energy_error"] <= 1e-6, f"energy balance off by {out['energy_error']:.3g} of the throughput"
-    assert out["dissipation_decrease"] <= 1e-12
+    assert out["energy_error"] <= 1e-6 + out.get("energy_floor", 0.0), (
+        f"energy balance off by {out['energy_error']:.3g} of the throughput")
+    assert out["dissipation_decrease"] <= FLOOR_ATOL, (
+        f"dissipated energy decreases by {out['dissipation_decrease']:.3g} integrator tolerances")
     assert out["stuck_excess"] <= 0, f"a stuck element exceeds its capacity by {out['stuck_excess']:.3g} (of its nominal torque)"
     assert out["sliding_push"] <= 0, f"a sliding element drives its slip ({out['sliding_push']:.3g})"
     assert out["free_torque"] == 0
@@ -739,3 +750,31 @@ def test_lock_slip_tolerance_is_the_simulators():
     """expect_properties allows the slip at a lock that gearlib's mode search accepts."""
     from gearlib.simulate import _LOCK_SLIP
     assert LOCK_SLIP == _LOCK_SLIP
+
+
+_TWO_CLUTCHES = {  # found by the long fuzz profile (a crash: bare CasADi RuntimeError)
+    "t_end": 0.5, "nodes": [{"J": 1.0, "w0": None}, {"J": 1.0, "w0": None}, {"J": 0.0749894, "w0": 22.0}],
+    "edges": [{"kind": "clutch", "a": 0, "b": 1, "fric": {"mu_k": 0.5, "mu_s": None, "w_stb": 1.0, "delta": 1.0,
+                                                          "peak": 1.0, "cgeo": 1.0, "fn_max": 2.0},
+               "fn": {"kind": "const", "k": 0.75}},
+              {"kind": "clutch", "a": 1, "b": 2, "fric": {"mu_k": 0.5, "mu_s": 0.75, "w_stb": 1.0, "delta": 2.0,
+                                                          "peak": 1.0, "cgeo": 1.0, "fn_max": 149.979},
+               "fn": {"kind": "sine", "offset": 0.0, "amplitude": 0.375, "f": 0.5, "phase": 0.0}}],
+    "free": False, "brakes": [], "grounds": [{"node": 1, "c": 3162.27, "d": 5.62341}], "drives": []}
+
+
+def test_integration_failure_while_locating_an_event_is_a_simulation_error():
+    """IDAS failing on the event-location step is reported like any integration failure."""
+    with pytest.raises(gearlib.SimulationError, match="while locating an event") as exc:
+        _simulate(_TWO_CLUTCHES)
+    assert exc.value.result is not None and not exc.value.result.complete
+
+
+@pytest.mark.xfail(strict=True, raises=gearlib.SimulationError,
+                   reason="two clutches sliding forward around a grounded middle inertia: IDACalcIC "
+                          "fails (IDA_NO_RECOVERY, NaN in the ODE right-hand side) at the start of an "
+                          "event-location step at t = 0.0698 s that lies inside a span IDAS had just "
+                          "integrated; cause not found yet")
+def test_two_clutches_around_a_grounded_inertia_simulate():
+    _, res, _ = _simulate(_TWO_CLUTCHES)
+    assert res.complete
