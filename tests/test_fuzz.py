@@ -420,7 +420,7 @@ def _log_case(task, req, out, seconds):
     test = os.environ.get("PYTEST_CURRENT_TEST", "").split("::")[-1].split(" ")[0]
     rec = {"time": round(time.time(), 3), "test": test, "task": task, "status": out["status"],
            "cls": out.get("cls"), "seconds": round(seconds, 3), "mutation": req.get("mutation"),
-           **{k: out[k] for k in ("events", "energy_error", "lock_with_slip") if k in out}}
+           **{k: out[k] for k in ("events", "energy_error", "energy_floor", "lock_with_slip") if k in out}}
     with open(path, "a") as f:
         f.write(json.dumps(rec) + "\n")
 
@@ -772,9 +772,10 @@ def test_integration_failure_while_locating_an_event_is_a_simulation_error():
 
 @pytest.mark.xfail(strict=True, raises=gearlib.SimulationError,
                    reason="two clutches sliding forward around a grounded middle inertia: IDACalcIC "
-                          "fails (IDA_NO_RECOVERY, NaN in the ODE right-hand side) at the start of an "
-                          "event-location step at t = 0.0698 s that lies inside a span IDAS had just "
-                          "integrated; cause not found yet")
+                          "fails (IDA_NO_RECOVERY; CasADi reports NaN in daeF's ode output, although "
+                          "the right-hand side and its Jacobian are finite at the start state) on "
+                          "every step from the sample at t = 0.0698 s, even 1e-6 s long, though IDAS "
+                          "had just integrated the span through it; cause not found yet")
 def test_two_clutches_around_a_grounded_inertia_simulate():
     _, res, _ = _simulate(_TWO_CLUTCHES)
     assert res.complete
