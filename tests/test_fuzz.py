@@ -244,6 +244,7 @@ def check_properties(sim, res, info, spec):
                 k = int(np.searchsorted(res.time, e.time))  # first sample at the event: before it
                 out["lock_with_slip"] = max(out.get("lock_with_slip", 0.0),
                                             abs(float(w[k])) / (wnom * tol))
+                out["lock_slip_sum"] = out.get("lock_slip_sum", 0.0) + abs(float(w[k]))
         fr = mode == FREE
         if np.any(fr):
             worst["free_torque"] = max(worst["free_torque"], float(np.max(np.abs(tau[fr]))))
@@ -252,6 +253,10 @@ def check_properties(sim, res, info, spec):
         L = sum(J * res[f"{n}.w"] for n, J in zip(info["nodes"], info["J"]))
         scale = float(np.max(sum(J * np.abs(res[f"{n}.w"]) for n, J in zip(info["nodes"], info["J"]))))
         out["momentum_drift"] = float(np.max(np.abs(L - L[0]))) / scale if scale > 0 else 0.0
+        # a lock drops the slip left within the event tolerance (at most LOCK_SLIP of them):
+        # sum J w may change by up to max(J) times that slip at each lock
+        out["momentum_lock_slack"] = (max(info["J"]) * out.get("lock_slip_sum", 0.0) / scale
+                                      if scale > 0 else 0.0)
     return out
 
 
@@ -475,7 +480,8 @@ def expect_properties(out, spec):
     assert out["free_torque"] == 0
     assert out.get("capacity_mismatch", 0.0) <= 1e-12, "tau0_max is not peak mu0 cgeo fn"
     if "momentum_drift" in out:
-        assert out["momentum_drift"] <= 1e-7, f"angular momentum drifts by {out['momentum_drift']:.3g}"
+        assert out["momentum_drift"] <= 1e-7 + out.get("momentum_lock_slack", 0.0), (
+            f"angular momentum drifts by {out['momentum_drift']:.3g}")
     event(f"events: {'0' if not out['events'] else '1-9' if out['events'] < 10 else '10+'}")
 
 
