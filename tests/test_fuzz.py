@@ -221,9 +221,8 @@ def check_properties(sim, res, info, spec):
         # static capacity from the parameters (not the model's own tau0_max variable)
         mu0 = P["mu_s"].value if P["mu_s"].value is not None else P["mu_k"].value
         cap = P["peak"].value * mu0 * P["cgeo"].value * fn
-        # rounding only: relative to the largest capacity reached (found at 1.8e-12 of tnom)
         out["capacity_mismatch"] = max(out.get("capacity_mismatch", 0.0), float(
-            np.max(np.abs(cap - res[f"{name}.tau0_max"])) / max(tnom, float(np.max(np.abs(cap))))))
+            np.max(np.abs(cap - res[f"{name}.tau0_max"])) / tnom))
         st = mode == STUCK
         if np.any(st):
             # invariants are located within 3 tolerances of the boundary (gearlib.simulate)
