@@ -207,6 +207,8 @@ def check_properties(sim, res, info, spec):
                                    / (sim.rtol * float(np.max(np.abs(D))) + sim.atol)) if len(D) > 1 else 0.0
     tol = sim.event_tol
     worst = {"stuck_excess": -math.inf, "sliding_push": -math.inf, "free_torque": 0.0}
+    torque_scale = max([float(np.max(np.abs(res[n]))) for n in res.signals()
+                        if res.unit(n) == "N.m" and len(res[n])] or [0.0])
     for name in info["friction"]:
         comp = sim.flat.model[name]
         ms = comp.modes()
@@ -218,11 +220,14 @@ def check_properties(sim, res, info, spec):
         tau_bound = fnom * P["cgeo"].value * mu_max  # largest torque a normal force fnom gives
         mode = res[f"{name}.mode"]
         tau, w, fn = res[f"{name}.tau"], res[f"{name}.w_rel"], res[f"{name}.fn"]
-        # static capacity from the parameters (not the model's own tau0_max variable)
+        # static capacity from the parameters (not the model's own tau0_max variable); the
+        # reduced equations evaluate it among the model's other torques, so its rounding is
+        # that of the largest torque in the model (a 17 N m drive gave ulp(8) = 1.8e-15 N m on a
+        # 1.5e-3 N m capacity), not of the capacity itself
         mu0 = P["mu_s"].value if P["mu_s"].value is not None else P["mu_k"].value
         cap = P["peak"].value * mu0 * P["cgeo"].value * fn
         out["capacity_mismatch"] = max(out.get("capacity_mismatch", 0.0), float(
-            np.max(np.abs(cap - res[f"{name}.tau0_max"])) / tnom))
+            np.max(np.abs(cap - res[f"{name}.tau0_max"])) / max(tnom, torque_scale)))
         st = mode == STUCK
         if np.any(st):
             # invariants are located within 3 tolerances of the boundary (gearlib.simulate)
