@@ -654,13 +654,9 @@ class _Run:
                 # shorten the span to get as close to the failure as possible, then report
                 failures += 1
                 if failures > 40 or H < 1e-7 * max(1.0, abs(t)):
-                    raise SimulationError(
-                        f"integration failed in mode {m.describe(combo)} at t = {t:.9g} s (the "
-                        f"last good state; no progress beyond t + {H:.3g} s): "
-                        f"{_sundials_message(exc)}{getattr(exc, 'sundials', '')}"
-                        f"{self.failure_diagnosis(dae, t, x, z, c, ts)}", time=t,
-                        mode=m.describe(combo), state=self.state_dict(self.last_values()),
-                        result=self.results(False, "integration failed")) from None
+                    raise self.integration_error(
+                        exc, dae, combo, f"at t = {t:.9g} s (the last good state; no progress "
+                        f"beyond t + {H:.3g} s)", t, x, z, c, ts) from None
                 h_limit = 0.5 * H
                 continue
             if h_limit < math.inf:
@@ -700,13 +696,9 @@ class _Run:
             except RuntimeError as exc:
                 # IDAS fails on a span inside one it has just integrated: report it like any
                 # integration failure (never a bare CasADi RuntimeError)
-                raise SimulationError(
-                    f"integration failed in mode {m.describe(combo)} while locating an event "
-                    f"between t = {ta:.9g} s (the last good state) and t = {T[k]:.9g} s: "
-                    f"{_sundials_message(exc)}{getattr(exc, 'sundials', '')}"
-                    f"{self.failure_diagnosis(dae, ta, Xa[:dae.nx], za, c, ts)}", time=ta,
-                    mode=m.describe(combo), state=self.state_dict(self.last_values()),
-                    result=self.results(False, "integration failed")) from None
+                raise self.integration_error(
+                    exc, dae, combo, f"while locating an event between t = {ta:.9g} s (the last "
+                    f"good state) and t = {T[k]:.9g} s", ta, Xa[:dae.nx], za, c, ts) from None
             if found is None:
                 # a suspected dip that is not there: continue from the sample after it
                 self.record(combo, T[k], Xf[:dae.nx + ne, k], Zf[:, k], c, ts)
@@ -735,6 +727,16 @@ class _Run:
         self.tape.segments.append(seg)
 
     # ---- integration and event location -----------------------------------------------------
+    def integration_error(self, exc, dae, combo, where, t, x, z, c, ts):
+        """The SimulationError of an IDAS failure ``exc`` in mode ``combo`` (``where``: when),
+        with the solver's reason, the diagnosis at the last good state and the partial results."""
+        mode = self.m.describe(combo)
+        return SimulationError(
+            f"integration failed in mode {mode} {where}: {_sundials_message(exc)}"
+            f"{getattr(exc, 'sundials', '')}{self.failure_diagnosis(dae, t, x, z, c, ts)}",
+            time=t, mode=mode, state=self.state_dict(self.last_values()),
+            result=self.results(False, "integration failed"))
+
     def failure_diagnosis(self, dae, t, x, z, c, ts):
         """What the last good state of a failed integration says about the cause: algebraic
         equations that have no solution there or are becoming singular, otherwise the state that
