@@ -376,13 +376,19 @@ def test_fixed_start_speed_of_an_inertia_held_by_a_fixed_flange():
         gearlib.simulate(m, 0.1)
 
 
-def test_brake_told_to_start_stuck_while_its_inertia_spins():
+def _spinning_brake(**brake_options):
+    """An inertia spinning at 5 rad/s (fixed start speed) against a brake closed at fn_max = 1."""
     m = Model("m")
     m.J = Inertia(J=1.0, phi0=0.0, w0=5.0)
-    m.brake = Brake(mu_k=0.5, cgeo=1.0, fn_max=1.0, start_mode=STUCK)
+    m.brake = Brake(mu_k=0.5, cgeo=1.0, fn_max=1.0, **brake_options)
     m.f = Constant(k=1.0)
     m.connect(m.J.flange_b, m.brake.flange_a)
     m.connect(m.f.y, m.brake.f_normalized)
+    return m
+
+
+def test_brake_told_to_start_stuck_while_its_inertia_spins():
+    m = _spinning_brake(start_mode=STUCK)
     res = gearlib.simulate(m, 1.0)
     # the fixed start speed rules out sticking: it slides and decelerates at mu fn cgeo / J
     assert res["brake.mode"][0] == FORWARD
@@ -391,24 +397,14 @@ def test_brake_told_to_start_stuck_while_its_inertia_spins():
 
 
 def test_initial_mode_names_an_unknown_element():
-    m = Model("m")
-    m.J = Inertia(J=1.0, phi0=0.0, w0=5.0)
-    m.brake = Brake(mu_k=0.5, cgeo=1.0, fn_max=1.0)
-    m.f = Constant(k=1.0)
-    m.connect(m.J.flange_b, m.brake.flange_a)
-    m.connect(m.f.y, m.brake.f_normalized)
+    m = _spinning_brake()
     with fails(ModelError, r"initial_mode", r"'brak'", r"brake"):
         gearlib.simulate(m, 0.1, initial_mode={"brak": FORWARD})
 
 
 def test_initial_mode_that_the_fixed_start_speed_rules_out():
     """An explicit initial_mode is not second-guessed: stuck contradicts w0 = 5."""
-    m = Model("m")
-    m.J = Inertia(J=1.0, phi0=0.0, w0=5.0)
-    m.brake = Brake(mu_k=0.5, cgeo=1.0, fn_max=1.0)
-    m.f = Constant(k=1.0)
-    m.connect(m.J.flange_b, m.brake.flange_a)
-    m.connect(m.f.y, m.brake.f_normalized)
+    m = _spinning_brake()
     with fails(ModelError, r"initial_mode \[brake=stuck\] is not consistent with the start values",
                r"J\.w = 5 \(from J\.w0\) contradicts Brake 'brake' in mode stuck",
                r"leave J\.w0 unset"):
