@@ -9,9 +9,11 @@ rule through these maps, with
 
 * the event time sensitivity ``dt_e = -(g_x dx + g_c dc) / (dg/dt)`` (implicit function
   theorem), which carries the jump of the dynamics at a moving event, and
-* the segment Jacobians from CasADi's forward (IDAS forward sensitivity) or reverse (IDAS
-  adjoint) derivatives of each segment's integrator, which are valid because no event lies
-  inside a segment.
+* the segment Jacobians: forward, the state and its sensitivity equations in one IDAS solve;
+  reverse, CasADi's IDAS adjoint of the segment's integrator. They are valid because no event
+  lies inside a segment. Each segment that ends at an event is integrated to where the guard is
+  zero on its own re-integrated trajectory, so that state, tangents and guard agree even where
+  a Stribeck breakaway or lock-up amplifies the difference between two integrations.
 
 The forward path propagates one tangent per parameter; the adjoint path propagates one
 cotangent per output backwards, the exact transpose, so its cost does not grow with the number
@@ -170,7 +172,7 @@ class _ModeMaps:
             self.Ff = ca.integrator("seg_fine", "idas", {"x": X, "p": P, "t": tau, "ode": ode}, 0.0,
                                     [1.0], self._opts_fine)
         self._X, self._P, self._tau, self._ode, self._opts = X, P, tau, ode, opts
-        self._fwd = {}
+        self._tan = {}
         self._rev = {}
         # invariants with gradients
         g = dae.inv
@@ -200,14 +202,45 @@ class _ModeMaps:
             self._sig[name] = f
         return f
 
-    def flow(self, seg, x0, q0, t0, H):
-        """State [x; q] at t0 + H starting from (x0, q0) at t0."""
+    def flow(self, seg, x0, q0, t0, H, idx=None):
+        """State [x; q] at t0 + H starting from (x0, q0) at t0; with ``idx``, by the integrator
+        that :meth:`reverse` differentiates for those constants (its own steps, so that the
+        adjoint follows the trajectory the sweep located the events on)."""
         X0 = np.concatenate([x0, q0, [0.0]])
         P = np.concatenate([seg.c, [t0, H, seg.ts]])
         fine = getattr(seg, "fine", False)
-        out = (self.Ff if fine else self.F)(x0=X0, p=P)
-        out = dict(out, fine=fine)
-        return np.array(out["xf"]).ravel(), X0, P, out
+        if idx is None:
+            xf = np.array((self.Ff if fine else self.F)(x0=X0, p=P)["xf"]).ravel()
+        else:
+            Fa, _ = self._adjoint(tuple(idx), fine)
+            Pi = P[list(idx)]
+            xf = np.array(Fa(x0=np.concatenate([X0, Pi]), p=P)["xf"]).ravel()[:len(X0)]
+        return xf, X0, P, {"xf": xf, "fine": fine}
+
+    def tangent_flow(self, fine, X0, P, dX0, dP):
+        """End state and tangents ``(X(1), dX(1))`` of one solve of the state together with its
+        sensitivity equations ``dS/dtau = ode_X S + ode_P dP``: the tangents belong to exactly
+        the trajectory returned, so that an event can be located on it (see
+        :meth:`Sensitivity._to_event`)."""
+        n = dX0.shape[1]
+        F = self._tan.get((n, fine))
+        if F is None:
+            X, P_, tau, ode = self._X, self._P, self._tau, self._ode
+            Sx = ca.SX.sym("Sx", X.numel(), n)
+            Sp = ca.SX.sym("Sp", P_.numel(), n)
+            dode = ca.mtimes(ca.jacobian(ode, X), Sx) + ca.mtimes(ca.jacobian(ode, P_), Sp)
+            from .simulate import quiet_stderr
+            with quiet_stderr():
+                F = ca.integrator("seg_tan", "idas", {
+                    "x": ca.vertcat(X, ca.vec(Sx)), "p": ca.vertcat(P_, ca.vec(Sp)), "t": tau,
+                    "ode": ca.densify(ca.vertcat(ode, ca.vec(dode)))}, 0.0, [1.0],
+                    self._opts_fine if fine else self._opts)
+            self._tan[(n, fine)] = F
+        nX = len(X0)
+        r = F(x0=np.concatenate([X0, np.asarray(dX0, float).ravel(order="F")]),
+              p=np.concatenate([P, np.asarray(dP, float).ravel(order="F")]))
+        xf = np.array(r["xf"]).ravel()
+        return xf[:nX], xf[nX:].reshape((nX, n), order="F")
 
     def growth_rate(self, x, c, t, ts):
         """Largest real part of the eigenvalues of df/dx (> 0: an unstable transient)."""
@@ -216,26 +249,9 @@ class _ModeMaps:
             return 0.0
         return float(np.max(np.linalg.eigvals(J).real))
 
-    def forward(self, X0, P, out, dX0, dP):
-        """Directional derivatives of the flow for the columns of (dX0, dP)."""
-        n = dX0.shape[1]
-        fine = bool(out.get("fine", False)) if isinstance(out, dict) else False
-        Ff = self._fwd.get((n, fine))
-        if Ff is None:
-            Ff = (self.Ff if fine else self.F).forward(n)
-            self._fwd[(n, fine)] = Ff
-        r = Ff(x0=X0, p=P, out_xf=out["xf"], fwd_x0=dX0, fwd_p=dP)
-        return np.array(r["fwd_xf"]).reshape(len(X0), n)
-
-    def reverse(self, X0, P, out, adj_xf, idx):
-        """Adjoint of the flow: (d x0, d p) for the cotangent ``adj_xf`` of the end state; only
-        the entries ``idx`` of p are computed (the others are returned as zero).
-
-        The constants in ``idx`` are carried as constant states of the adjoint integrator: IDAS
-        then integrates their adjoints with the adjoint state, under error control (its
-        backward quadratures for adj_p are not, and were off by ~10 % in tests)."""
-        idx = tuple(idx)
-        fine = bool(out.get("fine", False)) if isinstance(out, dict) else False
+    def _adjoint(self, idx, fine):
+        """The segment integrator with the constants ``idx`` as constant states, and its
+        reverse derivative (cached)."""
         Fr = self._rev.get((idx, fine))
         if Fr is None:
             X, P_, tau, ode = self._X, self._P, self._tau, self._ode
@@ -249,7 +265,18 @@ class _ModeMaps:
                                                         "ode": ca.densify(ode_a)}, 0.0, [1.0], opts)
             Fr = (Fa, Fa.reverse(1))
             self._rev[(idx, fine)] = Fr
-        Fa, R = Fr
+        return Fr
+
+    def reverse(self, X0, P, out, adj_xf, idx):
+        """Adjoint of the flow: (d x0, d p) for the cotangent ``adj_xf`` of the end state; only
+        the entries ``idx`` of p are computed (the others are returned as zero).
+
+        The constants in ``idx`` are carried as constant states of the adjoint integrator: IDAS
+        then integrates their adjoints with the adjoint state, under error control (its
+        backward quadratures for adj_p are not, and were off by ~10 % in tests)."""
+        idx = tuple(idx)
+        fine = bool(out.get("fine", False)) if isinstance(out, dict) else False
+        Fa, R = self._adjoint(idx, fine)
         Pi = np.asarray(P)[list(idx)]
         Xa0 = np.concatenate([X0, Pi])
         xf = np.concatenate([np.array(out["xf"]).ravel(), Pi])
@@ -382,6 +409,10 @@ class Sensitivity:
                 piece.fine = whole_fine or (fine_lo is not None and b <= fine_lo) or \
                     (fine_hi is not None and a >= fine_hi)
                 piece.x1 = s.x1 if (last and len(bounds) == 2) else None
+                # a whole segment restarts from its recorded start; the pieces of a split one
+                # continue from the consistent event point before them (see _to_event)
+                piece.restart = len(bounds) == 2
+                piece.seg_t0 = s.t0
                 out.append(piece)
         return out
 
@@ -504,8 +535,13 @@ class Sensitivity:
         if mode not in ("forward", "adjoint", "values"):
             raise GearlibError(f"mode must be 'forward' or 'adjoint', got {mode!r}")
         self._where = None
+        # the adjoint's primal: the integrators its backward solves differentiate (constant
+        # states: the wrt parameters and the held values)
+        self._flow_idx = sorted(set(self.iw) | set(range(self.np, self.nc))) \
+            if mode == "adjoint" else None
         try:
-            nodes, values, D = self._forward_sweep(tangents=(mode == "forward"))
+            nodes, values, D = self._forward_sweep(tangents=(mode == "forward"),
+                                                   located=(mode != "values"))
             if mode == "values":
                 return {fi.name: {"value": float(values[k]), "d": {}} for k, fi in enumerate(self.f)}
             if mode == "adjoint":
@@ -528,7 +564,9 @@ class Sensitivity:
     def _probes(self, s):
         """(functional, sign, time) of the outputs read in segment ``s``."""
         out = []
-        last = s is self.segments[-1]
+        # the last segment read: a probe at its end time is read there (a later segment that
+        # starts at that time, e.g. after an integral window edge, is not integrated)
+        last = s is self.segments[-1] or s.t1 >= self._last_time()
         for k, fi in enumerate(self.f):
             if fi.kind == "integral":
                 for sign, t in ((-1.0, fi.a), (1.0, fi.b)):
@@ -544,14 +582,19 @@ class Sensitivity:
         """Functionals that are the time of the event ending segment ``si``."""
         return [k for k, fi in enumerate(self.f) if fi.kind == "event" and self.times[k][1] == si]
 
-    def _forward_sweep(self, tangents=True):
+    def _forward_sweep(self, tangents=True, located=None):
         """Primal quantities of every segment and, with ``tangents``, the forward derivatives.
 
         Tangents are fixed-time state sensitivities ``s = dx/dp`` and the derivatives ``dC`` of
         the constants. Across an event at ``t_e`` the standard jump applies,
         ``s+ = dPhi (s- + f- dte) + dPhi_c dC + dPhi_t dte - f+ dte``, with ``f-`` and ``f+`` the
         state derivatives of the two modes at the event, evaluated from the model (so a
-        continuous transition cancels exactly, however large ``dte`` is)."""
+        continuous transition cancels exactly, however large ``dte`` is).
+
+        With ``located`` (the default with ``tangents``), a segment that ends at an event is
+        integrated to where its guard is zero on the re-integrated trajectory itself (see
+        :meth:`_to_event`), and the next segment's propagated start follows at that time."""
+        located = tangents if located is None else located
         n = len(self.iw)
         nc, np_ = self.nc, self.np
         segs = self.segments
@@ -569,6 +612,7 @@ class Sensitivity:
         D = np.zeros((len(self.f), n))
         nodes = []
         t_last = self._last_time()
+        t_start = first.t0
         for si, s in enumerate(segs):
             if s.t0 > t_last:
                 break  # no output depends on the rest of the run
@@ -576,43 +620,51 @@ class Sensitivity:
             mp = self.maps(s.combo)
             node = _Node(s, mp)
             nodes.append(node)
-            if nq == 0 and s.x1 is not None:
-                # the recorded trajectory, both ends (the derivative integrators re-integrate)
-                x, c = np.array(s.x0, float), np.array(s.c, float)
-                X0 = np.concatenate([x, [0.0]])
-                P = np.concatenate([c, [s.t0, s.t1 - s.t0, s.ts]])
-                xe = np.concatenate([s.x1, [0.0]])
-                out = {"xf": xe, "fine": getattr(s, "fine", False)}
-            else:
-                s.x0, s.c = x, c  # re-integrated here (with the quadratures)
-                xe, X0, P, out = mp.flow(s, x, q, s.t0, s.t1 - s.t0)
-            node.X0, node.P, node.out, node.x_end = X0, P, out, xe
+            fine = getattr(s, "fine", False)
+            if s.restart:  # from the recorded start of the segment (quadratures propagated)
+                x, c, t_start = np.array(s.x0, float), np.array(s.c, float), s.t0
+            else:  # a later piece of a segment: from the state propagated here
+                s.x0, s.c = x, c
+            X0 = np.concatenate([x, q, [0.0]])
+            P = np.concatenate([c, [t_start, s.t1 - t_start, s.ts]])
             seeds = (np.vstack([S, np.zeros((1, n))]), np.vstack([dC, zero_t])) if tangents else None
-            A = mp.forward(X0, P, out, *seeds)[:-1] if tangents else None
+            if tangents:
+                xe, A = mp.tangent_flow(fine, X0, P, *seeds)
+            elif nq == 0 and s.x1 is not None and not located:
+                xe, A = np.concatenate([s.x1, [0.0]]), None
+            else:
+                xe, A = mp.flow(s, x, q, t_start, s.t1 - t_start, self._flow_idx)[0], None
+            if located and s.end[0] == "event":
+                xe, A, P = self._to_event(mp, s, X0, P, xe, A, seeds)
+            t_end = t_start + P[nc + 1]
+            out = {"xf": xe, "fine": fine}
+            node.X0, node.P, node.out, node.x_end = X0, P, out, xe
+            A = A[:-1] if tangents else None
             for k, sign, t in self._probes(s):
                 fi = self.f[k]
                 if t == s.t1:  # at the end of the segment: the segment's own flow
-                    xo, X0o, Po, outo = xe, X0, P, out
+                    xo, X0o, Po, outo, Ao = xe, X0, P, out, A
                 elif t == s.t0:  # at its start: no flow at all
-                    xo, X0o, Po, outo = np.concatenate([X0[:-1], [0.0]]), None, None, None
+                    xo, X0o, Po, outo, Ao = np.concatenate([X0[:-1], [0.0]]), None, None, None, S
                 else:
-                    xo, X0o, Po, outo = mp.flow(s, x, q, s.t0, t - s.t0)
+                    Po = np.concatenate([c, [t_start, t - t_start, s.ts]])
+                    X0o, outo = X0.copy(), {"fine": fine}
+                    if tangents:
+                        xo, Ao = mp.tangent_flow(fine, X0, Po, *seeds)
+                        Ao = Ao[:-1]
+                    else:
+                        xo = mp.flow(s, x, q, t_start, t - t_start, self._flow_idx)[0]
+                    outo["xf"] = xo
                 node.probes.append((k, sign, t, X0o, Po, outo, xo))
                 values[k] += sign * self._output_value(fi, mp, s, xo, t)
                 if tangents:
                     w, wc = self._output_row(fi, mp, s, xo, t)
-                    if X0o is None:
-                        Ao = S
-                    elif X0o is X0:
-                        Ao = A
-                    else:
-                        Ao = mp.forward(X0o, Po, outo, *seeds)[:-1]
                     D[k] += sign * (w @ Ao + wc @ dC)
             x_end = xe[:mp.nx]
-            fe, qe = (np.array(v).ravel() for v in mp.f(x_end, s.c, s.t1, s.ts))
+            fe, qe = (np.array(v).ravel() for v in mp.f(x_end, s.c, t_end, s.ts))
             f_minus = np.concatenate([fe, qe])
             if s.end[0] == "event":
-                g, gx, gc, gt = (np.array(v) for v in mp.inv(x_end, s.c, s.t1, s.ts))
+                g, gx, gc, gt = (np.array(v) for v in mp.inv(x_end, s.c, t_end, s.ts))
                 i = s.end[1]
                 gdot = float(gx[i] @ fe + gt[i, 0])
                 if gdot == 0.0:
@@ -641,7 +693,7 @@ class Sensitivity:
                 break
             # transition into the next segment
             nmp = self.maps(s.next_combo)
-            Vv, Vx, Vc, Vt = (np.array(v) for v in mp.V(x_end, s.c, s.t1, s.next_ts))
+            Vv, Vx, Vc, Vt = (np.array(v) for v in mp.V(x_end, s.c, t_end, s.next_ts))
             Vv, Vt = Vv.ravel(), Vt.ravel()
             sel = self.sim.modes.index_of_states(nmp.dae)
             c_new = np.array(s.c, float)
@@ -651,7 +703,7 @@ class Sensitivity:
                     sl = self.sim.modes.hold_slices[kk]
                     c_new[sl] = hv[sl.start - np_:sl.stop - np_]
             x_new = Vv[sel]
-            fp, qp = (np.array(v).ravel() for v in nmp.f(x_new, c_new, s.t1, s.next_ts))
+            fp, qp = (np.array(v).ravel() for v in nmp.f(x_new, c_new, t_end, s.next_ts))
             f_plus = np.concatenate([fp, qp])
             node.trans = (Vx, Vc, Vt, f_minus, f_plus, Vv, sel)
             if tangents:
@@ -659,8 +711,83 @@ class Sensitivity:
                 dV = Vx @ dxe[:mp.nx] + Vc @ dC + np.outer(Vt, dte)
                 dC = self._capture(s, Vv, dV, dC)
                 S = np.vstack([dV[sel], dxe[mp.nx:]]) - np.outer(f_plus, dte)
-            x, q, c = x_new, xe[mp.nx:mp.nx + nq], c_new
+            x, q, c, t_start = x_new, xe[mp.nx:mp.nx + nq], c_new, t_end
         return nodes, values, D
+
+    def _to_event(self, mp, s, X0, P, xe, A, seeds):
+        """End a segment that ends at an event where the event's guard is zero on the
+        trajectory just re-integrated, not at the recorded event time.
+
+        The re-integration from the segment's start takes other steps than the recorded run.
+        Through a Stribeck breakaway or lock-up (growth rates of 1e5-1e7 /s) the two
+        trajectories part: the re-integrated one can still slip by a few Stribeck velocities at
+        the recorded lock time. The tangents there belong to a different phase of the transient,
+        and the event-time sensitivity from them was wrong by percents at every lock. Newton on
+        ``g(x(t_e)) = 0`` along the same trajectory (extended or shortened by a short solve of
+        state and tangents together, or, without tangents, re-integrated whole as the adjoint
+        sweep does) makes the state, its tangents and the guard belong together."""
+        nc, nx = self.nc, mp.nx
+        i = s.end[1]
+        tol = self.sim.event_tol * self.sim.modes.dae(s.combo).inv_nominal[i]
+        c, t0, H0 = P[:nc], float(P[nc]), float(P[nc + 1])
+        fine = getattr(s, "fine", False)
+
+        def guard(x, H):  # g and dg/dt of the event's invariant (> 0 inside the mode)
+            g, gx, _, gt = (np.array(v) for v in mp.inv(x[:nx], c, t0 + H, s.ts))
+            f = np.array(mp.f(x[:nx], c, t0 + H, s.ts)[0]).ravel()
+            return float(np.ravel(g)[i]), float(gx[i] @ f + gt[i, 0])
+
+        whole = A is None  # no tangents: re-integrated whole, as the adjoint sweep does
+
+        def advance(base, H):  # state (and tangents) at t0 + H, continuing from ``base``
+            Hb, xb, Ab = base
+            if whole:
+                return mp.flow(s, X0[:nx], X0[nx:-1], t0, H, self._flow_idx)[0], None
+            if Hb == 0.0 and H > 0.0:
+                return mp.tangent_flow(fine, X0, np.concatenate([c, [t0, H, s.ts]]), *seeds)
+            return mp.tangent_flow(False, np.concatenate([xb[:-1], [0.0]]),
+                                   np.concatenate([c, [t0 + Hb, H - Hb, s.ts]]), Ab, seeds[1])
+
+        # safeguarded Newton in H: a point is (H, x, tangents, g, dg/dt); lo has g > 0, hi g < 0,
+        # and each new point is continued from the nearer of the two
+        pt = (H0, xe, A, *guard(xe, H0))
+        lo, hi = (pt, None) if pt[3] > 0 else (None, pt)
+        for _ in range(60):
+            H, xe, A, g, gd = pt
+            if abs(g) <= tol:
+                break
+            if lo is not None and hi is not None:
+                if hi[0] - lo[0] <= 4 * np.finfo(float).eps * max(1.0, abs(t0 + H)):
+                    break
+                near = min((lo, hi), key=lambda p: abs(p[3]))
+                Hn = near[0] - near[3] / near[4] if near[4] < 0 else None
+                if Hn is None or not lo[0] < Hn < hi[0]:
+                    Hn = 0.5 * (lo[0] + hi[0])
+            else:
+                near = lo or hi
+                if not near[4] < 0:  # moving away from the event: no root along this way
+                    break
+                Hn = near[0] - near[3] / near[4]
+            # the event may move into an earlier piece of the segment (H < 0: integrated
+            # backward along the same mode), not before the segment
+            if not t0 + Hn > s.seg_t0:
+                raise SimulationError(
+                    f"the re-integrated segment [{s.seg_t0:.9g}, {s.t1:.9g}] s, mode "
+                    f"{self.sim.modes.describe(s.combo)}, meets its event before it starts (guard "
+                    f"{pt[3]:.3g} at the recorded event time): the re-integration does not follow "
+                    f"the recorded switching; try a tighter rtol", time=t0,
+                    mode=self.sim.modes.describe(s.combo))
+            base = min((p for p in (lo, hi) if p is not None), key=lambda p: abs(p[0] - Hn))
+            xn, An = advance(base[:3], Hn)
+            pt = (Hn, xn, An, *guard(xn, Hn))
+            if pt[3] > 0:
+                lo = pt
+            else:
+                hi = pt
+        H, xe, A = pt[:3]
+        P = P.copy()
+        P[nc + 1] = H
+        return xe, A, P
 
     def _last_time(self):
         """The latest time any functional reads."""
@@ -716,7 +843,7 @@ class Sensitivity:
         backwards, with one adjoint IDAS solve per segment (and per output read in it)."""
         np_, nc = self.np, self.nc
         # constants whose cotangents matter: the wrt parameters and the held values
-        self._radj = sorted(set(self.iw) | set(range(np_, nc)))
+        self._radj = self._flow_idx or sorted(set(self.iw) | set(range(np_, nc)))
         Sn = None  # cotangent of the next segment's start sensitivity
         Cn = np.zeros(nc)  # ... of its constants
         for si in range(len(nodes) - 1, -1, -1):

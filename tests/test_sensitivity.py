@@ -93,6 +93,19 @@ def test_coupled_clutches_sensitivities_against_central_differences(cc_derivativ
         assert abs(d - fd) <= 1e-4 * abs(fd) + 1e-7 * scale, (fi.name, w, d, fd)
 
 
+def test_signal_read_at_the_end_of_an_integral_window():
+    """A signal read at the time an integral window ends (the last time any output reads) is
+    the run's value there, with the derivative it has alone (it read 0 before)."""
+    sim, res = _cc()
+    both = Sensitivity(sim, res, [at("J4.w", 1.2), integral("J1.w", 0.0, 1.2)], ["J3.J"]).run("forward")
+    alone = Sensitivity(sim, res, [at("J4.w", 1.2)], ["J3.J"]).run("forward")
+    v = both["J4.w@1.2"]
+    assert v["value"] == pytest.approx(np.interp(1.2, res.time, res["J4.w"]), rel=1e-7)
+    assert v["value"] == pytest.approx(alone["J4.w@1.2"]["value"], rel=1e-9)
+    assert v["d"]["J3.J"] == pytest.approx(alone["J4.w@1.2"]["d"]["J3.J"], rel=1e-7)
+    assert abs(v["d"]["J3.J"]) > 1e-3
+
+
 def test_breakpoint_time_derivative():
     """Moving the engagement step of clutch2 moves the time J3 reaches a speed one to one."""
     sim, res = _cc()
@@ -164,29 +177,70 @@ def test_sensitivity_cli_writes_the_json(tmp_path):
     assert main(["sensitivity", "coupled_clutches", "--of", "J4.w@1.4", "--wrt", "nope"]) == 2
 
 
-@pytest.mark.xfail(strict=True, raises=AssertionError, reason="sensitivity.py: through the Chariot downshift's stick-slip "
-                   "chatter (56 switches of clutch_high in 0.22 s, Stribeck breakaway growth up to "
-                   "1e30 per slip phase) the tangents lose accuracy: d(output speed at 6 s)/d mu_s "
-                   "is 0.70 rpm by central differences (rtol 1e-9 and 1e-10, steps 1e-4 and "
-                   "1e-5); forward mode gives 0.645 at rtol 1e-7 (h_eff: -689 against -709), and "
-                   "when an integral output is requested in the same sweep (segments re-integrated "
-                   "with quadratures) -41 at rtol 1e-7, +5e4 at 1e-8, -113 at 1e-9")
-def test_chariot_downshift_derivative_through_the_chatter():
+def _downshift_differences(res, outputs, wrt, h_rel=1e-4):
+    """Central differences of downshift outputs from full re-simulations at rtol 1e-10, each
+    with the switching sequence of ``res``."""
     from gearlib.systems.chariot.model import build
     from gearlib.systems.chariot import scenarios
 
-    out = "output_speed_rpm@6.0"
-    # the tangents at the CLI simulator's tolerance (at 1e-9 they run out of IDAS steps)
-    r, res = scenarios.sensitivity("downshift", gearlib.Simulator(build(), rtol=1e-7, atol=1e-9),
-                                   [out], ["mu_s"])
-    assert sum(e.component == "clutch_high" for e in res.events) > 50
-    mu = res.parameters["mu_s"]
-    h = 1e-4 * mu
     sim = gearlib.Simulator(build(), rtol=1e-10, atol=1e-12)
-    v = []
-    for sign in (1, -1):
-        run = scenarios.run("downshift", sim, {"mu_s": mu + sign * h})
-        assert len(run.events) == len(res.events)  # the same switching sequence
-        v.append(np.interp(6.0, run.time, run["output_speed_rpm"]))
-    fd = (v[0] - v[1]) / (2 * h)
-    assert r[out]["d"]["mu_s"] == pytest.approx(fd, rel=0.05)
+    fd = {o: {} for o in outputs}
+    for w in wrt:
+        p, v = res.parameters[w], []
+        h = h_rel * abs(p)
+        for sign in (1, -1):
+            r, run = scenarios.sensitivity("downshift", sim, outputs, [w], sets={w: p + sign * h},
+                                           mode="values")
+            assert [e.component for e in run.events] == [e.component for e in res.events]
+            v.append(r)
+        for o in outputs:
+            fd[o][w] = (v[0][o]["value"] - v[1][o]["value"]) / (2 * h)
+    return fd
+
+
+CHATTER = ["output_speed_rpm@6.0", "int:clutch_power_W@3:6"]
+
+
+def test_chariot_downshift_derivatives_through_the_chatter():
+    """Through the downshift's stick-slip chatter (clutch_high switches 56 times in 0.22 s): each
+    Stribeck breakaway and lock-up is a transient with growth rates of 1e5-1e7 /s, so a segment
+    re-integrated for its tangents parts from the recorded one; the tangents are only right when
+    the event is located on the re-integrated trajectory itself (Sensitivity._to_event: before,
+    d speed/d mu_s was 8 % off, and -41 instead of 0.70 with the integral in the same sweep).
+
+    The 2 % bound is what the differences support here: the slip onsets of the chatter are
+    ill-conditioned, and two difference quotients of the same quantity (read from the dense
+    output or from the segment flows) differ by 0.3 %. Measured: 0.7 % (mu_s) and 0.3 % (h_eff)
+    at rtol 1e-7, 0.3 % and 0.05 % at rtol 1e-9."""
+    from gearlib.systems.chariot.model import build
+    from gearlib.systems.chariot import scenarios
+
+    wrt = ["mu_s", "h_eff"]
+    sim = gearlib.Simulator(build(), rtol=1e-7, atol=1e-9)  # the CLI's tolerances
+    r, res = scenarios.sensitivity("downshift", sim, CHATTER, wrt)
+    assert sum(e.component == "clutch_high" for e in res.events) > 50
+    fd = _downshift_differences(res, CHATTER, wrt)
+    for o in CHATTER:
+        for w in wrt:
+            assert r[o]["d"][w] == pytest.approx(fd[o][w], rel=0.02), (o, w)
+    # the speed's derivatives hardly depend on what else is requested in the sweep (the
+    # integral's window edges split the segments differently, which moves the re-integrated
+    # slip onsets: measured 0.2 %; before the events were located on the re-integrated
+    # trajectories, -41 against 0.70)
+    alone, _ = scenarios.sensitivity("downshift", sim, CHATTER[:1], wrt)
+    for w in wrt:
+        assert alone[CHATTER[0]]["d"][w] == pytest.approx(r[CHATTER[0]]["d"][w], rel=5e-3)
+
+
+@pytest.mark.xfail(strict=True, raises=AssertionError, reason="sensitivity.py: the adjoint through "
+                   "the downshift's chatter is 8 % (mu_s) and 3 % (h_eff) off the forward result "
+                   "at rtol 1e-7, 27 % and 10 % at rtol 1e-8: IDAS's backward solve interpolates "
+                   "the forward trajectory through the Stribeck transients")
+def test_chariot_downshift_adjoint_through_the_chatter():
+    from gearlib.systems.chariot.model import build
+    from gearlib.systems.chariot import scenarios
+
+    sim = gearlib.Simulator(build(), rtol=1e-7, atol=1e-9)
+    fwd, _ = scenarios.sensitivity("downshift", sim, CHATTER[:1], ["mu_s"])
+    adj, _ = scenarios.sensitivity("downshift", sim, CHATTER[:1], ["mu_s"], mode="adjoint")
+    assert adj[CHATTER[0]]["d"]["mu_s"] == pytest.approx(fwd[CHATTER[0]]["d"]["mu_s"], rel=0.02)
