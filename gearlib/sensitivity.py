@@ -24,6 +24,7 @@ and the time of a crossing of a level (``dt_c = -(dy - dlevel) / (dy/dt)``).
 from __future__ import annotations
 
 import math
+import warnings
 from dataclasses import dataclass, field
 
 import casadi as ca
@@ -129,6 +130,11 @@ def parse(spec):
     except ValueError:
         pass
     raise GearlibError(f"output {spec!r}: cannot parse (see gearlib sensitivity --help)")
+
+
+#: more segments with fast unstable transients than this before the last output: the adjoint
+#: warns (the Chariot upshift has 2, the downshift's chatter 28)
+ADJOINT_TRANSIENTS = 8
 
 
 # ---- per-mode derivative functions ---------------------------------------------------------------
@@ -378,6 +384,7 @@ class Sensitivity:
             inner = {t: False for t in cuts if s.t0 < t < s.t1}
             fine_lo = fine_hi = None
             whole_fine = False
+            transient = False  # a growth of e or more within the segment
             mp = self.maps(s.combo)
             H = s.t1 - s.t0
             for end, x in (("lo", self._after_start(s, mp)), ("hi", self._before_event(s, mp))):
@@ -386,6 +393,7 @@ class Sensitivity:
                 lam = mp.growth_rate(x, s.c, s.t0 if end == "lo" else s.t1, s.ts)
                 if not lam > 0:
                     continue
+                transient = transient or lam * H > 1.0
                 # graded pieces at distances 300/lam, 3000/lam, ... from the end (up to a third
                 # of the segment), each integrated with steps of ~1/1000 of its length (~0.3, 3,
                 # 30, ... / lam): the growth rate falls off with the distance from the transient
@@ -413,6 +421,7 @@ class Sensitivity:
                 # continue from the consistent event point before them (see _to_event)
                 piece.restart = len(bounds) == 2
                 piece.seg_t0 = s.t0
+                piece.transient = transient
                 out.append(piece)
         return out
 
@@ -535,6 +544,8 @@ class Sensitivity:
         if mode not in ("forward", "adjoint", "values"):
             raise GearlibError(f"mode must be 'forward' or 'adjoint', got {mode!r}")
         self._where = None
+        if mode == "adjoint":
+            self._warn_adjoint()
         # the adjoint's primal: the integrators its backward solves differentiate (constant
         # states: the wrt parameters and the held values)
         self._flow_idx = sorted(set(self.iw) | set(range(self.np, self.nc))) \
@@ -560,6 +571,18 @@ class Sensitivity:
                 mode=None if s is None else self.sim.modes.describe(s.combo)) from None
         return {fi.name: {"value": float(values[k]), "d": dict(zip(self.wrt, map(float, D[k])))}
                 for k, fi in enumerate(self.f)}
+
+    def _warn_adjoint(self):
+        """Warn when the adjoint passes through many fast unstable transients (measured: its
+        error grows by up to 1 % per stick-slip cycle; docs/optimisation.md, known limits)."""
+        t_last = self._last_time()
+        n = len({p.seg_t0 for p in self.segments if p.transient and p.seg_t0 < t_last})
+        if n > ADJOINT_TRANSIENTS:
+            warnings.warn(
+                f"adjoint sensitivities through {n} segments with fast unstable transients "
+                f"(Stribeck breakaways and lock-ups) before t = {t_last:g} s: the adjoint loses up to "
+                f"about 1 % per stick-slip cycle there; forward mode does not "
+                f"(mode='forward', or --mode forward)", UserWarning, stacklevel=3)
 
     def _probes(self, s):
         """(functional, sign, time) of the outputs read in segment ``s``."""

@@ -231,6 +231,24 @@ def test_chariot_downshift_derivatives_through_the_chatter():
         assert alone[CHATTER[0]]["d"][w] == pytest.approx(fd[CHATTER[0]][w], rel=0.02), w
 
 
+def test_adjoint_through_chatter_warns():
+    """The adjoint through the downshift's 28 slip phases warns and names forward mode; through
+    the CoupledClutches' locks and unlocks (no unstable transient) it does not."""
+    import warnings
+    from gearlib.systems.chariot.model import build
+    from gearlib.systems.chariot import scenarios
+
+    sim = gearlib.Simulator(build(), rtol=1e-7, atol=1e-9)
+    with pytest.warns(UserWarning, match=r"through 28 segments with fast unstable transients.*"
+                                         r"mode='forward'"):
+        scenarios.sensitivity("downshift", sim, CHATTER[:1], ["mu_s"], mode="adjoint")
+    sim, res = _cc()
+    with warnings.catch_warnings():
+        warnings.simplefilter("error")
+        Sensitivity(sim, res, CC_OUTPUTS[:1], ["J3.J"]).run("adjoint")
+
+
+@pytest.mark.filterwarnings("ignore:adjoint sensitivities through")
 @pytest.mark.xfail(strict=True, raises=AssertionError, reason="sensitivity.py: the adjoint through "
                    "the downshift's chatter is 5-10 % (mu_s) and 3 % (h_eff) off the forward "
                    "result at rtol 1e-7, 27 % and 10 % at rtol 1e-8; its error accumulates over "
