@@ -580,8 +580,8 @@ class Sensitivity:
         if n > ADJOINT_TRANSIENTS:
             warnings.warn(
                 f"adjoint sensitivities through {n} segments with fast unstable transients "
-                f"(Stribeck breakaways and lock-ups) before t = {t_last:g} s: the adjoint loses up to "
-                f"about 1 % per stick-slip cycle there; forward mode does not "
+                f"(Stribeck breakaways and lock-ups) before t = {t_last:g} s: the adjoint "
+                f"loses up to 1 % per stick-slip cycle there; forward mode does not "
                 f"(mode='forward', or --mode forward)", UserWarning, stacklevel=3)
 
     def _probes(self, s):
@@ -753,7 +753,6 @@ class Sensitivity:
         i = s.end[1]
         tol = self.sim.event_tol * self.sim.modes.dae(s.combo).inv_nominal[i]
         c, t0, H0 = P[:nc], float(P[nc]), float(P[nc + 1])
-        fine = getattr(s, "fine", False)
 
         def guard(x, H):  # g and dg/dt of the event's invariant (> 0 inside the mode)
             g, gx, _, gt = (np.array(v) for v in mp.inv(x[:nx], c, t0 + H, s.ts))
@@ -766,15 +765,14 @@ class Sensitivity:
             Hb, xb, Ab = base
             if whole:
                 return mp.flow(s, X0[:nx], X0[nx:-1], t0, H, self._flow_idx)[0], None
-            if Hb == 0.0 and H > 0.0:
-                return mp.tangent_flow(fine, X0, np.concatenate([c, [t0, H, s.ts]]), *seeds)
             return mp.tangent_flow(False, np.concatenate([xb[:-1], [0.0]]),
                                    np.concatenate([c, [t0 + Hb, H - Hb, s.ts]]), Ab, seeds[1])
 
         # safeguarded Newton in H: a point is (H, x, tangents, g, dg/dt); lo has g > 0, hi g < 0,
         # and each new point is continued from the nearer of the two
         pt = (H0, xe, A, *guard(xe, H0))
-        lo, hi = (pt, None) if pt[3] > 0 else (None, pt)
+        g0 = pt[3]
+        lo, hi = (pt, None) if g0 > 0 else (None, pt)
         for _ in range(60):
             H, xe, A, g, gd = pt
             if abs(g) <= tol:
@@ -797,7 +795,7 @@ class Sensitivity:
                 raise SimulationError(
                     f"the re-integrated segment [{s.seg_t0:.9g}, {s.t1:.9g}] s, mode "
                     f"{self.sim.modes.describe(s.combo)}, meets its event before it starts (guard "
-                    f"{pt[3]:.3g} at the recorded event time): the re-integration does not follow "
+                    f"{g0:.3g} at the recorded event time): the re-integration does not follow "
                     f"the recorded switching; try a tighter rtol", time=t0,
                     mode=self.sim.modes.describe(s.combo))
             base = min((p for p in (lo, hi) if p is not None), key=lambda p: abs(p[0] - Hn))
