@@ -216,7 +216,7 @@ def test_chariot_downshift_derivatives_through_the_chatter():
     from gearlib.systems.chariot import scenarios
 
     wrt = ["mu_s", "h_eff"]
-    sim = gearlib.Simulator(build(), rtol=1e-7, atol=1e-9)  # the CLI's tolerances
+    sim = gearlib.Simulator(build(), rtol=1e-7, atol=1e-9)  # gearlib run's (the sensitivity CLI: 1e-10)
     r, res = scenarios.sensitivity("downshift", sim, CHATTER, wrt)
     assert sum(e.component == "clutch_high" for e in res.events) > 50
     fd = _downshift_differences(res, CHATTER, wrt)
