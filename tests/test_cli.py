@@ -20,12 +20,11 @@ import pytest  # noqa: E402
 
 import gearlib  # noqa: E402
 from gearlib.cli import main as cli_main  # noqa: E402
-from gearlib.components.blocks import Constant  # noqa: E402
-from gearlib.components.friction import Clutch  # noqa: E402
-from gearlib.components.rotational import Inertia  # noqa: E402
 from gearlib.registry import systems  # noqa: E402
 from gearlib.systems import example  # noqa: E402
 from gearlib.units import convert  # noqa: E402
+
+from test_friction import two_inertias  # noqa: E402
 
 PNG_MAGIC = b"\x89PNG\r\n\x1a\n"
 
@@ -151,15 +150,7 @@ def test_run_unknown_set_name_is_an_error_before_running(tmp_path, capsys):
 @pytest.fixture(scope="module")
 def clutch_result():
     """Two inertias and a clutch: one lock-up event, so the results carry a mode column."""
-    m = gearlib.Model("lock")
-    m.J1 = Inertia(J=1.0, phi0=0.0, w0=10.0)
-    m.J2 = Inertia(J=2.0, phi0=0.0, w0=0.0)
-    m.c = Clutch(mu_k=0.5, cgeo=1.0, fn_max=10.0)
-    m.f = Constant(k=1.0)
-    m.connect(m.J1.flange_b, m.c.flange_a)
-    m.connect(m.c.flange_b, m.J2.flange_a)
-    m.connect(m.f.y, m.c.f_normalized)
-    return gearlib.simulate(m, 2.0)
+    return gearlib.simulate(two_inertias(peak=1.0), 2.0)
 
 
 def test_to_csv_default_columns_round_trip(clutch_result, tmp_path):
