@@ -14,6 +14,8 @@ The first sensitivity call on a simulator builds the derivative integrators of e
 """
 from __future__ import annotations
 
+import warnings
+
 from .harness import median, timed
 
 #: model parameters of the Chariot (``gearlib params chariot``)
@@ -61,16 +63,21 @@ def sensitivities(rec, reps=3, scenarios=("upshift", "downshift"), tolerances=(1
             kinds = {"forward5": (WRT5, "forward", output), "adjoint20": (WRT20, "adjoint", output)}
             failed = {}
             vals = {}
+            fell_back = set()  # adjoint runs computed in forward mode (long stick-slip chatter)
 
             def cold(k):  # the first call builds the derivative integrators of each mode
                 wrt, mode, o = kinds[k]
                 try:
-                    with quiet_stderr():
+                    with quiet_stderr(), warnings.catch_warnings(record=True) as caught:
+                        warnings.simplefilter("always")
                         s, out = timed(_sens, sim, name, o, wrt, mode, t_end)
                 except Exception as exc:  # noqa: BLE001  (reported, not hidden)
                     failed[k] = _short(exc)
                     log(f"[sens] {case} {k} FAILED: {failed[k]}")
                     return
+                if any("computed in forward mode instead" in str(c.message) for c in caught):
+                    fell_back.add(k)
+                    log(f"[sens] {case} {k}: the adjoint fell back to forward mode")
                 rec.add(case, f"{k}_cold_s", s, "s", n=1,
                         note="first call: builds the forward/adjoint integrators of each mode")
                 vals[k] = out[f"{o[0]}@{o[1]:g}"]["d"]
@@ -96,6 +103,9 @@ def sensitivities(rec, reps=3, scenarios=("upshift", "downshift"), tolerances=(1
             for k, (wrt, mode, o) in kinds.items():
                 what = (f"{mode} sensitivities of {o[0]}@{o[1]:g} w.r.t. {len(wrt)} parameters "
                         f"({', '.join(wrt)})")
+                if k in fell_back:
+                    what += ("; computed in forward mode: the run passes more than "
+                             "ADJOINT_TRANSIENTS Stribeck transients")
                 if k in failed:
                     rec.add(case, f"{k}_s", None, "s", note=f"FAILED: {failed[k]} ({what})")
                     rec.add(case, f"{k}_x_plain", None, "1", note="failed",

@@ -538,14 +538,18 @@ class Sensitivity:
         return t
 
     # ---- sweeps -------------------------------------------------------------------------------
-    def run(self, mode="forward"):
+    def run(self, mode="forward", fallback=True):
         """Values and derivatives: ``{name: {"value": v, "d": {wrt: dv/dwrt}}}``; ``mode`` is
-        "forward" (one tangent per parameter) or "adjoint" (one reverse sweep per output)."""
+        "forward" (one tangent per parameter) or "adjoint" (one reverse sweep per output).
+
+        Through more than ``ADJOINT_TRANSIENTS`` segments with fast unstable transients (long
+        stick-slip chatter) the adjoint is not reliable; there it warns and, with ``fallback``,
+        computes the derivatives in forward mode instead."""
         if mode not in ("forward", "adjoint", "values"):
             raise GearlibError(f"mode must be 'forward' or 'adjoint', got {mode!r}")
         self._where = None
-        if mode == "adjoint":
-            self._warn_adjoint()
+        if mode == "adjoint" and self._warn_adjoint(fallback):
+            mode = "forward"
         # the adjoint's primal: the integrators its backward solves differentiate (constant
         # states: the wrt parameters and the held values)
         self._flow_idx = sorted(set(self.iw) | set(range(self.np, self.nc))) \
@@ -572,17 +576,22 @@ class Sensitivity:
         return {fi.name: {"value": float(values[k]), "d": dict(zip(self.wrt, map(float, D[k])))}
                 for k, fi in enumerate(self.f)}
 
-    def _warn_adjoint(self):
-        """Warn when the adjoint passes through many fast unstable transients (measured: its
-        error grows by up to 1 % per stick-slip cycle; docs/optimisation.md, known limits)."""
+    def _warn_adjoint(self, fallback):
+        """Warn when the adjoint passes through many fast unstable transients; True: use
+        forward mode instead. (Measured through the downshift's 28 slip phases: the adjoint is
+        8.5 % off at rtol 1e-7 and 25-30 % at 1e-8 and 1e-9; docs/optimisation.md, known
+        limits.)"""
         t_last = self._last_time()
         n = len({p.seg_t0 for p in self.segments if p.transient and p.seg_t0 < t_last})
-        if n > ADJOINT_TRANSIENTS:
-            warnings.warn(
-                f"adjoint sensitivities through {n} segments with fast unstable transients "
-                f"(Stribeck breakaways and lock-ups) before t = {t_last:g} s: the adjoint "
-                f"loses up to 1 % per stick-slip cycle there; forward mode does not "
-                f"(mode='forward', or --mode forward)", UserWarning, stacklevel=3)
+        if n <= ADJOINT_TRANSIENTS:
+            return False
+        what = ("computed in forward mode instead (one tangent per parameter)" if fallback else
+                "the adjoint is not reliable there; forward mode is (mode='forward', or --mode "
+                "forward)")
+        warnings.warn(f"adjoint sensitivities through {n} segments with fast unstable transients "
+                      f"(Stribeck breakaways and lock-ups) before t = {t_last:g} s: {what}",
+                      UserWarning, stacklevel=3)
+        return fallback
 
     def _probes(self, s):
         """(functional, sign, time) of the outputs read in segment ``s``."""
@@ -949,11 +958,13 @@ class Sensitivity:
         return out
 
 
-def sensitivity(sim, results, outputs, wrt, *, mode="forward", signals=None, x0_jacobian=None):
+def sensitivity(sim, results, outputs, wrt, *, mode="forward", signals=None, x0_jacobian=None,
+                fallback=True):
     """Exact derivatives of ``outputs`` (Functionals or spec strings, see :func:`parse`) of a
-    run recorded with ``tape=True``, w.r.t. the free parameters ``wrt``."""
+    run recorded with ``tape=True``, w.r.t. the free parameters ``wrt`` (see
+    :meth:`Sensitivity.run` for ``mode`` and ``fallback``)."""
     outs = [o if isinstance(o, Functional) else parse(o) for o in outputs]
-    return Sensitivity(sim, results, outs, wrt, signals, x0_jacobian).run(mode)
+    return Sensitivity(sim, results, outs, wrt, signals, x0_jacobian).run(mode, fallback)
 
 
 def plain_scenario_sensitivity(t_end):
@@ -977,7 +988,9 @@ def add_cli(sub):
     p.add_argument("--of", action="append", required=True, metavar="OUTPUT")
     p.add_argument("--wrt", action="append", required=True, metavar="NAME[,NAME...]")
     p.add_argument("--set", action="append", default=[], metavar="NAME=VALUE")
-    p.add_argument("--mode", choices=("forward", "adjoint"), default="forward")
+    p.add_argument("--mode", choices=("forward", "adjoint"), default="forward",
+                   help="forward: one tangent per parameter; adjoint: one reverse sweep per "
+                        "output (through long stick-slip chatter it warns and uses forward mode)")
     p.add_argument("--rtol", type=float, default=1e-10,
                    help="integration tolerance (default 1e-10: derivatives through stick-slip "
                         "events are more sensitive to integration error than the solution)")

@@ -231,17 +231,23 @@ def test_chariot_downshift_derivatives_through_the_chatter():
         assert alone[CHATTER[0]]["d"][w] == pytest.approx(fd[CHATTER[0]][w], rel=0.02), w
 
 
-def test_adjoint_through_chatter_warns():
-    """The adjoint through the downshift's 28 slip phases warns and names forward mode; through
-    the CoupledClutches' locks and unlocks (no unstable transient) it does not."""
+def test_adjoint_through_chatter_falls_back_to_forward_mode():
+    """The adjoint through the downshift's 28 slip phases warns and computes the derivatives in
+    forward mode (the same numbers); asked not to, it warns that it is not reliable there.
+    Through the CoupledClutches' locks and unlocks (no unstable transient) it does not warn."""
     import warnings
     from gearlib.systems.chariot.model import build
     from gearlib.systems.chariot import scenarios
 
     sim = gearlib.Simulator(build(), rtol=1e-7, atol=1e-9)
     with pytest.warns(UserWarning, match=r"through 28 segments with fast unstable transients.*"
-                                         r"mode='forward'"):
-        scenarios.sensitivity("downshift", sim, CHATTER[:1], ["mu_s"], mode="adjoint")
+                                         r"computed in forward mode instead"):
+        adj, res = scenarios.sensitivity("downshift", sim, CHATTER[:1], ["mu_s"], mode="adjoint")
+    fwd, _ = scenarios.sensitivity("downshift", sim, CHATTER[:1], ["mu_s"])
+    assert adj[CHATTER[0]]["d"]["mu_s"] == pytest.approx(fwd[CHATTER[0]]["d"]["mu_s"], rel=1e-12)
+    S = Sensitivity(sim, res, [parse(CHATTER[0])], ["mu_s"], signals=scenarios.bind_signals(sim))
+    with pytest.warns(UserWarning, match=r"through 28 segments.*not reliable there; forward mode is"):
+        assert not S._warn_adjoint(fallback=False)
     sim, res = _cc()
     with warnings.catch_warnings():
         warnings.simplefilter("error")
@@ -250,15 +256,16 @@ def test_adjoint_through_chatter_warns():
 
 @pytest.mark.filterwarnings("ignore:adjoint sensitivities through")
 @pytest.mark.xfail(strict=True, raises=AssertionError, reason="sensitivity.py: the adjoint through "
-                   "the downshift's chatter is 5-10 % (mu_s) and 3 % (h_eff) off the forward "
-                   "result at rtol 1e-7, 27 % and 10 % at rtol 1e-8; its error accumulates over "
-                   "the 28 stick-slip cycles (IDAS's backward solve of a whole breakaway piece is "
-                   "2-13 % off the forward tangents of that piece)")
+                   "the downshift's chatter is 8.5 % (mu_s) and 3 % (h_eff) off the forward "
+                   "result at rtol 1e-7, 30 % and 11 % at rtol 1e-8: at each Stribeck breakaway "
+                   "its cotangent is dominated by the slip direction, which a grazing start "
+                   "amplifies without bound (docs/optimisation.md, known limits)")
 def test_chariot_downshift_adjoint_through_the_chatter():
     from gearlib.systems.chariot.model import build
     from gearlib.systems.chariot import scenarios
 
     sim = gearlib.Simulator(build(), rtol=1e-7, atol=1e-9)
     fwd, _ = scenarios.sensitivity("downshift", sim, CHATTER[:1], ["mu_s"])
-    adj, _ = scenarios.sensitivity("downshift", sim, CHATTER[:1], ["mu_s"], mode="adjoint")
+    adj, _ = scenarios.sensitivity("downshift", sim, CHATTER[:1], ["mu_s"], mode="adjoint",
+                                   fallback=False)
     assert adj[CHATTER[0]]["d"]["mu_s"] == pytest.approx(fwd[CHATTER[0]]["d"]["mu_s"], rel=0.02)

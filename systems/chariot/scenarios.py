@@ -113,7 +113,7 @@ def bind_signals(sim):
     return signal
 
 
-def sensitivity(name, sim, outputs, wrt, sets=None, mode="forward"):
+def sensitivity(name, sim, outputs, wrt, sets=None, mode="forward", fallback=True):
     """Exact derivatives of scenario outputs (spec strings such as ``output_speed_rpm@6.0`` or
     Functionals) w.r.t. the parameters ``wrt`` (model parameter names), including the
     dependence of the steady start on them."""
@@ -124,7 +124,7 @@ def sensitivity(name, sim, outputs, wrt, sets=None, mode="forward"):
     J0 = steady_state_jacobian(sim, smode, 0.0, ss, params, wrt)
     outs = [o if isinstance(o, Functional) else parse(o) for o in outputs]
     sens = Sensitivity(sim, res, outs, wrt, signals=bind_signals(sim), x0_jacobian=J0)
-    return sens.run(mode), res
+    return sens.run(mode, fallback), res
 
 
 def paper_mode(low, high):
