@@ -223,25 +223,34 @@ class _ModeMaps:
             xf = np.array(Fa(x0=np.concatenate([X0, Pi]), p=P)["xf"]).ravel()[:len(X0)]
         return xf, X0, P, {"xf": xf, "fine": fine}
 
-    def tangent_flow(self, fine, X0, P, dX0, dP):
+    def tangent_flow(self, fine, X0, P, dX0, dP, pbar=None):
         """End state and tangents ``(X(1), dX(1))`` of one solve of the state together with its
         sensitivity equations ``dS/dtau = ode_X S + ode_P dP``: the tangents belong to exactly
         the trajectory returned, so that an event can be located on it (see
-        :meth:`Sensitivity._to_event`)."""
+        :meth:`Sensitivity._to_event`).
+
+        ``pbar``: magnitudes of the parameters of the columns; column ``j`` is integrated with
+        the absolute tolerance ``atol / pbar[j]`` (as IDAS's own ``IDASensEEtolerances``), so
+        that ``pbar[j] S[:, j]`` is held to the states' tolerance. Held to ``atol`` itself, the
+        tangents w.r.t. a small inertia through a long steady phase (where they are round-off)
+        made IDAS resolve the shaft oscillations of that round-off, and run out of steps."""
         n = dX0.shape[1]
-        F = self._tan.get((n, fine))
+        pbar = tuple(float(v) for v in (pbar if pbar is not None else np.ones(n)))
+        F = self._tan.get((n, fine, pbar))
         if F is None:
             X, P_, tau, ode = self._X, self._P, self._tau, self._ode
             Sx = ca.SX.sym("Sx", X.numel(), n)
             Sp = ca.SX.sym("Sp", P_.numel(), n)
             dode = ca.mtimes(ca.jacobian(ode, X), Sx) + ca.mtimes(ca.jacobian(ode, P_), Sp)
+            opts = dict(self._opts_fine if fine else self._opts)
+            nX = X.numel()
+            opts["abstolv"] = [opts["abstol"]] * nX + [opts["abstol"] / b for b in pbar for _ in range(nX)]
             from .simulate import quiet_stderr
             with quiet_stderr():
                 F = ca.integrator("seg_tan", "idas", {
                     "x": ca.vertcat(X, ca.vec(Sx)), "p": ca.vertcat(P_, ca.vec(Sp)), "t": tau,
-                    "ode": ca.densify(ca.vertcat(ode, ca.vec(dode)))}, 0.0, [1.0],
-                    self._opts_fine if fine else self._opts)
-            self._tan[(n, fine)] = F
+                    "ode": ca.densify(ca.vertcat(ode, ca.vec(dode)))}, 0.0, [1.0], opts)
+            self._tan[(n, fine, pbar)] = F
         nX = len(X0)
         r = F(x0=np.concatenate([X0, np.asarray(dX0, float).ravel(order="F")]),
               p=np.concatenate([P, np.asarray(dP, float).ravel(order="F")]))
@@ -334,6 +343,8 @@ class Sensitivity:
                 raise GearlibError(f"--wrt {w!r}: not a free parameter of the model" +
                                    _hint(w, flat.param_index))
         self.iw = [flat.param_index[w] for w in self.wrt]
+        pv = np.abs(np.asarray(self.tape.pv, float).ravel()[self.iw])
+        self._pbar = np.where(pv > 0, pv, 1.0)  # parameter magnitudes (tangent tolerances)
         names = {v.full_name: v.sym for v in flat.variables}
 
         def sig(name):
@@ -661,7 +672,7 @@ class Sensitivity:
             P = np.concatenate([c, [t_start, s.t1 - t_start, s.ts]])
             seeds = (np.vstack([S, np.zeros((1, n))]), np.vstack([dC, zero_t])) if tangents else None
             if tangents:
-                xe, A = mp.tangent_flow(fine, X0, P, *seeds)
+                xe, A = mp.tangent_flow(fine, X0, P, *seeds, self._pbar)
             elif nq == 0 and s.x1 is not None and not located:
                 xe, A = np.concatenate([s.x1, [0.0]]), None
             else:
@@ -682,7 +693,7 @@ class Sensitivity:
                     Po = np.concatenate([c, [t_start, t - t_start, s.ts]])
                     X0o, outo = X0.copy(), {"fine": fine}
                     if tangents:
-                        xo, Ao = mp.tangent_flow(fine, X0, Po, *seeds)
+                        xo, Ao = mp.tangent_flow(fine, X0, Po, *seeds, self._pbar)
                         Ao = Ao[:-1]
                     else:
                         xo = mp.flow(s, x, q, t_start, t - t_start, self._flow_idx)[0]
@@ -775,7 +786,8 @@ class Sensitivity:
             if whole:
                 return mp.flow(s, X0[:nx], X0[nx:-1], t0, H, self._flow_idx)[0], None
             return mp.tangent_flow(False, np.concatenate([xb[:-1], [0.0]]),
-                                   np.concatenate([c, [t0 + Hb, H - Hb, s.ts]]), Ab, seeds[1])
+                                   np.concatenate([c, [t0 + Hb, H - Hb, s.ts]]), Ab, seeds[1],
+                                   self._pbar)
 
         # safeguarded Newton in H: a point is (H, x, tangents, g, dg/dt); lo has g > 0, hi g < 0,
         # and each new point is continued from the nearer of the two

@@ -201,6 +201,31 @@ def _downshift_differences(res, outputs, wrt, h_rel=1e-4):
 CHATTER = ["output_speed_rpm@6.0", "int:clutch_power_W@3:6"]
 
 
+def test_tangents_of_small_inertias_through_the_steady_phase():
+    """At the sensitivity CLI's rtol 1e-10, through the downshift's 3 s steady phase: the
+    tangents w.r.t. the clutch drums' inertias and the shaft damping are round-off there, and
+    held to the states' atol they made IDAS resolve the shaft oscillations of that round-off
+    (IDA_TOO_MUCH_WORK). Held to atol / |p| they complete. At 3.3 s, through the low clutch's
+    engagement (no Stribeck transient yet), they agree with the adjoint (measured: 4e-7, 6e-8
+    and 5e-5, the adjoint converging to forward mode's value at rtol 1e-12) and, for the
+    inertias, with central differences (measured within 2e-4 at h = 1e-3; at smaller steps the
+    differences are noise: 1.98366 and 1.98547 at 1e-4 and 1e-5 against 1.98312 for J_cd1;
+    xi_s = 1e-5 moves the speed by 3e-6 rpm, too little for differences of runs at 1e-10)."""
+    from gearlib.systems.chariot.model import build
+    from gearlib.systems.chariot import scenarios
+
+    outs, wrt = ["output_speed_rpm@3.3"], ["J_cd1", "J_cf2", "xi_s"]
+    sim = gearlib.Simulator(build(), rtol=1e-10, atol=1e-12)
+    fwd, res = scenarios.sensitivity("downshift", sim, outs, wrt)
+    adj, _ = scenarios.sensitivity("downshift", sim, outs, wrt, mode="adjoint", fallback=False)
+    fd = _downshift_differences(res, outs, wrt[:2], h_rel=1e-3)
+    for w in wrt:
+        d = fwd[outs[0]]["d"][w]
+        assert adj[outs[0]]["d"][w] == pytest.approx(d, rel=2e-4), w
+        if w != "xi_s":
+            assert fd[outs[0]][w] == pytest.approx(d, rel=1e-3), w
+
+
 def test_chariot_downshift_derivatives_through_the_chatter():
     """Through the downshift's stick-slip chatter (clutch_high switches 56 times in 0.22 s): each
     Stribeck breakaway and lock-up is a transient with growth rates of 1e5-1e7 /s, so a segment
@@ -210,8 +235,9 @@ def test_chariot_downshift_derivatives_through_the_chatter():
 
     The 2 % bound is what the differences support here: the slip onsets of the chatter are
     ill-conditioned, and two difference quotients of the same quantity (read from the dense
-    output or from the segment flows) differ by 0.3 %. Measured at rtol 1e-7: 0.7-0.9 %
-    (mu_s) and 0.3 % (h_eff); at rtol 1e-9, 2e-6 and 5e-4 of the dense-output differences."""
+    output or from the segment flows) differ by 0.1-0.3 %. Measured at rtol 1e-7: 0.9 %
+    (mu_s) and 0.06-0.4 % (h_eff); at rtol 1e-9, 3e-4 and 4e-4 of the dense-output
+    differences."""
     from gearlib.systems.chariot.model import build
     from gearlib.systems.chariot import scenarios
 
