@@ -229,33 +229,32 @@ class _ModeMaps:
         the trajectory returned, so that an event can be located on it (see
         :meth:`Sensitivity._to_event`).
 
-        ``pbar``: magnitudes of the parameters of the columns; column ``j`` is integrated with
-        the absolute tolerance ``atol / pbar[j]`` (as IDAS's own ``IDASensEEtolerances``), so
-        that ``pbar[j] S[:, j]`` is held to the states' tolerance. Held to ``atol`` itself, the
-        tangents w.r.t. a small inertia through a long steady phase (where they are round-off)
-        made IDAS resolve the shaft oscillations of that round-off, and run out of steps."""
+        ``pbar``: magnitudes of the parameters of the columns. Column ``j`` is integrated as
+        ``pbar[j] S[:, j]`` (the equations are linear in S), so that the error test holds
+        ``S[:, j]`` to the absolute tolerance ``atol / pbar[j]``, as IDAS's own
+        ``IDASensEEtolerances`` does. Held to ``atol`` itself, the tangents w.r.t. a small
+        inertia through a long steady phase (where they are round-off) made IDAS resolve the
+        shaft oscillations of that round-off, and run out of steps."""
         n = dX0.shape[1]
-        pbar = tuple(float(v) for v in (pbar if pbar is not None else np.ones(n)))
-        F = self._tan.get((n, fine, pbar))
+        F = self._tan.get((n, fine))
         if F is None:
             X, P_, tau, ode = self._X, self._P, self._tau, self._ode
             Sx = ca.SX.sym("Sx", X.numel(), n)
             Sp = ca.SX.sym("Sp", P_.numel(), n)
             dode = ca.mtimes(ca.jacobian(ode, X), Sx) + ca.mtimes(ca.jacobian(ode, P_), Sp)
-            opts = dict(self._opts_fine if fine else self._opts)
-            nX = X.numel()
-            opts["abstolv"] = [opts["abstol"]] * nX + [opts["abstol"] / b for b in pbar for _ in range(nX)]
             from .simulate import quiet_stderr
             with quiet_stderr():
                 F = ca.integrator("seg_tan", "idas", {
                     "x": ca.vertcat(X, ca.vec(Sx)), "p": ca.vertcat(P_, ca.vec(Sp)), "t": tau,
-                    "ode": ca.densify(ca.vertcat(ode, ca.vec(dode)))}, 0.0, [1.0], opts)
-            self._tan[(n, fine, pbar)] = F
+                    "ode": ca.densify(ca.vertcat(ode, ca.vec(dode)))}, 0.0, [1.0],
+                    self._opts_fine if fine else self._opts)
+            self._tan[(n, fine)] = F
+        sc = np.ones(n) if pbar is None else np.asarray(pbar, float)
         nX = len(X0)
-        r = F(x0=np.concatenate([X0, np.asarray(dX0, float).ravel(order="F")]),
-              p=np.concatenate([P, np.asarray(dP, float).ravel(order="F")]))
+        r = F(x0=np.concatenate([X0, (np.asarray(dX0, float) * sc).ravel(order="F")]),
+              p=np.concatenate([P, (np.asarray(dP, float) * sc).ravel(order="F")]))
         xf = np.array(r["xf"]).ravel()
-        return xf[:nX], xf[nX:].reshape((nX, n), order="F")
+        return xf[:nX], xf[nX:].reshape((nX, n), order="F") / sc
 
     def growth_rate(self, x, c, t, ts):
         """Largest real part of the eigenvalues of df/dx (> 0: an unstable transient)."""

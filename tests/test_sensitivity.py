@@ -235,8 +235,8 @@ def test_chariot_downshift_derivatives_through_the_chatter():
 
     The 2 % bound is what the differences support here: the slip onsets of the chatter are
     ill-conditioned, and two difference quotients of the same quantity (read from the dense
-    output or from the segment flows) differ by 0.1-0.3 %. Measured at rtol 1e-7: 0.9 %
-    (mu_s) and 0.06-0.4 % (h_eff); at rtol 1e-9, 3e-4 and 4e-4 of the dense-output
+    output or from the segment flows) differ by 0.1-0.3 %. Measured at rtol 1e-7: 0.8-1.0 %
+    (mu_s) and 0.06-0.3 % (h_eff); at rtol 1e-9, 9e-5 and 5e-4 of the dense-output
     differences."""
     from gearlib.systems.chariot.model import build
     from gearlib.systems.chariot import scenarios
