@@ -579,9 +579,10 @@ class Sensitivity:
             at = (f" in the segment [{s.t0:.9g}, {s.t1:.9g}] s, mode "
                   f"{self.sim.modes.describe(s.combo)}" if s is not None else "")
             raise SimulationError(
-                f"the {mode} sensitivity integration failed{at}: {reason}. Through long "
-                f"stick-slip chatter the sensitivities need more steps than the simulation; "
-                f"try a looser rtol or fewer parameters", time=None if s is None else s.t0,
+                f"the {mode} sensitivity integration failed{at}: {reason}. The sensitivities "
+                f"can need more steps than the simulation (through stick-slip chatter "
+                f"especially); try a looser rtol, or fewer than the {len(self.wrt)} parameters",
+                time=None if s is None else s.t0,
                 mode=None if s is None else self.sim.modes.describe(s.combo)) from None
         return {fi.name: {"value": float(values[k]), "d": dict(zip(self.wrt, map(float, D[k])))}
                 for k, fi in enumerate(self.f)}

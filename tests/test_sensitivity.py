@@ -295,3 +295,22 @@ def test_chariot_downshift_adjoint_through_the_chatter():
     adj, _ = scenarios.sensitivity("downshift", sim, CHATTER[:1], ["mu_s"], mode="adjoint",
                                    fallback=False)
     assert adj[CHATTER[0]]["d"]["mu_s"] == pytest.approx(fwd[CHATTER[0]]["d"]["mu_s"], rel=0.02)
+
+
+def test_a_failed_sensitivity_integration_names_segment_mode_and_reason(monkeypatch):
+    """An IDAS failure inside a sensitivity sweep is a SimulationError with the segment, the
+    mode, IDAS's flag and the number of parameters, not a CasADi stack trace."""
+    from gearlib.errors import SimulationError
+    from gearlib.sensitivity import _ModeMaps
+
+    sim, res = _cc()
+
+    def fail(*args, **kwargs):
+        raise RuntimeError('.../idas_interface.cpp:620: IDASolve returned "IDA_TOO_MUCH_WORK".')
+
+    monkeypatch.setattr(_ModeMaps, "tangent_flow", fail)
+    with pytest.raises(SimulationError, match=r"forward sensitivity integration failed in the "
+                       r"segment \[0, [0-9.e-]+\] s, mode \[.*\]: IDAS returned "
+                       r"IDA_TOO_MUCH_WORK.*fewer than the 2 parameters") as e:
+        Sensitivity(sim, res, CC_OUTPUTS[:1], ["J3.J", "clutch1.peak"]).run("forward")
+    assert e.value.time == 0.0
