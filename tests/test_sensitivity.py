@@ -283,9 +283,9 @@ def test_adjoint_through_chatter_falls_back_to_forward_mode():
 @pytest.mark.filterwarnings("ignore:adjoint sensitivities through")
 @pytest.mark.xfail(strict=True, raises=AssertionError, reason="sensitivity.py: the adjoint through "
                    "the downshift's chatter is 8.5 % (mu_s) and 3 % (h_eff) off the forward "
-                   "result at rtol 1e-7, 30 % and 11 % at rtol 1e-8: at each Stribeck breakaway "
-                   "its cotangent is dominated by the slip direction, which a grazing start "
-                   "amplifies without bound (docs/optimisation.md, known limits)")
+                   "result at rtol 1e-7, 30 % and 11 % at rtol 1e-8, likely because at each "
+                   "Stribeck breakaway its cotangent is dominated by the slip direction, which a "
+                   "grazing start amplifies without bound (docs/optimisation.md, known limits)")
 def test_chariot_downshift_adjoint_through_the_chatter():
     from gearlib.systems.chariot.model import build
     from gearlib.systems.chariot import scenarios
