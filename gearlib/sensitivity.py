@@ -561,7 +561,7 @@ class Sensitivity:
         if mode == "adjoint" and self._warn_adjoint(fallback):
             mode = "forward"
         # the adjoint's primal: the integrators its backward solves differentiate (constant
-        # states: the wrt parameters and the held values)
+        # states: the constants whose cotangents matter, the wrt parameters and held values)
         self._flow_idx = sorted(set(self.iw) | set(range(self.np, self.nc))) \
             if mode == "adjoint" else None
         try:
@@ -884,8 +884,6 @@ class Sensitivity:
         """Gradient of functional ``k``: the transpose of the forward sweep, segment by segment
         backwards, with one adjoint IDAS solve per segment (and per output read in it)."""
         np_, nc = self.np, self.nc
-        # constants whose cotangents matter: the wrt parameters and the held values
-        self._radj = self._flow_idx or sorted(set(self.iw) | set(range(np_, nc)))
         Sn = None  # cotangent of the next segment's start sensitivity
         Cn = np.zeros(nc)  # ... of its constants
         for si in range(len(nodes) - 1, -1, -1):
@@ -941,7 +939,8 @@ class Sensitivity:
             for X0_, P_, out_, seed in pairs:
                 if not np.any(seed):
                     continue
-                xb0, pb = mp.reverse(X0_, P_, out_, np.concatenate([seed, [0.0]]), self._radj)
+                xb0, pb = mp.reverse(X0_, P_, out_, np.concatenate([seed, [0.0]]),
+                                      self._flow_idx)
                 Sb += xb0[:-1]
                 Cb += pb[:nc]
             Sn, Cn = Sb, Cb
