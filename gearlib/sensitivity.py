@@ -135,6 +135,9 @@ def parse(spec):
 #: more segments with fast unstable transients than this before the last output: the adjoint
 #: warns (the Chariot upshift has 2, the downshift's chatter 28)
 ADJOINT_TRANSIENTS = 8
+#: step limit of a composite piece's forward Jacobian (see Sensitivity._composite_flow); its
+#: pieces take at least 1000 steps (max_step_size 1/1000), the successful ones ~1000-3000
+COMPOSITE_STEPS = 20000
 
 
 # ---- per-mode derivative functions ---------------------------------------------------------------
@@ -223,7 +226,7 @@ class _ModeMaps:
             xf = np.array(Fa(x0=np.concatenate([X0, Pi]), p=P)["xf"]).ravel()[:len(X0)]
         return xf, X0, P, {"xf": xf, "fine": fine}
 
-    def tangent_flow(self, fine, X0, P, dX0, dP, pbar=None):
+    def tangent_flow(self, fine, X0, P, dX0, dP, pbar=None, max_steps=None):
         """End state and tangents ``(X(1), dX(1))`` of one solve of the state together with its
         sensitivity equations ``dS/dtau = ode_X S + ode_P dP``: the tangents belong to exactly
         the trajectory returned, so that an event can be located on it (see
@@ -236,7 +239,7 @@ class _ModeMaps:
         inertia through a long steady phase (where they are round-off) made IDAS resolve the
         shaft oscillations of that round-off, and run out of steps."""
         n = dX0.shape[1]
-        F = self._tan.get((n, fine))
+        F = self._tan.get((n, fine, max_steps))
         if F is None:
             X, P_, tau, ode = self._X, self._P, self._tau, self._ode
             Sx = ca.SX.sym("Sx", X.numel(), n)
@@ -247,8 +250,9 @@ class _ModeMaps:
                 F = ca.integrator("seg_tan", "idas", {
                     "x": ca.vertcat(X, ca.vec(Sx)), "p": ca.vertcat(P_, ca.vec(Sp)), "t": tau,
                     "ode": ca.densify(ca.vertcat(ode, ca.vec(dode)))}, 0.0, [1.0],
-                    self._opts_fine if fine else self._opts)
-            self._tan[(n, fine)] = F
+                    dict(self._opts_fine if fine else self._opts,
+                         **({"max_num_steps": max_steps} if max_steps else {})))
+            self._tan[(n, fine, max_steps)] = F
         sc = np.ones(n) if pbar is None else np.asarray(pbar, float)
         nX = len(X0)
         r = F(x0=np.concatenate([X0, (np.asarray(dX0, float) * sc).ravel(order="F")]),
@@ -315,6 +319,7 @@ class _Node:
     ginfo: object = None  # event: (g_x, g_c, dg/dt); breakpoint: d t_b / d c
     trans: tuple = None  # (V_x, V_c, V_t, f_end, V, selection) of the transition after it
     probes: list = field(default_factory=list)  # (functional index, sign, t, X0, P, out, x_t)
+    comp: tuple = None  # adjoint, a composite piece: (d [x; q; tau](end) / d columns, d c / d columns)
 
 
 class Sensitivity:
@@ -564,6 +569,9 @@ class Sensitivity:
         # states: the constants whose cotangents matter, the wrt parameters and held values)
         self._flow_idx = sorted(set(self.iw) | set(range(self.np, self.nc))) \
             if mode == "adjoint" else None
+        # composite pieces of the adjoint: solved with all columns at once, column by column,
+        # or left to the adjoint's own backward solve
+        self.composite_stats = {"joint": 0, "columns": 0, "adjoint": 0}
         try:
             nodes, values, D = self._forward_sweep(tangents=(mode == "forward"),
                                                    located=(mode != "values"))
@@ -590,8 +598,8 @@ class Sensitivity:
     def _warn_adjoint(self, fallback):
         """Warn when the adjoint passes through many fast unstable transients; True: use
         forward mode instead. (Measured through the downshift's 28 slip phases: the adjoint is
-        8.5 % off at rtol 1e-7 and 25-30 % at 1e-8 and 1e-9; docs/optimisation.md, known
-        limits.)"""
+        1.3-2 % off at rtol 1e-7 and 5.7 % at 1e-9, and costs 2.5-9x forward mode with 2
+        parameters; docs/optimisation.md, known limits.)"""
         t_last = self._last_time()
         n = len({p.seg_t0 for p in self.segments if p.transient and p.seg_t0 < t_last})
         if n <= ADJOINT_TRANSIENTS:
@@ -671,16 +679,33 @@ class Sensitivity:
             X0 = np.concatenate([x, q, [0.0]])
             P = np.concatenate([c, [t_start, s.t1 - t_start, s.ts]])
             seeds = (np.vstack([S, np.zeros((1, n))]), np.vstack([dC, zero_t])) if tangents else None
-            if tangents:
-                xe, A = mp.tangent_flow(fine, X0, P, *seeds, self._pbar)
-            elif nq == 0 and s.x1 is not None and not located:
-                xe, A = np.concatenate([s.x1, [0.0]]), None
-            else:
-                xe, A = mp.flow(s, x, q, t_start, s.t1 - t_start, self._flow_idx)[0], None
-            if located and s.end[0] == "event":
-                xe, A, P = self._to_event(mp, s, X0, P, xe, A, seeds)
+            # the adjoint through the first piece after a transition into a fast unstable
+            # transient (a Stribeck breakaway): the Jacobian of the transition and the piece
+            # together, computed forward (see _composite_seeds); outputs read inside the piece
+            # keep it an ordinary one
+            comp = None
+            if (self._flow_idx is not None and si > 0 and s.transient and fine and s.t0 == s.seg_t0
+                    and nodes[-2].trans is not None and not self._probes(s)):
+                comp = self._composite_seeds(nodes[-2], nq)
+                r = self._composite_flow(mp, s, X0, P, comp, located)
+                if r is None:
+                    comp = None
+                else:
+                    xe, A, P = r
+            if comp is None:
+                if tangents:
+                    xe, A = mp.tangent_flow(fine, X0, P, *seeds, self._pbar)
+                elif nq == 0 and s.x1 is not None and not located:
+                    xe, A = np.concatenate([s.x1, [0.0]]), None
+                else:
+                    xe, A = mp.flow(s, x, q, t_start, s.t1 - t_start, self._flow_idx)[0], None
+                if located and s.end[0] == "event":
+                    xe, A, P = self._to_event(mp, s, X0, P, xe, A, seeds, self._pbar)
             t_end = t_start + P[nc + 1]
             out = {"xf": xe, "fine": fine}
+            if comp is not None:
+                node.comp = (A, comp[2])
+                A = None
             node.X0, node.P, node.out, node.x_end = X0, P, out, xe
             A = A[:-1] if tangents else None
             for k, sign, t in self._probes(s):
@@ -757,7 +782,81 @@ class Sensitivity:
             x, q, c, t_start = x_new, xe[mp.nx:mp.nx + nq], c_new, t_end
         return nodes, values, D
 
-    def _to_event(self, mp, s, X0, P, xe, A, seeds):
+    def _composite_seeds(self, prev, nq):
+        """Seeds ``(dX0, dP, dC1, scales)`` of a composite piece, the first piece after the
+        transition ending node ``prev``: the images under the jump condition of the unit
+        tangents of prev's end state and of the adjoint's constants (one column each).
+
+        A Stribeck breakaway starts at zero slip with zero slip acceleration (a grazing start)
+        on the unstable slope of the friction law. The adjoint's backward solve of that piece
+        carries a cotangent dominated by the slip-speed direction, which the growth amplifies
+        without bound and the jump then multiplies by (nearly) zero; what is left of the other
+        directions was 1.8 % off (upshift, d/d mu_s). Forward from these seeds, the piece's
+        Jacobian takes only the directions the jump produces, as forward tangents do, and the
+        reverse sweep applies its transpose to the cotangent (and skips the transition's).
+
+        ``scales``: the column magnitudes for :meth:`_ModeMaps.tangent_flow` (states: their size,
+        at least their nominal value; constants: their size). Unscaled, the upshift's
+        breakaway piece at rtol 1e-10 took 88000 steps and its columns were 0.5 % off the
+        forward tangent; scaled, 1800 steps and 4e-5."""
+        nc, idx = self.nc, self._flow_idx
+        pmp = prev.maps
+        nxq = pmp.nx + nq
+        ncol = nxq + len(idx)
+        A0 = np.zeros((nxq, ncol))
+        A0[:, :nxq] = np.eye(nxq)
+        dC0 = np.zeros((nc, ncol))
+        dC0[idx, nxq + np.arange(len(idx))] = 1.0
+        if prev.kind == "event":
+            gx, gc, gdot = prev.ginfo
+            dte = -(gx @ A0 + gc @ dC0) / gdot
+        elif prev.kind == "breakpoint":
+            dte = prev.ginfo @ dC0
+        else:
+            dte = np.zeros(ncol)
+        Vx, Vc, Vt, f_minus, f_plus, Vv, sel = prev.trans
+        dxe = A0 + np.outer(f_minus, dte)
+        dV = Vx @ dxe[:pmp.nx] + Vc @ dC0 + np.outer(Vt, dte)
+        dC1 = self._capture(prev.seg, Vv, dV, dC0)
+        S1 = np.vstack([dV[sel], dxe[pmp.nx:]]) - np.outer(f_plus, dte)
+        nom = np.array([abs(float(v.spec.nominal)) for v in pmp.dae.state_vars] + [1.0] * nq)
+        sx = np.maximum(np.abs(prev.x_end[:nxq]), nom)
+        cv = np.abs(np.asarray(prev.seg.c, float)[idx])
+        sc = np.concatenate([sx, np.where(cv > 0, cv, 1.0)])
+        return (np.vstack([S1, np.zeros((1, ncol))]), np.vstack([dC1, np.zeros((3, ncol))]), dC1, sc)
+
+    def _composite_flow(self, mp, s, X0, P, comp, located):
+        """End state, Jacobian columns and P of a composite piece (see :meth:`_composite_seeds`),
+        or None where its columns outgrow IDAS (then the adjoint's own backward solve is used).
+
+        All columns are integrated in one solve, with at most ``COMPOSITE_STEPS`` steps. Where
+        that fails and the piece does not end at an event (whose location must be one for all
+        columns), one solve per column: in the downshift's chatter each column alone took
+        ~1000-1300 steps where the 20 together ran out of 200000."""
+        from .simulate import quiet_stderr
+        dX0, dP, _, sc = comp
+        stats = self.composite_stats
+        with quiet_stderr():  # IDAS's own message of a failed try
+            try:
+                xe, A = mp.tangent_flow(True, X0, P, dX0, dP, sc, COMPOSITE_STEPS)
+                if located and s.end[0] == "event":
+                    xe, A, P = self._to_event(mp, s, X0, P, xe, A, (dX0, dP), sc, COMPOSITE_STEPS)
+                stats["joint"] += 1
+                return xe, A, P
+            except RuntimeError:
+                pass
+            if not (located and s.end[0] == "event"):
+                try:
+                    cols = [mp.tangent_flow(True, X0, P, dX0[:, [j]], dP[:, [j]], sc[[j]],
+                                            COMPOSITE_STEPS) for j in range(dX0.shape[1])]
+                    stats["columns"] += 1
+                    return cols[0][0], np.hstack([a for _, a in cols]), P
+                except RuntimeError:
+                    pass
+        stats["adjoint"] += 1
+        return None
+
+    def _to_event(self, mp, s, X0, P, xe, A, seeds, pbar, max_steps=None):
         """End a segment that ends at an event where the event's guard is zero on the
         trajectory just re-integrated, not at the recorded event time.
 
@@ -787,7 +886,7 @@ class Sensitivity:
                 return mp.flow(s, X0[:nx], X0[nx:-1], t0, H, self._flow_idx)[0], None
             return mp.tangent_flow(False, np.concatenate([xb[:-1], [0.0]]),
                                    np.concatenate([c, [t0 + Hb, H - Hb, s.ts]]), Ab, seeds[1],
-                                   self._pbar)
+                                   pbar, max_steps)
 
         # safeguarded Newton in H: a point is (H, x, tangents, g, dg/dt); lo has g > 0, hi g < 0,
         # and each new point is continued from the nearer of the two
@@ -882,10 +981,13 @@ class Sensitivity:
 
     def _reverse_sweep(self, nodes, k):
         """Gradient of functional ``k``: the transpose of the forward sweep, segment by segment
-        backwards, with one adjoint IDAS solve per segment (and per output read in it)."""
+        backwards, with one adjoint IDAS solve per segment (and per output read in it); a
+        composite piece's forward Jacobian stands for its solve and the transition before it
+        (see :meth:`_composite_seeds`)."""
         np_, nc = self.np, self.nc
         Sn = None  # cotangent of the next segment's start sensitivity
         Cn = np.zeros(nc)  # ... of its constants
+        carry = None  # from a composite node: cotangents of this node's end state and constants
         for si in range(len(nodes) - 1, -1, -1):
             node = nodes[si]
             self._where = node.seg
@@ -917,6 +1019,10 @@ class Sensitivity:
                 dte_b += float(Vt @ dV_b)
                 A_b += dxe_b
                 dte_b += float(f_minus @ dxe_b)
+            if carry is not None:
+                A_b = A_b + carry[0]
+                Cb[self._flow_idx] += carry[1]
+                carry = None
             if node.kind == "event":
                 gx, gc, gdot = node.ginfo
                 A_b -= gx * (dte_b / gdot)
@@ -935,6 +1041,13 @@ class Sensitivity:
                         A_b = A_b + sign * w  # read at the segment end
                     else:
                         pairs.append((X0o, Po, outo, sign * w))
+            if node.comp is not None:
+                J, dC1 = node.comp
+                g = np.concatenate([A_b, [0.0]]) @ J + Cb @ dC1
+                nxq = nodes[si - 1].maps.nx + nq
+                carry = (g[:nxq], g[nxq:])
+                Sn, Cn = None, np.zeros(nc)
+                continue
             pairs.insert(0, (node.X0, node.P, node.out, A_b))
             for X0_, P_, out_, seed in pairs:
                 if not np.any(seed):

@@ -257,6 +257,37 @@ def test_chariot_downshift_derivatives_through_the_chatter():
         assert alone[CHATTER[0]]["d"][w] == pytest.approx(fd[CHATTER[0]][w], rel=0.02), w
 
 
+def test_chariot_upshift_adjoint_through_the_breakaway(monkeypatch):
+    """Through the upshift's Stribeck breakaway of the low clutch at 4.0 s (a grazing start:
+    zero slip, zero slip acceleration) and the high clutch's lock at 5.45 s, at the sensitivity
+    CLI's rtol, the adjoint against forward mode. The transition and the first piece after it
+    are transposed together (their Jacobian computed forward, ``Sensitivity._composite_seeds``).
+    The adjoint's own backward solve of that piece had left d/d mu_s 2.1e-3 off and the others
+    up to 2.2e-5. Measured now: 5e-6 for mu_s, at most 1.3e-7 for the others."""
+    from gearlib.systems.chariot.model import build
+    from gearlib.systems.chariot import scenarios
+
+    stats = []
+    run = Sensitivity.run
+
+    def spy(self, *args, **kwargs):
+        out = run(self, *args, **kwargs)
+        stats.append(dict(self.composite_stats))
+        return out
+
+    monkeypatch.setattr(Sensitivity, "run", spy)
+    outs, wrt = ["output_speed_rpm@8.0", "output_speed_rpm@4.5"], ["mu_s", "mu_k", "kp", "h_eff"]
+    sim = gearlib.Simulator(build(), rtol=1e-10, atol=1e-12)
+    fwd, res = scenarios.sensitivity("upshift", sim, outs, wrt)
+    adj, _ = scenarios.sensitivity("upshift", sim, outs, wrt, mode="adjoint")
+    assert any(e.component == "clutch_low" and e.from_mode == 0 for e in res.events)
+    assert stats[-1]["joint"] >= 1 and stats[-1]["adjoint"] == 0
+    for o in outs:
+        for w in wrt:
+            assert adj[o]["d"][w] == pytest.approx(fwd[o]["d"][w],
+                                                   rel=5e-5 if w == "mu_s" else 1e-6), (o, w)
+
+
 def test_adjoint_through_chatter_falls_back_to_forward_mode():
     """The adjoint through the downshift's 28 slip phases warns and computes the derivatives in
     forward mode (the same numbers); asked not to, it warns that it is not reliable there.
@@ -282,10 +313,10 @@ def test_adjoint_through_chatter_falls_back_to_forward_mode():
 
 @pytest.mark.filterwarnings("ignore:adjoint sensitivities through")
 @pytest.mark.xfail(strict=True, raises=AssertionError, reason="sensitivity.py: the adjoint through "
-                   "the downshift's chatter is 8.5 % (mu_s) and 3 % (h_eff) off the forward "
-                   "result at rtol 1e-7, 30 % and 11 % at rtol 1e-8, likely because at each "
-                   "Stribeck breakaway its cotangent is dominated by the slip direction, which a "
-                   "grazing start amplifies without bound (docs/optimisation.md, known limits)")
+                   "the downshift's chatter is 1.3 % (mu_s) off the forward result at rtol 1e-7 "
+                   "and 5.7 % at 1e-9 (h_eff in the sweep), with the breakaways' first pieces "
+                   "transposed from forward Jacobians (where those outgrow IDAS, its own "
+                   "backward solves: 1 of 28 pieces here); docs/optimisation.md, known limits")
 def test_chariot_downshift_adjoint_through_the_chatter():
     from gearlib.systems.chariot.model import build
     from gearlib.systems.chariot import scenarios
@@ -294,7 +325,7 @@ def test_chariot_downshift_adjoint_through_the_chatter():
     fwd, _ = scenarios.sensitivity("downshift", sim, CHATTER[:1], ["mu_s"])
     adj, _ = scenarios.sensitivity("downshift", sim, CHATTER[:1], ["mu_s"], mode="adjoint",
                                    fallback=False)
-    assert adj[CHATTER[0]]["d"]["mu_s"] == pytest.approx(fwd[CHATTER[0]]["d"]["mu_s"], rel=0.02)
+    assert adj[CHATTER[0]]["d"]["mu_s"] == pytest.approx(fwd[CHATTER[0]]["d"]["mu_s"], rel=1e-3)
 
 
 def test_a_failed_sensitivity_integration_names_segment_mode_and_reason(monkeypatch):
