@@ -319,7 +319,7 @@ class _Node:
     ginfo: object = None  # event: (g_x, g_c, dg/dt); breakpoint: d t_b / d c
     trans: tuple = None  # (V_x, V_c, V_t, f_end, V, selection) of the transition after it
     probes: list = field(default_factory=list)  # (functional index, sign, t, X0, P, out, x_t)
-    comp: tuple = None  # adjoint, a composite piece: (d [x; q; tau](end) / d columns, d c / d columns)
+    comp: tuple = None  # adjoint, composite piece: (d [x; q; tau](end) / d columns, d c / d columns)
 
 
 class Sensitivity:
@@ -679,13 +679,15 @@ class Sensitivity:
             X0 = np.concatenate([x, q, [0.0]])
             P = np.concatenate([c, [t_start, s.t1 - t_start, s.ts]])
             seeds = (np.vstack([S, np.zeros((1, n))]), np.vstack([dC, zero_t])) if tangents else None
-            # the adjoint through the first piece after a transition into a fast unstable
-            # transient (a Stribeck breakaway): the Jacobian of the transition and the piece
-            # together, computed forward (see _composite_seeds); outputs read inside the piece
-            # keep it an ordinary one
+            # the adjoint through the first piece after an event into a fast unstable transient
+            # (a Stribeck breakaway): the Jacobian of the transition and the piece together,
+            # computed forward (see _composite_seeds); outputs read inside the piece keep it an
+            # ordinary one. (After a breakpoint as well, it cost the upshift's 20-parameter
+            # gradient 31x a plain run instead of 19x, for no gain.)
             comp = None
             if (self._flow_idx is not None and si > 0 and s.transient and fine and s.t0 == s.seg_t0
-                    and nodes[-2].trans is not None and not self._probes(s)):
+                    and nodes[-2].kind == "event" and nodes[-2].trans is not None
+                    and not self._probes(s)):
                 comp = self._composite_seeds(nodes[-2], nq)
                 r = self._composite_flow(mp, s, X0, P, comp, located)
                 if r is None:
@@ -795,10 +797,15 @@ class Sensitivity:
         Jacobian takes only the directions the jump produces, as forward tangents do, and the
         reverse sweep applies its transpose to the cotangent (and skips the transition's).
 
-        ``scales``: the column magnitudes for :meth:`_ModeMaps.tangent_flow` (states: their size,
-        at least their nominal value; constants: their size). Unscaled, the upshift's
-        breakaway piece at rtol 1e-10 took 88000 steps and its columns were 0.5 % off the
-        forward tangent; scaled, 1800 steps and 4e-5."""
+        ``scales``: the column magnitudes for :meth:`_ModeMaps.tangent_flow`. A constant's
+        column is scaled by its size, as parameter tangents are. A state's unit tangent moves
+        the event by ``dte`` (441 s per rad of the bull gear's angle at the upshift's
+        breakaway, through the shaft stiffness); its column carries ``f dte`` terms that cancel
+        in the continuous states but leave the overshoot of the located event in the new slip,
+        times ``dte``. Scaled by ``1 / max(|dte|, 1 s)``, the error test is not driven by that
+        column: the upshift's 20-parameter gradient at rtol 1e-10 went from 1.4e-5 (columns
+        scaled by the states' sizes; unscaled, that piece took 88000 steps) to 1.1e-6 of its
+        largest component in scaled parameters ``p dy/dp`` (4.7e-5 by the backward solve)."""
         nc, idx = self.nc, self._flow_idx
         pmp = prev.maps
         nxq = pmp.nx + nq
@@ -819,8 +826,7 @@ class Sensitivity:
         dV = Vx @ dxe[:pmp.nx] + Vc @ dC0 + np.outer(Vt, dte)
         dC1 = self._capture(prev.seg, Vv, dV, dC0)
         S1 = np.vstack([dV[sel], dxe[pmp.nx:]]) - np.outer(f_plus, dte)
-        nom = np.array([abs(float(v.spec.nominal)) for v in pmp.dae.state_vars] + [1.0] * nq)
-        sx = np.maximum(np.abs(prev.x_end[:nxq]), nom)
+        sx = 1.0 / np.maximum(np.abs(dte[:nxq]), 1.0)
         cv = np.abs(np.asarray(prev.seg.c, float)[idx])
         sc = np.concatenate([sx, np.where(cv > 0, cv, 1.0)])
         return (np.vstack([S1, np.zeros((1, ncol))]), np.vstack([dC1, np.zeros((3, ncol))]), dC1, sc)
