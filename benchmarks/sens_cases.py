@@ -46,7 +46,8 @@ def _sens(sim, name, output, wrt, mode, t_end):
         sets = {"t_end": t_end}
     else:
         sets = None
-    out, _ = scenarios.sensitivity(name, sim, [at(output[0], output[1])], wrt, sets, mode)
+    out, res = scenarios.sensitivity(name, sim, [at(output[0], output[1])], wrt, sets, mode)
+    out["parameters"] = res.parameters
     return out
 
 
@@ -63,6 +64,7 @@ def sensitivities(rec, reps=3, scenarios=("upshift", "downshift"), tolerances=(1
             kinds = {"forward5": (WRT5, "forward", output), "adjoint20": (WRT20, "adjoint", output)}
             failed = {}
             vals = {}
+            pvals = {}
             fell_back = set()  # adjoint runs computed in forward mode (long stick-slip chatter)
 
             def cold(k):  # the first call builds the derivative integrators of each mode
@@ -81,6 +83,7 @@ def sensitivities(rec, reps=3, scenarios=("upshift", "downshift"), tolerances=(1
                 rec.add(case, f"{k}_cold_s", s, "s", n=1,
                         note="first call: builds the forward/adjoint integrators of each mode")
                 vals[k] = out[f"{o[0]}@{o[1]:g}"]["d"]
+                pvals.update(out["parameters"])
 
             for k in list(kinds):
                 cold(k)
@@ -129,6 +132,13 @@ def sensitivities(rec, reps=3, scenarios=("upshift", "downshift"), tolerances=(1
                 rec.add(case, "forward_vs_adjoint_max_rel_diff", worst, "1",
                         note=f"on {', '.join(WRT5)}; largest for {which} "
                              f"(forward {f[which]:.6g}, adjoint {a[which]:.6g})" if which else "")
+                # the same in scaled parameters p dy/dp, relative to the largest of them
+                scaled = {w: (abs(pvals[w] * (f[w] - a[w])), abs(pvals[w] * f[w])) for w in WRT5}
+                big = max(v[1] for v in scaled.values())
+                w_max = max(scaled, key=lambda w: scaled[w][0])
+                rec.add(case, "forward_vs_adjoint_scaled_diff", scaled[w_max][0] / big if big else 0.0,
+                        "1", note=f"max |p (dy/dp_fwd - dy/dp_adj)| / max |p dy/dp_fwd| on "
+                                  f"{', '.join(WRT5)}; largest for {w_max}")
     return rec
 
 

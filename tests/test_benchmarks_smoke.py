@@ -53,6 +53,7 @@ def test_the_cases_are_there(quick):
                 ("chariot_upshift", "ttfr_s"), ("chariot_upshift", "ttfr_process_s"),
                 ("sens_upshift_rtol1e-07", "plain_s"), ("sens_upshift_rtol1e-07", "forward5_x_plain"),
                 ("sens_upshift_rtol1e-07", "adjoint20_x_plain"),
+                ("sens_upshift_rtol1e-07", "forward_vs_adjoint_scaled_diff"),
                 ("scaling_N10", "build_s"), ("scaling_N10", "sim_s"), ("scaling_N10", "idas_steps"),
                 ("meta", "git_commit")]:
         assert key in got, key
