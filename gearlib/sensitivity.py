@@ -598,8 +598,8 @@ class Sensitivity:
     def _warn_adjoint(self, fallback):
         """Warn when the adjoint passes through many fast unstable transients; True: use
         forward mode instead. (Measured through the downshift's 28 slip phases: the adjoint is
-        1.3-2 % off at rtol 1e-7 and 5.7 % at 1e-9, and costs 2.5-9x forward mode with 2
-        parameters; docs/optimisation.md, known limits.)"""
+        0.2-7 % off at rtol 1e-7, depending on the parameters in the sweep, and 4.9 % at 1e-9,
+        and costs 1.6-3x forward mode with 2 parameters; docs/optimisation.md, known limits.)"""
         t_last = self._last_time()
         n = len({p.seg_t0 for p in self.segments if p.transient and p.seg_t0 < t_last})
         if n <= ADJOINT_TRANSIENTS:
@@ -793,7 +793,7 @@ class Sensitivity:
         on the unstable slope of the friction law. The adjoint's backward solve of that piece
         carries a cotangent dominated by the slip-speed direction, which the growth amplifies
         without bound and the jump then multiplies by (nearly) zero; what is left of the other
-        directions was 1.8 % off (upshift, d/d mu_s). Forward from these seeds, the piece's
+        directions was 1.8 % off (upshift, d/d mu_s, rtol 1e-7). Forward from these seeds, the piece's
         Jacobian takes only the directions the jump produces, as forward tangents do, and the
         reverse sweep applies its transpose to the cotangent (and skips the transition's).
 
