@@ -750,13 +750,7 @@ class Sensitivity:
             for k in self._event_functionals(si):
                 values[k] = s.t1
             if tangents:
-                if node.kind == "event":
-                    gx, gc, gdot = node.ginfo
-                    dte = -(gx @ A + gc @ dC) / gdot
-                elif node.kind == "breakpoint":
-                    dte = node.ginfo @ dC
-                else:
-                    dte = np.zeros(n)
+                dte = self._dte(node, A, dC)
                 for k in self._event_functionals(si):
                     D[k] = dte
             if s.next_combo is None or si == len(segs) - 1 or s.t1 >= t_last:
@@ -777,12 +771,30 @@ class Sensitivity:
             f_plus = np.concatenate([fp, qp])
             node.trans = (Vx, Vc, Vt, f_minus, f_plus, Vv, sel)
             if tangents:
-                dxe = A + np.outer(f_minus, dte)  # total derivative of the state at the event
-                dV = Vx @ dxe[:mp.nx] + Vc @ dC + np.outer(Vt, dte)
-                dC = self._capture(s, Vv, dV, dC)
-                S = np.vstack([dV[sel], dxe[mp.nx:]]) - np.outer(f_plus, dte)
+                S, dC = self._jump(node, A, dC, dte)
             x, q, c, t_start = x_new, xe[mp.nx:mp.nx + nq], c_new, t_end
         return nodes, values, D
+
+    @staticmethod
+    def _dte(node, A, dC):
+        """Derivative of the time that ends ``node``'s segment w.r.t. the tangent columns
+        (``A``: of its end state, ``dC``: of the constants)."""
+        if node.kind == "event":
+            gx, gc, gdot = node.ginfo
+            return -(gx @ A + gc @ dC) / gdot
+        if node.kind == "breakpoint":
+            return node.ginfo @ dC
+        return np.zeros(A.shape[1])
+
+    def _jump(self, node, A, dC, dte):
+        """Tangents ``(S, dC)`` at the start of the next segment from those at the end of
+        ``node``'s, through its transition (see :meth:`_forward_sweep`)."""
+        Vx, Vc, Vt, f_minus, f_plus, Vv, sel = node.trans
+        nx = node.maps.nx
+        dxe = A + np.outer(f_minus, dte)  # total derivative of the state at the event
+        dV = Vx @ dxe[:nx] + Vc @ dC + np.outer(Vt, dte)
+        dC = self._capture(node.seg, Vv, dV, dC)
+        return np.vstack([dV[sel], dxe[nx:]]) - np.outer(f_plus, dte), dC
 
     def _composite_seeds(self, prev, nq):
         """Seeds ``(dX0, dP, dC1, scales)`` of a composite piece, the first piece after the
@@ -814,18 +826,8 @@ class Sensitivity:
         A0[:, :nxq] = np.eye(nxq)
         dC0 = np.zeros((nc, ncol))
         dC0[idx, nxq + np.arange(len(idx))] = 1.0
-        if prev.kind == "event":
-            gx, gc, gdot = prev.ginfo
-            dte = -(gx @ A0 + gc @ dC0) / gdot
-        elif prev.kind == "breakpoint":
-            dte = prev.ginfo @ dC0
-        else:
-            dte = np.zeros(ncol)
-        Vx, Vc, Vt, f_minus, f_plus, Vv, sel = prev.trans
-        dxe = A0 + np.outer(f_minus, dte)
-        dV = Vx @ dxe[:pmp.nx] + Vc @ dC0 + np.outer(Vt, dte)
-        dC1 = self._capture(prev.seg, Vv, dV, dC0)
-        S1 = np.vstack([dV[sel], dxe[pmp.nx:]]) - np.outer(f_plus, dte)
+        dte = self._dte(prev, A0, dC0)
+        S1, dC1 = self._jump(prev, A0, dC0, dte)
         sx = 1.0 / np.maximum(np.abs(dte[:nxq]), 1.0)
         cv = np.abs(np.asarray(prev.seg.c, float)[idx])
         sc = np.concatenate([sx, np.where(cv > 0, cv, 1.0)])
