@@ -294,6 +294,27 @@ def test_chariot_upshift_adjoint_through_the_breakaway(monkeypatch):
         assert adj[o]["d"]["mu_s"] == pytest.approx(fwd[o]["d"]["mu_s"], rel=2e-4), o
 
 
+def test_chariot_upshift_adjoint_gradient_of_twenty_parameters():
+    """The benchmark's 20-parameter gradient of the upshift's speed at 8 s (41 composite columns
+    in one solve), against forward mode, in scaled parameters. The state columns are scaled by
+    ``1 / max(|dte|, 1 s)`` (``Sensitivity._composite_seeds``); measured: 1.1e-6 of the largest
+    scaled component, 1.4e-5 with the columns scaled by the states' sizes, 4.7e-5 with the
+    backward solve of the breakaway piece."""
+    from gearlib.systems.chariot.model import build
+    from gearlib.systems.chariot import scenarios
+
+    wrt = ["J_m", "R_m", "L_m", "k_mt", "kp", "kI", "kd", "J_g2", "J_cd1", "J_cf1", "J_cd2",
+           "J_cf2", "J_L", "mu_s", "mu_k", "k_c2L", "xi_s", "T_Lset", "h_eff", "t_ramp"]
+    out = "output_speed_rpm@8.0"
+    sim = gearlib.Simulator(build(), rtol=1e-10, atol=1e-12)
+    fwd, res = scenarios.sensitivity("upshift", sim, [out], wrt)
+    adj, _ = scenarios.sensitivity("upshift", sim, [out], wrt, mode="adjoint")
+    p = np.array([res.parameters[w] for w in wrt])
+    f = p * np.array([fwd[out]["d"][w] for w in wrt])
+    a = p * np.array([adj[out]["d"][w] for w in wrt])
+    assert np.max(np.abs(a - f)) <= 5e-6 * np.max(np.abs(f))
+
+
 def test_adjoint_through_chatter_falls_back_to_forward_mode():
     """The adjoint through the downshift's 28 slip phases warns and computes the derivatives in
     forward mode (the same numbers); asked not to, it warns that it is not reliable there.
