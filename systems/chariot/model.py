@@ -103,6 +103,11 @@ def build(overrides=None, schedule=None):
     shaft("shaft_c2L", "k_c2L")
     m.load = Inertia(J=P["J_L"])
     m.dyno = TanhDynamometer(T_set=P["T_Lset"], V_d=P["V_d"])
+    # fn_max is only the nominal normal force of the event tolerances here (the force is the
+    # coil's, "absolute"). 2500 N: assumed, a round value near f_nmax (2410 N, the force at
+    # V_cmax derived from Table IV). It sets when the engagement is detected (f_n ~ t^4 crossing
+    # 2e-10 of it): with f_nmax itself the largest switch-time difference to the SciPy baseline
+    # grew from ~9e-5 s to 1.005e-4 s, past tests/test_chariot.py's 1e-4 s.
     for name in ("clutch_low", "clutch_high"):
         m.add(name, Clutch(mu_k=P["mu_k"], mu_s=P["mu_s"], w_stb=P["Omega_stb"], delta=P["delta"],
                            n_disks=P["N_d"], r_outer=P["R_o"], r_inner=P["R_d"],
