@@ -805,9 +805,10 @@ class Sensitivity:
         on the unstable slope of the friction law. The adjoint's backward solve of that piece
         carries a cotangent dominated by the slip-speed direction, which the growth amplifies
         without bound and the jump then multiplies by (nearly) zero; what is left of the other
-        directions was 1.8 % off (upshift, d/d mu_s, rtol 1e-7). Forward from these seeds, the piece's
-        Jacobian takes only the directions the jump produces, as forward tangents do, and the
-        reverse sweep applies its transpose to the cotangent (and skips the transition's).
+        directions was 1.8 % off (upshift, d/d mu_s, rtol 1e-7). Forward from these seeds, the
+        piece's Jacobian takes only the directions the jump produces, as forward tangents do,
+        and the reverse sweep applies its transpose to the cotangent (and skips the
+        transition's).
 
         ``scales``: the column magnitudes for :meth:`_ModeMaps.tangent_flow`. A constant's
         column is scaled by its size, as parameter tangents are. A state's unit tangent moves
