@@ -347,8 +347,8 @@ class Sensitivity:
                 raise GearlibError(f"--wrt {w!r}: not a free parameter of the model" +
                                    _hint(w, flat.param_index))
         self.iw = [flat.param_index[w] for w in self.wrt]
-        pv = np.abs(np.asarray(self.tape.pv, float).ravel()[self.iw])
-        self._pbar = np.where(pv > 0, pv, 1.0)  # parameter magnitudes (tangent tolerances)
+        # parameter magnitudes (tangent tolerances)
+        self._pbar = _sizes(np.asarray(self.tape.pv, float).ravel()[self.iw])
         names = {v.full_name: v.sym for v in flat.variables}
 
         def sig(name):
@@ -691,7 +691,7 @@ class Sensitivity:
                 comp = self._composite_seeds(nodes[-2], nq)
                 r = self._composite_flow(mp, s, X0, P, comp, located)
                 if r is None:
-                    comp = None
+                    comp = None  # the adjoint's own backward solve
                 else:
                     xe, A, P = r
             if comp is None:
@@ -829,9 +829,8 @@ class Sensitivity:
         dC0[idx, nxq + np.arange(len(idx))] = 1.0
         dte = self._dte(prev, A0, dC0)
         S1, dC1 = self._jump(prev, A0, dC0, dte)
-        sx = 1.0 / np.maximum(np.abs(dte[:nxq]), 1.0)
-        cv = np.abs(np.asarray(prev.seg.c, float)[idx])
-        sc = np.concatenate([sx, np.where(cv > 0, cv, 1.0)])
+        sc = np.concatenate([1.0 / np.maximum(np.abs(dte[:nxq]), 1.0),
+                             _sizes(np.asarray(prev.seg.c, float)[idx])])
         return (np.vstack([S1, np.zeros((1, ncol))]), np.vstack([dC1, np.zeros((3, ncol))]), dC1, sc)
 
     def _composite_flow(self, mp, s, X0, P, comp, located):
@@ -1160,6 +1159,12 @@ def _cmd_sensitivity(args):
         for w, d in r["d"].items():
             print(f"    d/d{w} = {d:.9g}")
     return 0
+
+
+def _sizes(v):
+    """|v|, with 1 where v is zero: the magnitudes that scale tangent columns."""
+    a = np.abs(v)
+    return np.where(a > 0, a, 1.0)
 
 
 def _copy_segment(s, a, b, end, next_combo, next_ts, captured):
