@@ -42,6 +42,16 @@ from .results import Event, Results
 from .symbolic import DerMarker, Var, lookup, segment_time, time as TIME
 
 
+#: IDAS options of every integrator (the simulation's and the sensitivities'), under the user's
+#: ``solver_options``. The linear solver is CSparse's sparse LU: CasADi's default, its own sparse
+#: Householder QR ('qr'), returns NaN when a column holds an entry whose square is subnormal
+#: (e.g. 2 x 2 with 1e-156 below the diagonal; casadi issue #2717), and a Stribeck term
+#: exp(-(w/w_stb)^2) far out on the plateau puts such entries into the Jacobian (the fuzz case
+#: test_two_clutches_around_a_grounded_inertia_simulate). Measured on the Chariot scenarios: the
+#: same speed within noise (0.92-1.08x), switch times within 1e-6 s at rtol 1e-7.
+DEFAULT_SOLVER_OPTIONS = {"linear_solver": "csparse"}
+
+
 @dataclass
 class Segment:
     """One smooth piece of a hybrid trajectory (for the sensitivity analysis).
@@ -93,7 +103,8 @@ class Simulator:
         accumulates geometrically: Zeno behaviour, reported with the extrapolated accumulation
         time (0 disables this check)
     energy : integrate supplied and dissipated energy (for the energy audit)
-    solver_options : extra IDAS options (e.g. ``{"max_multistep_order": 2}``)
+    solver_options : extra IDAS options (e.g. ``{"max_multistep_order": 2}``), over
+        ``DEFAULT_SOLVER_OPTIONS``
     jit : compile the DAE functions with gcc (CasADi JIT, ``compiler='shell'``)
     """
 
@@ -108,7 +119,7 @@ class Simulator:
         self.event_tol = event_tol
         self.max_events = max_events
         self.energy = energy
-        self.solver_options = dict(solver_options or {})
+        self.solver_options = {**DEFAULT_SOLVER_OPTIONS, **(solver_options or {})}
         self.jit = jit
         self.zeno_window, self.zeno_count = zeno_window, zeno_count
         self.zeno_cycles, self.zeno_ratio = int(zeno_cycles), float(zeno_ratio)

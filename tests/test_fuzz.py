@@ -774,19 +774,38 @@ _TWO_CLUTCHES = {  # found by the long fuzz profile (a crash: bare CasADi Runtim
     "free": False, "brakes": [], "grounds": [{"node": 1, "c": 3162.27, "d": 5.62341}], "drives": []}
 
 
-def test_integration_failure_while_locating_an_event_is_a_simulation_error():
-    """IDAS failing on the event-location step is reported like any integration failure."""
-    with pytest.raises(gearlib.SimulationError, match="while locating an event") as exc:
+def test_integration_failure_while_locating_an_event_is_a_simulation_error(monkeypatch):
+    """IDAS failing on an event-location step (a span inside one it has just integrated) is
+    reported like any integration failure: a SimulationError with the partial results, never a
+    bare CasADi RuntimeError. (The fuzz case below failed there until the linear solver was
+    changed; the failure is injected here, on the one-sample calls only location makes.)"""
+    import importlib
+    run_cls = importlib.import_module("gearlib.simulate")._Run
+    integrate = run_cls.integrate
+
+    def failing(self, dae, t, H, X0, z, c, ts, grid=None, max_steps=None):
+        if grid == 1:
+            raise RuntimeError('IDACalcIC returned "IDA_NO_RECOVERY"')
+        return integrate(self, dae, t, H, X0, z, c, ts, grid, max_steps)
+
+    monkeypatch.setattr(run_cls, "integrate", failing)
+    with pytest.raises(gearlib.SimulationError, match="while locating an event.*IDA_NO_RECOVERY") as exc:
         _simulate(_TWO_CLUTCHES)
     assert exc.value.result is not None and not exc.value.result.complete
+    assert exc.value.result.t_end > 0
 
 
-@pytest.mark.xfail(strict=True, raises=gearlib.SimulationError,
-                   reason="two clutches sliding forward around a grounded middle inertia: IDACalcIC "
-                          "fails (IDA_NO_RECOVERY; CasADi reports NaN in daeF's ode output, although "
-                          "the right-hand side and its Jacobian are finite at the start state) on "
-                          "every step from the sample at t = 0.0698 s, even 1e-6 s long, though IDAS "
-                          "had just integrated the span through it; cause not found yet")
-def test_two_clutches_around_a_grounded_inertia_simulate():
-    _, res, _ = _simulate(_TWO_CLUTCHES)
-    assert res.complete
+def test_two_clutches_around_a_grounded_inertia_simulate(monkeypatch):
+    """Found by the long fuzz profile: IDACalcIC failed (NaN in the right-hand side) on every
+    step from t = 0.0698 s. The cause was CasADi's default linear solver (its sparse QR gives
+    NaN for a Jacobian entry of ~1e-156, casadi #2717): clutch e1 slips at 19 w_stb, where its
+    Stribeck term exp(-(w/w_stb)^2) is that small. With CSparse's LU (gearlib's default) the
+    run completes with its physics intact; with 'qr' it still fails."""
+    sim, res, info = _simulate(_TWO_CLUTCHES)
+    assert sim.solver_options["linear_solver"] == "csparse"
+    assert res.complete and res.t_end == pytest.approx(_TWO_CLUTCHES["t_end"])
+    for name in ("note", "event"):  # hypothesis's reporting, outside a hypothesis test
+        monkeypatch.setitem(globals(), name, lambda *a, **k: None)
+    expect_properties(check_properties(sim, res, info, _TWO_CLUTCHES), _TWO_CLUTCHES)
+    with pytest.raises(gearlib.SimulationError, match="IDA_NO_RECOVERY"):
+        _simulate(_TWO_CLUTCHES, solver_options={"linear_solver": "qr"})
