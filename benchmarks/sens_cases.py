@@ -46,8 +46,12 @@ def _sens(sim, name, output, wrt, mode, t_end):
         sets = {"t_end": t_end}
     else:
         sets = None
-    out, res = scenarios.sensitivity(name, sim, [at(output[0], output[1])], wrt, sets, mode)
+    sens, res = scenarios.sensitivity_analysis(name, sim, [at(output[0], output[1])], wrt, sets)
+    with warnings.catch_warnings():  # the fallback's warning: reported from mode_used
+        warnings.simplefilter("ignore")
+        out = sens.run(mode)
     out["parameters"] = res.parameters
+    out["mode_used"] = sens.mode_used
     return out
 
 
@@ -70,14 +74,13 @@ def sensitivities(rec, reps=3, scenarios=("upshift", "downshift"), tolerances=(1
             def cold(k):  # the first call builds the derivative integrators of each mode
                 wrt, mode, o = kinds[k]
                 try:
-                    with quiet_stderr(), warnings.catch_warnings(record=True) as caught:
-                        warnings.simplefilter("always")
+                    with quiet_stderr():
                         s, out = timed(_sens, sim, name, o, wrt, mode, t_end)
                 except Exception as exc:  # noqa: BLE001  (reported, not hidden)
                     failed[k] = _short(exc)
                     log(f"[sens] {case} {k} FAILED: {failed[k]}")
                     return
-                if any("computed in forward mode instead" in str(c.message) for c in caught):
+                if out["mode_used"] != mode:
                     fell_back.add(k)
                     log(f"[sens] {case} {k}: the adjoint fell back to forward mode")
                 rec.add(case, f"{k}_cold_s", s, "s", n=1,

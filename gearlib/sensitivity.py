@@ -559,12 +559,14 @@ class Sensitivity:
 
         Through more than ``ADJOINT_TRANSIENTS`` segments with fast unstable transients (long
         stick-slip chatter) the adjoint is not reliable; there it warns and, with ``fallback``,
-        computes the derivatives in forward mode instead."""
+        computes the derivatives in forward mode instead. ``self.mode_used`` says which mode
+        did, and ``self.composite_stats`` how the adjoint's composite pieces were solved."""
         if mode not in ("forward", "adjoint", "values"):
             raise GearlibError(f"mode must be 'forward' or 'adjoint', got {mode!r}")
         self._where = None
         if mode == "adjoint" and self._warn_adjoint(fallback):
             mode = "forward"
+        self.mode_used = mode  # what computed the last run's derivatives
         # the adjoint's primal: the integrators its backward solves differentiate (constant
         # states: the constants whose cotangents matter, the wrt parameters and held values)
         self._flow_idx = sorted(set(self.iw) | set(range(self.np, self.nc))) \
@@ -598,8 +600,8 @@ class Sensitivity:
     def _warn_adjoint(self, fallback):
         """Warn when the adjoint passes through many fast unstable transients; True: use
         forward mode instead. (Measured through the downshift's 28 slip phases: the adjoint is
-        0.2-7 % off at rtol 1e-7, depending on the parameters in the sweep, and 4.9 % at 1e-9,
-        and costs 1.6-3x forward mode with 2 parameters; docs/optimisation.md, known limits.)"""
+        0.15-1.5 % off at rtol 1e-7, depending on the parameters in the sweep, 1.2 % at 1e-9
+        and 15 % with 6 parameters at 1e-10; docs/optimisation.md, known limits.)"""
         t_last = self._last_time()
         n = len({p.seg_t0 for p in self.segments if p.transient and p.seg_t0 < t_last})
         if n <= ADJOINT_TRANSIENTS:
@@ -818,7 +820,9 @@ class Sensitivity:
         times ``dte``. Scaled by ``1 / max(|dte|, 1 s)``, the error test is not driven by that
         column: the upshift's 20-parameter gradient at rtol 1e-10 went from 1.4e-5 (columns
         scaled by the states' sizes; unscaled, that piece took 88000 steps) to 1.1e-6 of its
-        largest component in scaled parameters ``p dy/dp`` (4.7e-5 by the backward solve)."""
+        largest component in scaled parameters ``p dy/dp`` (4.7e-5 by the backward solve), all
+        with CasADi's QR as IDAS's linear solver; with CSparse's LU (the default now), 2.6e-7.
+        Rebasing the columns so that all but one leave the event time alone did not help."""
         nc, idx = self.nc, self._flow_idx
         pmp = prev.maps
         nxq = pmp.nx + nq

@@ -236,8 +236,9 @@ def test_chariot_downshift_derivatives_through_the_chatter():
     The 2 % bound is what the differences support here: the slip onsets of the chatter are
     ill-conditioned, and two difference quotients of the same quantity (read from the dense
     output or from the segment flows) differ by 0.1-0.3 %. Measured at rtol 1e-7: 0.8-1.0 %
-    (mu_s) and 0.06-0.3 % (h_eff); at rtol 1e-9, 9e-5 and 5e-4 of the dense-output
-    differences."""
+    (mu_s) and 0.06-0.35 % (h_eff). A tighter rtol does not reliably do better: at 1e-9 d/d mu_s
+    was 0.7014 alone but 0.7126 with h_eff in the sweep, 1.5 % above the differences (0.7025
+    and 0.7016 with CasADi's QR as IDAS's linear solver)."""
     from gearlib.systems.chariot.model import build
     from gearlib.systems.chariot import scenarios
 
@@ -257,7 +258,7 @@ def test_chariot_downshift_derivatives_through_the_chatter():
         assert alone[CHATTER[0]]["d"][w] == pytest.approx(fd[CHATTER[0]][w], rel=0.02), w
 
 
-def test_chariot_upshift_adjoint_through_the_breakaway(monkeypatch):
+def test_chariot_upshift_adjoint_through_the_breakaway():
     """Through the upshift's Stribeck breakaway of the low clutch at 4.0 s (a grazing start:
     zero slip, zero slip acceleration) and the high clutch's lock at 5.45 s, at the sensitivity
     CLI's rtol, the adjoint against forward mode. The transition and the first piece after it
@@ -265,41 +266,36 @@ def test_chariot_upshift_adjoint_through_the_breakaway(monkeypatch):
 
     Compared in scaled parameters, ``p dy/dp`` (the gradient's size per relative change of
     each parameter): at 8 s, ``mu_s`` moves the speed by 1e-3 of what ``h_eff`` does, and its
-    derivative depends on the event tolerance by 30 % (docs/optimisation.md). Measured: 2e-7
-    of the largest scaled component at 4.5 s and 5e-7 at 8 s, 5.5e-5 relative for ``mu_s``
-    itself; with the adjoint's own backward solve of the piece, 9e-6, 1.8e-5 and 2.1e-3."""
+    derivative depends on the event tolerance by 30 % (docs/optimisation.md). Measured: 1.9e-7
+    of the largest scaled component at 4.5 s and 2.6e-7 at 8 s, 3.7e-5 relative for ``mu_s``
+    itself (with CasADi's QR as IDAS's linear solver: 2e-7, 5e-7 and 5.5e-5; with the
+    adjoint's own backward solve of the piece and QR, 9e-6, 1.8e-5 and 2.1e-3)."""
     from gearlib.systems.chariot.model import build
     from gearlib.systems.chariot import scenarios
 
-    stats = []
-    run = Sensitivity.run
-
-    def spy(self, *args, **kwargs):
-        out = run(self, *args, **kwargs)
-        stats.append(dict(self.composite_stats))
-        return out
-
-    monkeypatch.setattr(Sensitivity, "run", spy)
     outs, wrt = ["output_speed_rpm@8.0", "output_speed_rpm@4.5"], ["mu_s", "mu_k", "kp", "h_eff"]
     sim = gearlib.Simulator(build(), rtol=1e-10, atol=1e-12)
     fwd, res = scenarios.sensitivity("upshift", sim, outs, wrt)
-    adj, _ = scenarios.sensitivity("upshift", sim, outs, wrt, mode="adjoint")
+    sens, _ = scenarios.sensitivity_analysis("upshift", sim, outs, wrt)
+    adj = sens.run("adjoint")
     assert any(e.component == "clutch_low" and e.from_mode == 0 for e in res.events)
-    assert stats[-1]["joint"] == 1 and stats[-1]["adjoint"] == 0
+    assert sens.mode_used == "adjoint"
+    assert sens.composite_stats["joint"] == 1 and sens.composite_stats["adjoint"] == 0
     p = np.array([res.parameters[w] for w in wrt])
     for o in outs:
         f = p * np.array([fwd[o]["d"][w] for w in wrt])
         a = p * np.array([adj[o]["d"][w] for w in wrt])
-        assert np.max(np.abs(a - f)) <= 2e-6 * np.max(np.abs(f)), o
-        assert adj[o]["d"]["mu_s"] == pytest.approx(fwd[o]["d"]["mu_s"], rel=2e-4), o
+        assert np.max(np.abs(a - f)) <= 1e-6 * np.max(np.abs(f)), o
+        assert adj[o]["d"]["mu_s"] == pytest.approx(fwd[o]["d"]["mu_s"], rel=1e-4), o
 
 
 def test_chariot_upshift_adjoint_gradient_of_twenty_parameters():
     """The benchmark's 20-parameter gradient of the upshift's speed at 8 s (41 composite columns
     in one solve), against forward mode, in scaled parameters. The state columns are scaled by
-    ``1 / max(|dte|, 1 s)`` (``Sensitivity._composite_seeds``); measured: 1.1e-6 of the largest
-    scaled component, 1.4e-5 with the columns scaled by the states' sizes, 4.7e-5 with the
-    backward solve of the breakaway piece."""
+    ``1 / max(|dte|, 1 s)`` (``Sensitivity._composite_seeds``); measured: 2.6e-7 of the largest
+    scaled component (with CasADi's QR as IDAS's linear solver 1.1e-6; with QR, 1.4e-5 with the
+    columns scaled by the states' sizes and 4.7e-5 with the backward solve of the breakaway
+    piece)."""
     from gearlib.systems.chariot.model import build
     from gearlib.systems.chariot import scenarios
 
@@ -312,7 +308,7 @@ def test_chariot_upshift_adjoint_gradient_of_twenty_parameters():
     p = np.array([res.parameters[w] for w in wrt])
     f = p * np.array([fwd[out]["d"][w] for w in wrt])
     a = p * np.array([adj[out]["d"][w] for w in wrt])
-    assert np.max(np.abs(a - f)) <= 5e-6 * np.max(np.abs(f))
+    assert np.max(np.abs(a - f)) <= 1e-6 * np.max(np.abs(f))
 
 
 def test_adjoint_through_chatter_falls_back_to_forward_mode():
@@ -324,26 +320,30 @@ def test_adjoint_through_chatter_falls_back_to_forward_mode():
     from gearlib.systems.chariot import scenarios
 
     sim = gearlib.Simulator(build(), rtol=1e-7, atol=1e-9)
+    S, res = scenarios.sensitivity_analysis("downshift", sim, CHATTER[:1], ["mu_s"])
     with pytest.warns(UserWarning, match=r"through 28 segments with fast unstable transients.*"
                                          r"computed in forward mode instead"):
-        adj, res = scenarios.sensitivity("downshift", sim, CHATTER[:1], ["mu_s"], mode="adjoint")
+        adj = S.run("adjoint")
+    assert S.mode_used == "forward"
     fwd, _ = scenarios.sensitivity("downshift", sim, CHATTER[:1], ["mu_s"])
     assert adj[CHATTER[0]]["d"]["mu_s"] == pytest.approx(fwd[CHATTER[0]]["d"]["mu_s"], rel=1e-12)
-    S = Sensitivity(sim, res, [parse(CHATTER[0])], ["mu_s"], signals=scenarios.bind_signals(sim))
     with pytest.warns(UserWarning, match=r"through 28 segments.*not reliable there; forward mode is"):
         assert not S._warn_adjoint(fallback=False)
     sim, res = _cc()
+    cc = Sensitivity(sim, res, CC_OUTPUTS[:1], ["J3.J"])
     with warnings.catch_warnings():
         warnings.simplefilter("error")
-        Sensitivity(sim, res, CC_OUTPUTS[:1], ["J3.J"]).run("adjoint")
+        cc.run("adjoint")
+    assert cc.mode_used == "adjoint"
 
 
 @pytest.mark.filterwarnings("ignore:adjoint sensitivities through")
 @pytest.mark.xfail(strict=True, raises=AssertionError, reason="sensitivity.py: the adjoint through "
                    "the downshift's chatter, with the breakaways' first pieces transposed from "
-                   "forward Jacobians, is 0.22 % (mu_s) off the forward result at rtol 1e-7 "
-                   "alone, 6.7 % with h_eff in the sweep, 4.9 % at rtol 1e-9: those Jacobians "
-                   "are ill-conditioned there (docs/optimisation.md, known limits)")
+                   "forward Jacobians, is 1.5 % (mu_s) off the forward result at rtol 1e-7 "
+                   "alone, 0.15 % with h_eff in the sweep, 1.2 % at rtol 1e-9 and 15 % with 6 "
+                   "parameters at 1e-10: those Jacobians are ill-conditioned there "
+                   "(docs/optimisation.md, known limits)")
 def test_chariot_downshift_adjoint_through_the_chatter():
     from gearlib.systems.chariot.model import build
     from gearlib.systems.chariot import scenarios

@@ -116,15 +116,21 @@ def bind_signals(sim):
 def sensitivity(name, sim, outputs, wrt, sets=None, mode="forward", fallback=True):
     """Exact derivatives of scenario outputs (spec strings such as ``output_speed_rpm@6.0`` or
     Functionals) w.r.t. the parameters ``wrt`` (model parameter names), including the
-    dependence of the steady start on them."""
+    dependence of the steady start on them: ``(derivatives, results)``."""
+    sens, res = sensitivity_analysis(name, sim, outputs, wrt, sets)
+    return sens.run(mode, fallback), res
+
+
+def sensitivity_analysis(name, sim, outputs, wrt, sets=None):
+    """The :class:`gearlib.sensitivity.Sensitivity` of a taped scenario run, with the steady
+    start's Jacobian, before it is run: ``(Sensitivity, results)``."""
     from gearlib.sensitivity import Functional, Sensitivity, parse
     from gearlib.steady import steady_state_jacobian
     res = run(name, sim, sets, tape=True)
     smode, ss, params = res.start
     J0 = steady_state_jacobian(sim, smode, 0.0, ss, params, wrt)
     outs = [o if isinstance(o, Functional) else parse(o) for o in outputs]
-    sens = Sensitivity(sim, res, outs, wrt, signals=bind_signals(sim), x0_jacobian=J0)
-    return sens.run(mode, fallback), res
+    return Sensitivity(sim, res, outs, wrt, signals=bind_signals(sim), x0_jacobian=J0), res
 
 
 def paper_mode(low, high):
