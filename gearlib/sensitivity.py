@@ -138,6 +138,10 @@ ADJOINT_TRANSIENTS = 8
 #: step limit of a composite piece's forward Jacobian (see Sensitivity._composite_flow); its
 #: pieces take at least 1000 steps (max_step_size 1/1000), the successful ones ~1000-3000
 COMPOSITE_STEPS = 20000
+#: forward sweeps locate each event that starts a fast unstable transient on their own
+#: trajectory to this fraction of the simulator's event tolerance, in practice to the guard's
+#: round-off (Sensitivity._to_event)
+SWEEP_EVENT_TOL = 1e-6
 
 
 # ---- per-mode derivative functions ---------------------------------------------------------------
@@ -189,6 +193,11 @@ class _ModeMaps:
                                [ca.densify(g), ca.densify(ca.jacobian(g, x)), ca.densify(ca.jacobian(g, c)),
                                 ca.densify(ca.jacobian(g, t))]) if g.numel() else None
         self.f = ca.Function("f", [x, c, t, ts], [ca.densify(dae.xdot), ca.densify(qf(x, c, t, ts))])
+        # time derivatives of f and of the integrands along the mode's solution
+        xd, qv = dae.xdot, qf(x, c, t, ts)
+        self.fdot = ca.Function("fdot", [x, c, t, ts], [
+            ca.densify(ca.mtimes(ca.jacobian(xd, x), xd) + ca.jacobian(xd, t)),
+            ca.densify(ca.mtimes(ca.jacobian(qv, x), xd) + ca.jacobian(qv, t))])
         self.fx = ca.Function("fx", [x, c, t, ts], [ca.densify(ca.jacobian(dae.xdot, x))])
         V = dae.V
         self.V = ca.Function("V", [x, c, t, ts], [ca.densify(V), ca.densify(ca.jacobian(V, x)),
@@ -438,6 +447,8 @@ class Sensitivity:
                 piece.seg_t0 = s.t0
                 piece.transient = transient
                 out.append(piece)
+        for a, b in zip(out, out[1:]):  # an event that starts a fast unstable transient
+            a.into_transient = a.end[0] == "event" and b.transient
         return out
 
     def _after_start(self, s, mp):
@@ -600,8 +611,8 @@ class Sensitivity:
     def _warn_adjoint(self, fallback):
         """Warn when the adjoint passes through many fast unstable transients; True: use
         forward mode instead. (Measured through the downshift's 28 slip phases: the adjoint is
-        0.15-1.5 % off at rtol 1e-7, depending on the parameters in the sweep, 1.2 % at 1e-9
-        and 15 % with 6 parameters at 1e-10; docs/optimisation.md, known limits.)"""
+        0.15-15 % off, depending on the parameters in the sweep and the tolerance;
+        docs/optimisation.md, known limits.)"""
         t_last = self._last_time()
         n = len({p.seg_t0 for p in self.segments if p.transient and p.seg_t0 < t_last})
         if n <= ADJOINT_TRANSIENTS:
@@ -771,6 +782,19 @@ class Sensitivity:
             x_new = Vv[sel]
             fp, qp = (np.array(v).ravel() for v in nmp.f(x_new, c_new, t_end, s.next_ts))
             f_plus = np.concatenate([fp, qp])
+            if tangents and getattr(s, "into_transient", False):
+                # into a fast unstable transient: f- and f+ at the crossing itself, g / (dg/dt)
+                # before the located point (see _to_event; at a Stribeck breakaway the new
+                # slip's initial acceleration is proportional to the guard's overshoot, and
+                # -f+ dte put it into every tangent, which the escape amplified). Not in the
+                # adjoint's sweep: there it moved the upshift's gradient 1e-4 away from forward
+                # mode's (2.6e-7 without; the cause is not known)
+                g = float(np.ravel(np.array(mp.inv(x_end, s.c, t_end, s.ts)[0]))[s.end[1]])
+                past = g / node.ginfo[2]
+                f_minus = f_minus - past * np.concatenate(
+                    [np.array(v).ravel() for v in mp.fdot(x_end, s.c, t_end, s.ts)])
+                f_plus = f_plus - past * np.concatenate(
+                    [np.array(v).ravel() for v in nmp.fdot(x_new, c_new, t_end, s.next_ts)])
             node.trans = (Vx, Vc, Vt, f_minus, f_plus, Vv, sel)
             if tangents:
                 S, dC = self._jump(node, A, dC, dte)
@@ -879,10 +903,21 @@ class Sensitivity:
         and the event-time sensitivity from them was wrong by percents at every lock. Newton on
         ``g(x(t_e)) = 0`` along the same trajectory (extended or shortened by a short solve of
         state and tangents together, or, without tangents, re-integrated whole as the adjoint
-        sweep does) makes the state, its tangents and the guard belong together."""
+        sweep does) makes the state, its tangents and the guard belong together.
+
+        With tangents, an event that starts a fast unstable transient is located to
+        ``SWEEP_EVENT_TOL`` of the simulator's event tolerance, in practice to the guard's
+        round-off: the overshoot of a guard within that tolerance starts a Stribeck escape
+        early, and the tangents of the downshift's first breakaway (a slow start, then growth
+        rates up to 1.8e7 /s) took it up, by up to 27 % of d speed/d mu_s at rtol 1e-10
+        (docs/optimisation.md, "Events located to round-off"). Other events, and the adjoint's
+        sweep, keep the simulator's tolerance: located to round-off, the upshift's flat
+        engagement (dg/dt = -1.5e-8) moved forward mode 1.7e-5 away from the adjoint."""
         nc, nx = self.nc, mp.nx
         i = s.end[1]
         tol = self.sim.event_tol * self.sim.modes.dae(s.combo).inv_nominal[i]
+        if A is not None and getattr(s, "into_transient", False):
+            tol *= SWEEP_EVENT_TOL
         c, t0, H0 = P[:nc], float(P[nc]), float(P[nc + 1])
 
         def guard(x, H):  # g and dg/dt of the event's invariant (> 0 inside the mode)
@@ -921,6 +956,8 @@ class Sensitivity:
                 if not near[4] < 0:  # moving away from the event: no root along this way
                     break
                 Hn = near[0] - near[3] / near[4]
+            if abs(Hn - H) <= 4 * np.finfo(float).eps * max(1.0, abs(t0 + H)):
+                break  # the guard's round-off: the event time is resolved
             # the event may move into an earlier piece of the segment (H < 0: integrated
             # backward along the same mode), not before the segment
             if not t0 + Hn > s.seg_t0:

@@ -49,7 +49,10 @@ def test_calibration_recovers_known_parameters_from_synthetic_timings(cal):
     synthetic.__dict__.update(cal.__dict__)
     synthetic.targets = tuple(dataclasses.replace(t, value=float(v)) for t, v in zip(UPSHIFT, m_true))
     synthetic.evaluations = 0
-    rep = fit(synthetic, xtol=1e-6, log=None)
+    # the timings at rtol 1e-8 resolve the parameters to ~1e-6: the fit stalls at a sum of
+    # squares of 2.5e-13 (timing residuals of 5e-8 s) with kI 1.4e-6 off the truth, where the
+    # next step (1.4e-6) no longer reduces the residual; xtol is set above that floor
+    rep = fit(synthetic, xtol=1e-5, log=None)
     for name, truth in zip(NAMES, p_true):
         d = rep["parameters"][name]
         assert d["fitted"] == pytest.approx(truth, rel=1e-4), name

@@ -236,9 +236,9 @@ def test_chariot_downshift_derivatives_through_the_chatter():
     The 2 % bound is what the differences support here: the slip onsets of the chatter are
     ill-conditioned, and two difference quotients of the same quantity (read from the dense
     output or from the segment flows) differ by 0.1-0.3 %. Measured at rtol 1e-7: 0.8-1.0 %
-    (mu_s) and 0.06-0.35 % (h_eff). A tighter rtol does not reliably do better: at 1e-9 d/d mu_s
-    was 0.7014 alone but 0.7126 with h_eff in the sweep, 1.5 % above the differences (0.7025
-    and 0.7016 with CasADi's QR as IDAS's linear solver)."""
+    (mu_s) and 0.06-0.35 % (h_eff); at rtol 1e-9, with 6 parameters, 0.70227 and -709.96
+    against 0.70139 and -709.71 (docs/optimisation.md: with mu_s and h_eff alone the first
+    breakaway's piece runs out of IDAS steps at 1e-9)."""
     from gearlib.systems.chariot.model import build
     from gearlib.systems.chariot import scenarios
 
@@ -256,6 +256,32 @@ def test_chariot_downshift_derivatives_through_the_chatter():
     alone, _ = scenarios.sensitivity("downshift", sim, CHATTER[:1], wrt)
     for w in wrt:
         assert alone[CHATTER[0]]["d"][w] == pytest.approx(fd[CHATTER[0]][w], rel=0.02), w
+
+
+def test_chariot_downshift_derivatives_at_tight_tolerance_do_not_depend_on_the_sweep():
+    """At the sensitivity CLI's rtol 1e-10, d speed(8 s)/d mu_s through the downshift's chatter,
+    with mu_s alone and together with other parameters, against central differences.
+
+    The first breakaway (3.338 s) starts slowly (slip jerk 1.7e5 rad/s^3, against 6e6-2e7 at
+    the later ones) and then escapes through growth rates up to 1.8e7 /s. When the sweep
+    located the event only to the simulator's event tolerance, the guard's overshoot gave the
+    new slip an initial acceleration, the jump put it into the tangents (-f+ dte) and the escape
+    amplified it: 0.1109 with mu_s alone (27 % off), an IDAS failure with h_eff, 0.1439 with
+    the benchmark's 20 parameters. Located to the guard's round-off, with f- and f+ taken at
+    the crossing itself (Sensitivity._to_event, SWEEP_EVENT_TOL), measured: 0.15308, 0.15314
+    and 0.15302 against differences of 0.15289 (h = 1e-4) and 0.15306 (h = 1e-3)."""
+    from gearlib.systems.chariot.model import build
+    from gearlib.systems.chariot import scenarios
+
+    out = "output_speed_rpm@8.0"
+    sim = gearlib.Simulator(build(), rtol=1e-10, atol=1e-12)
+    got = {}
+    for wrt in (["mu_s"], ["mu_s", "h_eff"], ["mu_k", "mu_s", "T_Lset", "kp", "J_L"]):
+        r, res = scenarios.sensitivity("downshift", sim, [out], wrt)
+        got[len(wrt)] = r[out]["d"]["mu_s"]
+    fd = _downshift_differences(res, [out], ["mu_s"])[out]["mu_s"]
+    for n, d in got.items():
+        assert d == pytest.approx(fd, rel=3e-3), (n, d, fd)
 
 
 def test_chariot_upshift_adjoint_through_the_breakaway():
@@ -342,8 +368,8 @@ def test_adjoint_through_chatter_falls_back_to_forward_mode():
                    "the downshift's chatter, with the breakaways' first pieces transposed from "
                    "forward Jacobians, is 1.5 % (mu_s) off the forward result at rtol 1e-7 "
                    "alone, 0.15 % with h_eff in the sweep, 1.2 % at rtol 1e-9 and 15 % with 6 "
-                   "parameters at 1e-10: those Jacobians are ill-conditioned there "
-                   "(docs/optimisation.md, known limits)")
+                   "parameters at 1e-10: the composite piece of the first breakaway is "
+                   "ill-conditioned (docs/optimisation.md, known limits)")
 def test_chariot_downshift_adjoint_through_the_chatter():
     from gearlib.systems.chariot.model import build
     from gearlib.systems.chariot import scenarios
