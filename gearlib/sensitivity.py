@@ -787,8 +787,9 @@ class Sensitivity:
                 # before the located point (see _to_event; at a Stribeck breakaway the new
                 # slip's initial acceleration is proportional to the guard's overshoot, and
                 # -f+ dte put it into every tangent, which the escape amplified). Not in the
-                # adjoint's sweep: there it moved the upshift's gradient 1e-4 away from forward
-                # mode's (2.6e-7 without; the cause is not known)
+                # adjoint's sweep: there, with its events located to round-off as well, the
+                # upshift's gradient moved 1e-4 away from forward mode's (2.6e-7 without; the
+                # cause is not known)
                 g = float(np.ravel(np.array(mp.inv(x_end, s.c, t_end, s.ts)[0]))[s.end[1]])
                 past = g / node.ginfo[2]
                 f_minus = f_minus - past * np.concatenate(
