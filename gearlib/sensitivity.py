@@ -195,9 +195,9 @@ class _ModeMaps:
         self.f = ca.Function("f", [x, c, t, ts], [ca.densify(dae.xdot), ca.densify(qf(x, c, t, ts))])
         # time derivatives of f and of the integrands along the mode's solution
         xd, qv = dae.xdot, qf(x, c, t, ts)
-        self.fdot = ca.Function("fdot", [x, c, t, ts], [
-            ca.densify(ca.mtimes(ca.jacobian(xd, x), xd) + ca.jacobian(xd, t)),
-            ca.densify(ca.mtimes(ca.jacobian(qv, x), xd) + ca.jacobian(qv, t))])
+        self.fdot = ca.Function("fdot", [x, c, t, ts], [ca.densify(ca.vertcat(
+            ca.mtimes(ca.jacobian(xd, x), xd) + ca.jacobian(xd, t),
+            ca.mtimes(ca.jacobian(qv, x), xd) + ca.jacobian(qv, t)))])
         self.fx = ca.Function("fx", [x, c, t, ts], [ca.densify(ca.jacobian(dae.xdot, x))])
         V = dae.V
         self.V = ca.Function("V", [x, c, t, ts], [ca.densify(V), ca.densify(ca.jacobian(V, x)),
@@ -446,6 +446,7 @@ class Sensitivity:
                 piece.restart = len(bounds) == 2
                 piece.seg_t0 = s.t0
                 piece.transient = transient
+                piece.into_transient = False
                 out.append(piece)
         for a, b in zip(out, out[1:]):  # an event that starts a fast unstable transient
             a.into_transient = a.end[0] == "event" and b.transient
@@ -754,6 +755,7 @@ class Sensitivity:
                     raise SimulationError(f"the event at t = {s.t1:.9g} s is tangential (dg/dt = "
                                           f"0): its time is not differentiable", time=s.t1)
                 node.kind, node.ginfo = "event", (np.concatenate([gx[i], np.zeros(nq)]), gc[i], gdot)
+                g_end = float(np.ravel(g)[i])  # the guard's overshoot at the located point
             elif s.end[0] == "breakpoint":
                 row = np.zeros(nc)
                 row[:np_] = np.array(self.tev_jac(self.tape.pv))[self.tape.breakpoint_exprs[s.end[1]]]
@@ -782,7 +784,7 @@ class Sensitivity:
             x_new = Vv[sel]
             fp, qp = (np.array(v).ravel() for v in nmp.f(x_new, c_new, t_end, s.next_ts))
             f_plus = np.concatenate([fp, qp])
-            if tangents and getattr(s, "into_transient", False):
+            if tangents and s.into_transient:
                 # into a fast unstable transient: f- and f+ at the crossing itself, g / (dg/dt)
                 # before the located point (see _to_event; at a Stribeck breakaway the new
                 # slip's initial acceleration is proportional to the guard's overshoot, and
@@ -790,12 +792,9 @@ class Sensitivity:
                 # adjoint's sweep: there, with its events located to round-off as well, the
                 # upshift's gradient moved 1e-4 away from forward mode's (2.6e-7 without; the
                 # cause is not known)
-                g = float(np.ravel(np.array(mp.inv(x_end, s.c, t_end, s.ts)[0]))[s.end[1]])
-                past = g / node.ginfo[2]
-                f_minus = f_minus - past * np.concatenate(
-                    [np.array(v).ravel() for v in mp.fdot(x_end, s.c, t_end, s.ts)])
-                f_plus = f_plus - past * np.concatenate(
-                    [np.array(v).ravel() for v in nmp.fdot(x_new, c_new, t_end, s.next_ts)])
+                past = g_end / node.ginfo[2]
+                f_minus = f_minus - past * np.array(mp.fdot(x_end, s.c, t_end, s.ts)).ravel()
+                f_plus = f_plus - past * np.array(nmp.fdot(x_new, c_new, t_end, s.next_ts)).ravel()
             node.trans = (Vx, Vc, Vt, f_minus, f_plus, Vv, sel)
             if tangents:
                 S, dC = self._jump(node, A, dC, dte)
@@ -917,7 +916,7 @@ class Sensitivity:
         nc, nx = self.nc, mp.nx
         i = s.end[1]
         tol = self.sim.event_tol * self.sim.modes.dae(s.combo).inv_nominal[i]
-        if A is not None and getattr(s, "into_transient", False):
+        if A is not None and s.into_transient:
             tol *= SWEEP_EVENT_TOL
         c, t0, H0 = P[:nc], float(P[nc]), float(P[nc + 1])
 
