@@ -19,6 +19,7 @@ differentiates (see :mod:`gearlib.sensitivity`).
 """
 from __future__ import annotations
 
+import atexit
 import contextlib
 import difflib
 import math
@@ -1012,7 +1013,8 @@ def quiet_stderr():
         return
     global _SINK
     if _SINK is None:
-        _SINK = tempfile.TemporaryFile()
+        _SINK = tempfile.TemporaryFile()  # one for the process, reused by every call
+        atexit.register(_SINK.close)
     sys.stderr.flush()
     saved = os.dup(fd)
     _SINK.seek(0)
