@@ -441,8 +441,9 @@ class Sensitivity:
                 piece.fine = whole_fine or (fine_lo is not None and b <= fine_lo) or \
                     (fine_hi is not None and a >= fine_hi)
                 piece.x1 = s.x1 if (last and len(bounds) == 2) else None
-                # a whole segment restarts from its recorded start; the pieces of a split one
-                # continue from the consistent event point before them (see _to_event)
+                # a whole segment restarts from its recorded start after a breakpoint (a fixed
+                # time); after a located event, and for the later pieces of a split segment, the
+                # sweep continues from its own state (see _forward_sweep)
                 piece.restart = len(bounds) == 2
                 piece.seg_t0 = s.t0
                 piece.transient = transient
@@ -656,14 +657,21 @@ class Sensitivity:
         state derivatives of the two modes at the event, evaluated from the model (so a
         continuous transition cancels exactly, however large ``dte`` is).
 
-        With ``located`` (the default with ``tangents``), a segment that ends at an event is
-        integrated to where its guard is zero on the re-integrated trajectory itself (see
-        :meth:`_to_event`), and the next segment's propagated start follows at that time."""
+        With ``located`` (the default with ``tangents``, and in the adjoint's sweep), a segment
+        that ends at an event is integrated to where its guard is zero on the re-integrated
+        trajectory itself (see :meth:`_to_event`), and the next segment starts from the
+        transition there, at that time, not from the recorded state at the recorded event time:
+        the two can be g / (dg/dt) apart, 8 us at the upshift's flat engagement (dg/dt =
+        -1.5e-8 of the nominal per s), and tangents carried to the recorded point as if they
+        belonged to it were 5.7e-6 off in d current(3.5 s)/d t_shift, forward and adjoint alike
+        (4e-8 continued), and 6.7 % off in d speed(8 s)/d mu_s through the downshift's chatter
+        with 20 parameters at rtol 1e-10 (0.1 % continued)."""
         located = tangents if located is None else located
         n = len(self.iw)
         nc, np_ = self.nc, self.np
         segs = self.segments
         first = segs[0]
+        after_event = False
         mp = self.maps(first.combo)
         nq = mp.nq
         x, q, c = np.array(first.x0, float), np.zeros(nq), np.array(first.c, float)
@@ -686,7 +694,8 @@ class Sensitivity:
             node = _Node(s, mp)
             nodes.append(node)
             fine = getattr(s, "fine", False)
-            if s.restart:  # from the recorded start of the segment (quadratures propagated)
+            if s.restart and not (located and after_event):  # from the recorded start
+                # (the quadratures propagated)
                 x, c, t_start = np.array(s.x0, float), np.array(s.c, float), s.t0
             else:  # a later piece of a segment: from the state propagated here
                 s.x0, s.c = x, c
@@ -789,9 +798,9 @@ class Sensitivity:
                 # before the located point (see _to_event; at a Stribeck breakaway the new
                 # slip's initial acceleration is proportional to the guard's overshoot, and
                 # -f+ dte put it into every tangent, which the escape amplified). Not in the
-                # adjoint's sweep: there, with its events located to round-off as well, the
-                # upshift's gradient moved 1e-4 away from forward mode's (2.6e-7 without; the
-                # cause is not known)
+                # adjoint's sweep, whose re-integrations of whole segments locate less tightly:
+                # there the upshift's 20-parameter gradient went from 4.0e-7 to 1.4e-6 of
+                # forward mode's
                 past = g_end / node.ginfo[2]
                 f_minus = f_minus - past * np.array(mp.fdot(x_end, s.c, t_end, s.ts)).ravel()
                 f_plus = f_plus - past * np.array(nmp.fdot(x_new, c_new, t_end, s.next_ts)).ravel()
@@ -799,6 +808,7 @@ class Sensitivity:
             if tangents:
                 S, dC = self._jump(node, A, dC, dte)
             x, q, c, t_start = x_new, xe[mp.nx:mp.nx + nq], c_new, t_end
+            after_event = s.end[0] == "event"
         return nodes, values, D
 
     @staticmethod
@@ -905,18 +915,18 @@ class Sensitivity:
         state and tangents together, or, without tangents, re-integrated whole as the adjoint
         sweep does) makes the state, its tangents and the guard belong together.
 
-        With tangents, an event that starts a fast unstable transient is located to
-        ``SWEEP_EVENT_TOL`` of the simulator's event tolerance, in practice to the guard's
-        round-off: the overshoot of a guard within that tolerance starts a Stribeck escape
-        early, and the tangents of the downshift's first breakaway (a slow start, then growth
-        rates up to 1.8e7 /s) took it up, by up to 27 % of d speed/d mu_s at rtol 1e-10
-        (docs/optimisation.md, "Events located to round-off"). Other events, and the adjoint's
-        sweep, keep the simulator's tolerance: located to round-off, the upshift's flat
-        engagement (dg/dt = -1.5e-8) moved forward mode 1.7e-5 away from the adjoint."""
+        An event that starts a fast unstable transient is located to ``SWEEP_EVENT_TOL`` of
+        the simulator's event tolerance, in practice to the guard's round-off: the overshoot of
+        a guard within that tolerance starts a Stribeck escape early, and the tangents of the
+        downshift's first breakaway (a slow start, then growth rates up to 1.8e7 /s) took it
+        up, by up to 27 % of d speed/d mu_s at rtol 1e-10 (docs/optimisation.md, "Events
+        located to round-off"). Other events keep the simulator's tolerance: located to
+        round-off as well, the downshift's d speed(8 s)/d mu_s with 5 parameters went from
+        0.1530 to 0.1501 (differences: 0.1529-0.1531)."""
         nc, nx = self.nc, mp.nx
         i = s.end[1]
         tol = self.sim.event_tol * self.sim.modes.dae(s.combo).inv_nominal[i]
-        if A is not None and s.into_transient:
+        if s.into_transient:
             tol *= SWEEP_EVENT_TOL
         c, t0, H0 = P[:nc], float(P[nc]), float(P[nc + 1])
 

@@ -9,6 +9,7 @@ import gearlib
 from gearlib.errors import GearlibError
 from gearlib.sensitivity import Sensitivity, at, crossing, integral, maximum, minimum, parse
 from gearlib.systems.msl import coupled_clutches
+from benchmarks.sens_cases import WRT20  # the sensitivity benchmark's 20 parameters
 
 from test_friction import two_inertias
 
@@ -140,7 +141,15 @@ def test_bad_sensitivity_requests():
 
 def test_chariot_sensitivities_before_the_first_unlock(tmp_path):
     """Through the engagement of the high clutch (an event) and the ramp breakpoints, with the
-    steady start moving with the parameters: forward vs adjoint and vs central differences."""
+    steady start moving with the parameters: forward vs adjoint and vs central differences.
+
+    The engagement is flat (the clutch force rises as t^4 through its threshold, dg/dt =
+    -1.5e-8 of the nominal per s): the simulator locates it up to 8 us past the crossing. The
+    sweeps continue from their own transitions at their own crossings (Sensitivity.
+    _forward_sweep); when they restarted from the recorded state at the recorded time instead,
+    forward and adjoint agreed to 1e-9 but were both 5.8e-6 (current, t_shift) and 9.5e-6
+    (speed, t_shift) off the differences. Measured now: within 4.3e-9 of each other, and
+    within 3.1e-7 of the differences (h = 1e-4; 4e-8 against differences at rtol 1e-11)."""
     from gearlib.systems.chariot.model import build
     from gearlib.systems.chariot import scenarios
 
@@ -154,14 +163,14 @@ def test_chariot_sensitivities_before_the_first_unlock(tmp_path):
     assert res.events[0].component == "clutch_high" and res.events[0].time < 3.5
     for o in outs:
         for w in wrt:
-            assert adj[o]["d"][w] == pytest.approx(fwd[o]["d"][w], rel=1e-6, abs=1e-9)
+            assert adj[o]["d"][w] == pytest.approx(fwd[o]["d"][w], rel=1e-8)
     p0 = {"h_eff": res.parameters["h_eff"], "t_shift": 3.0}
     for w, p in p0.items():
         h = 1e-4 * p
         v = [scenarios.sensitivity("upshift", sim(), outs, [w], {w: p + sg * h})[0] for sg in (1, -1)]
         for o in outs:
             fd = (v[0][o]["value"] - v[1][o]["value"]) / (2 * h)
-            assert fwd[o]["d"][w] == pytest.approx(fd, rel=1e-4), (o, w)
+            assert fwd[o]["d"][w] == pytest.approx(fd, rel=2e-6), (o, w)
 
 
 def test_sensitivity_cli_writes_the_json(tmp_path):
@@ -268,15 +277,18 @@ def test_chariot_downshift_derivatives_at_tight_tolerance_do_not_depend_on_the_s
     new slip an initial acceleration, the jump put it into the tangents (-f+ dte) and the escape
     amplified it: 0.1109 with mu_s alone (27 % off), an IDAS failure with h_eff, 0.1439 with
     the benchmark's 20 parameters. Located to the guard's round-off, with f- and f+ taken at
-    the crossing itself (Sensitivity._to_event, SWEEP_EVENT_TOL), measured: 0.15308, 0.15314
-    and 0.15302 against differences of 0.15289 (h = 1e-4) and 0.15306 (h = 1e-3)."""
+    the crossing itself (Sensitivity._to_event, SWEEP_EVENT_TOL): 0.15308, 0.15314 and, with
+    20 parameters, 0.1633, still 6.7 % off, because the sweeps restarted from the recorded
+    states after the other events. Continued from their own transitions (Sensitivity.
+    _forward_sweep), measured: 0.15282, 0.15307 and 0.15302, against differences of 0.15289
+    (h = 1e-4) and 0.15306 (h = 1e-3)."""
     from gearlib.systems.chariot.model import build
     from gearlib.systems.chariot import scenarios
 
     out = "output_speed_rpm@8.0"
     sim = gearlib.Simulator(build(), rtol=1e-10, atol=1e-12)
     got = {}
-    for wrt in (["mu_s"], ["mu_s", "h_eff"], ["mu_k", "mu_s", "T_Lset", "kp", "J_L"]):
+    for wrt in (["mu_s"], ["mu_s", "h_eff"], WRT20):
         r, res = scenarios.sensitivity("downshift", sim, [out], wrt)
         got[len(wrt)] = r[out]["d"]["mu_s"]
     fd = _downshift_differences(res, [out], ["mu_s"])[out]["mu_s"]
@@ -291,11 +303,13 @@ def test_chariot_upshift_adjoint_through_the_breakaway():
     are transposed together (their Jacobian computed forward, ``Sensitivity._composite_seeds``).
 
     Compared in scaled parameters, ``p dy/dp`` (the gradient's size per relative change of
-    each parameter): at 8 s, ``mu_s`` moves the speed by 1e-3 of what ``h_eff`` does, and its
-    derivative depends on the event tolerance by 30 % (docs/optimisation.md). Measured: 1.9e-7
-    of the largest scaled component at 4.5 s and 2.6e-7 at 8 s, 3.7e-5 relative for ``mu_s``
-    itself (with CasADi's QR as IDAS's linear solver: 2e-7, 5e-7 and 5.5e-5; with the
-    adjoint's own backward solve of the piece and QR, 9e-6, 1.8e-5 and 2.1e-3)."""
+    each parameter): at 8 s, ``mu_s`` moves the speed by 1e-3 of what ``h_eff`` does. Measured:
+    3.4e-8 of the largest scaled component at 4.5 s and 1.5e-7 at 8 s, 1.6e-5 relative for
+    ``mu_s`` itself (before the sweeps continued from their own transitions after events:
+    1.9e-7, 2.6e-7 and 3.7e-5, and d/d mu_s at 8 s moved by 30 % with the simulator's event
+    tolerance, which it now does by 1.2e-5 between 1e-8 and 1e-12; with CasADi's QR as IDAS's
+    linear solver: 2e-7, 5e-7 and 5.5e-5; with the adjoint's own backward solve of the piece
+    and QR, 9e-6, 1.8e-5 and 2.1e-3)."""
     from gearlib.systems.chariot.model import build
     from gearlib.systems.chariot import scenarios
 
@@ -311,22 +325,22 @@ def test_chariot_upshift_adjoint_through_the_breakaway():
     for o in outs:
         f = p * np.array([fwd[o]["d"][w] for w in wrt])
         a = p * np.array([adj[o]["d"][w] for w in wrt])
-        assert np.max(np.abs(a - f)) <= 1e-6 * np.max(np.abs(f)), o
-        assert adj[o]["d"]["mu_s"] == pytest.approx(fwd[o]["d"]["mu_s"], rel=1e-4), o
+        assert np.max(np.abs(a - f)) <= 5e-7 * np.max(np.abs(f)), o
+        assert adj[o]["d"]["mu_s"] == pytest.approx(fwd[o]["d"]["mu_s"], rel=5e-5), o
 
 
 def test_chariot_upshift_adjoint_gradient_of_twenty_parameters():
     """The benchmark's 20-parameter gradient of the upshift's speed at 8 s (41 composite columns
     in one solve), against forward mode, in scaled parameters. The state columns are scaled by
-    ``1 / max(|dte|, 1 s)`` (``Sensitivity._composite_seeds``); measured: 2.6e-7 of the largest
-    scaled component (with CasADi's QR as IDAS's linear solver 1.1e-6; with QR, 1.4e-5 with the
-    columns scaled by the states' sizes and 4.7e-5 with the backward solve of the breakaway
-    piece)."""
+    ``1 / max(|dte|, 1 s)`` (``Sensitivity._composite_seeds``); measured: 4.0e-7 of the largest
+    scaled component (2.6e-7 when the sweeps restarted from the recorded states after events,
+    with both 1.3 % off the differences for t_ramp, 0.2-0.3 % now; with CasADi's QR as IDAS's
+    linear solver 1.1e-6; with QR, 1.4e-5 with the columns scaled by the states' sizes and
+    4.7e-5 with the backward solve of the breakaway piece)."""
     from gearlib.systems.chariot.model import build
     from gearlib.systems.chariot import scenarios
 
-    wrt = ["J_m", "R_m", "L_m", "k_mt", "kp", "kI", "kd", "J_g2", "J_cd1", "J_cf1", "J_cd2",
-           "J_cf2", "J_L", "mu_s", "mu_k", "k_c2L", "xi_s", "T_Lset", "h_eff", "t_ramp"]
+    wrt = WRT20
     out = "output_speed_rpm@8.0"
     sim = gearlib.Simulator(build(), rtol=1e-10, atol=1e-12)
     fwd, res = scenarios.sensitivity("upshift", sim, [out], wrt)
