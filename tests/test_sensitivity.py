@@ -377,13 +377,36 @@ def test_adjoint_through_chatter_falls_back_to_forward_mode():
     assert cc.mode_used == "adjoint"
 
 
+@pytest.mark.xfail(strict=True, raises=AssertionError, reason="sensitivity.py: forward tangents "
+                   "through the downshift's first breakaway depend on the integrator's steps in "
+                   "that one piece: at rtol 1e-9 with mu_s and h_eff, d speed(6 s)/d mu_s is "
+                   "0.7015 with atol 1e-11 and 0.5037 with atol 1e-9 * 1e-2 (one ulp more); "
+                   "differences: 0.7014 (docs/optimisation.md, known limits)")
+def test_chariot_downshift_forward_through_the_first_breakaway_does_not_depend_on_the_steps():
+    """The first breakaway of the chatter (3.338 s: a slow start, then an escape within 16.5 us
+    through growth rates up to 1.8e7 /s) scales every later tangent by a factor that depends on
+    the integrator's steps in that one piece: 0.72x here with the absolute tolerance one ulp
+    larger (before the sweeps continued from their own transitions after events, the piece ran
+    out of IDAS steps in that case, and with 10x the steps gave 1.36x). At rtol 1e-10 for the
+    tangents of the same recordings: 0.7021 and 0.7018."""
+    from gearlib.systems.chariot.model import build
+    from gearlib.systems.chariot import scenarios
+
+    got = []
+    for atol in (1e-11, 1e-9 * 1e-2):
+        sim = gearlib.Simulator(build(), rtol=1e-9, atol=atol)
+        r, _ = scenarios.sensitivity("downshift", sim, CHATTER, ["mu_s", "h_eff"])
+        got.append(r[CHATTER[0]]["d"]["mu_s"])
+    assert got[1] == pytest.approx(got[0], rel=0.02)
+
+
 @pytest.mark.filterwarnings("ignore:adjoint sensitivities through")
 @pytest.mark.xfail(strict=True, raises=AssertionError, reason="sensitivity.py: the adjoint through "
                    "the downshift's chatter, with the breakaways' first pieces transposed from "
-                   "forward Jacobians, is 1.5 % (mu_s) off the forward result at rtol 1e-7 "
-                   "alone, 0.15 % with h_eff in the sweep, 1.2 % at rtol 1e-9 and 15 % with 6 "
-                   "parameters at 1e-10: the composite piece of the first breakaway is "
-                   "ill-conditioned (docs/optimisation.md, known limits)")
+                   "forward Jacobians, is 1.2 % (mu_s) off the forward result at rtol 1e-7 "
+                   "alone (1.1 % off the differences), 0.5 % with h_eff in the sweep, 0.06 % at "
+                   "rtol 1e-9 and 5 % with 6 parameters at 1e-10: the composite piece of the "
+                   "first breakaway is ill-conditioned (docs/optimisation.md, known limits)")
 def test_chariot_downshift_adjoint_through_the_chatter():
     from gearlib.systems.chariot.model import build
     from gearlib.systems.chariot import scenarios
