@@ -445,6 +445,7 @@ class Sensitivity:
                 # time); after a located event, and for the later pieces of a split segment, the
                 # sweep continues from its own state (see _forward_sweep)
                 piece.restart = len(bounds) == 2
+                piece.rec_x0, piece.rec_c = s.x0, s.c  # a sweep overwrites x0 and c where it continues
                 piece.seg_t0 = s.t0
                 piece.transient = transient
                 piece.into_transient = False
@@ -663,9 +664,11 @@ class Sensitivity:
         transition there, at that time, not from the recorded state at the recorded event time:
         the two can be g / (dg/dt) apart, 8 us at the upshift's flat engagement (dg/dt =
         -1.5e-8 of the nominal per s), and tangents carried to the recorded point as if they
-        belonged to it were 5.7e-6 off in d current(3.5 s)/d t_shift, forward and adjoint alike
-        (4e-8 continued), and 6.7 % off in d speed(8 s)/d mu_s through the downshift's chatter
-        with 20 parameters at rtol 1e-10 (0.1 % continued)."""
+        belonged to it were 5.8e-6 off in d current(3.5 s)/d t_shift, forward and adjoint alike
+        (3.1e-7 continued; 4e-8 against differences at rtol 1e-11), and 6.7 % off in d speed
+        (8 s)/d mu_s through the downshift's chatter with 20 parameters at rtol 1e-10 (0.1 %
+        continued). Only after a breakpoint (a fixed time) does a whole segment restart from
+        its recorded start, and in "values" mode (``located`` False) every whole segment does."""
         located = tangents if located is None else located
         n = len(self.iw)
         nc, np_ = self.nc, self.np
@@ -696,8 +699,9 @@ class Sensitivity:
             fine = getattr(s, "fine", False)
             if s.restart and not (located and after_event):  # from the recorded start
                 # (the quadratures propagated)
-                x, c, t_start = np.array(s.x0, float), np.array(s.c, float), s.t0
-            else:  # a later piece of a segment: from the state propagated here
+                x, c, t_start = np.array(s.rec_x0, float), np.array(s.rec_c, float), s.t0
+                s.x0, s.c = s.rec_x0, s.rec_c
+            else:  # after an event, or a later piece of a segment: from the state propagated
                 s.x0, s.c = x, c
             X0 = np.concatenate([x, q, [0.0]])
             P = np.concatenate([c, [t_start, s.t1 - t_start, s.ts]])
@@ -798,9 +802,8 @@ class Sensitivity:
                 # before the located point (see _to_event; at a Stribeck breakaway the new
                 # slip's initial acceleration is proportional to the guard's overshoot, and
                 # -f+ dte put it into every tangent, which the escape amplified). Not in the
-                # adjoint's sweep, whose re-integrations of whole segments locate less tightly:
-                # there the upshift's 20-parameter gradient went from 4.0e-7 to 1.4e-6 of
-                # forward mode's
+                # adjoint's sweep: with it there, the upshift's 20-parameter gradient went from
+                # 4.0e-7 to 1.4e-6 of forward mode's (the cause is not known)
                 past = g_end / node.ginfo[2]
                 f_minus = f_minus - past * np.array(mp.fdot(x_end, s.c, t_end, s.ts)).ravel()
                 f_plus = f_plus - past * np.array(nmp.fdot(x_new, c_new, t_end, s.next_ts)).ravel()

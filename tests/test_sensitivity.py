@@ -418,6 +418,18 @@ def test_chariot_downshift_adjoint_through_the_chatter():
     assert adj[CHATTER[0]]["d"]["mu_s"] == pytest.approx(fwd[CHATTER[0]]["d"]["mu_s"], rel=1e-3)
 
 
+def test_a_sweep_leaves_the_recorded_starts_to_the_next_run():
+    """After an event the sweeps continue from their own transition and write that start into
+    their segment; a later run on the same Sensitivity that restarts the segment (the values
+    mode restarts every whole segment) must still find the recorded start there."""
+    sim, res = _cc()
+    alone = Sensitivity(sim, res, CC_OUTPUTS, ["J3.J"]).run("values")
+    sens = Sensitivity(sim, res, CC_OUTPUTS, ["J3.J"])
+    sens.run("forward")
+    again = sens.run("values")
+    assert {k: v["value"] for k, v in again.items()} == {k: v["value"] for k, v in alone.items()}
+
+
 def test_a_failed_sensitivity_integration_names_segment_mode_and_reason(monkeypatch):
     """An IDAS failure inside a sensitivity sweep is a SimulationError with the segment, the
     mode, IDAS's flag and the number of parameters, not a CasADi stack trace."""
