@@ -334,7 +334,7 @@ def test_chariot_upshift_adjoint_gradient_of_twenty_parameters():
     in one solve), against forward mode, in scaled parameters. The state columns are scaled by
     ``1 / max(|dte|, 1 s)`` (``Sensitivity._composite_seeds``); measured: 4.0e-7 of the largest
     scaled component (2.6e-7 when the sweeps restarted from the recorded states after events,
-    with both 1.3 % off the differences for t_ramp, 0.2-0.3 % now; with CasADi's QR as IDAS's
+    with both 1.3 % off the differences for t_ramp, 0.17 % now; with CasADi's QR as IDAS's
     linear solver 1.1e-6; with QR, 1.4e-5 with the columns scaled by the states' sizes and
     4.7e-5 with the backward solve of the breakaway piece)."""
     from gearlib.systems.chariot.model import build
