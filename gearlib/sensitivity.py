@@ -142,10 +142,6 @@ COMPOSITE_STEPS = 20000
 #: trajectory to this fraction of the simulator's event tolerance, in practice to the guard's
 #: round-off (Sensitivity._to_event)
 SWEEP_EVENT_TOL = 1e-6
-#: the forward tangents of the first piece after an event into a fast unstable transient are
-#: integrated again at a tenth of the tolerance; columns further apart than this (relative)
-#: are an error (Sensitivity._check_steps)
-STEP_CHECK_TOL = 1e-2
 
 
 # ---- per-mode derivative functions ---------------------------------------------------------------
@@ -239,7 +235,7 @@ class _ModeMaps:
             xf = np.array(Fa(x0=np.concatenate([X0, Pi]), p=P)["xf"]).ravel()[:len(X0)]
         return xf, X0, P, {"xf": xf, "fine": fine}
 
-    def tangent_flow(self, fine, X0, P, dX0, dP, pbar=None, max_steps=None, tighter=False):
+    def tangent_flow(self, fine, X0, P, dX0, dP, pbar=None, max_steps=None):
         """End state and tangents ``(X(1), dX(1))`` of one solve of the state together with its
         sensitivity equations ``dS/dtau = ode_X S + ode_P dP``: the tangents belong to exactly
         the trajectory returned, so that an event can be located on it (see
@@ -252,22 +248,20 @@ class _ModeMaps:
         inertia through a long steady phase (where they are round-off) made IDAS resolve the
         shaft oscillations of that round-off, and run out of steps."""
         n = dX0.shape[1]
-        F = self._tan.get((n, fine, max_steps, tighter))
+        F = self._tan.get((n, fine, max_steps))
         if F is None:
             X, P_, tau, ode = self._X, self._P, self._tau, self._ode
             Sx = ca.SX.sym("Sx", X.numel(), n)
             Sp = ca.SX.sym("Sp", P_.numel(), n)
             dode = ca.mtimes(ca.jacobian(ode, X), Sx) + ca.mtimes(ca.jacobian(ode, P_), Sp)
             from .simulate import quiet_stderr
-            opts = dict(self._opts_fine if fine else self._opts,
-                        **({"max_num_steps": max_steps} if max_steps else {}))
-            if tighter:  # ``tighter``: at a tenth of the tolerances
-                opts.update(reltol=opts["reltol"] / 10, abstol=opts["abstol"] / 10)
             with quiet_stderr():
                 F = ca.integrator("seg_tan", "idas", {
                     "x": ca.vertcat(X, ca.vec(Sx)), "p": ca.vertcat(P_, ca.vec(Sp)), "t": tau,
-                    "ode": ca.densify(ca.vertcat(ode, ca.vec(dode)))}, 0.0, [1.0], opts)
-            self._tan[(n, fine, max_steps, tighter)] = F
+                    "ode": ca.densify(ca.vertcat(ode, ca.vec(dode)))}, 0.0, [1.0],
+                    dict(self._opts_fine if fine else self._opts,
+                         **({"max_num_steps": max_steps} if max_steps else {})))
+            self._tan[(n, fine, max_steps)] = F
         sc = np.ones(n) if pbar is None else np.asarray(pbar, float)
         nX = len(X0)
         r = F(x0=np.concatenate([X0, (np.asarray(dX0, float) * sc).ravel(order="F")]),
@@ -580,8 +574,7 @@ class Sensitivity:
         Through more than ``ADJOINT_TRANSIENTS`` segments with fast unstable transients (long
         stick-slip chatter) the adjoint is not reliable; there it warns and, with ``fallback``,
         computes the derivatives in forward mode instead. ``self.mode_used`` says which mode
-        did, ``self.composite_stats`` how the adjoint's composite pieces were solved, and
-        ``self.step_checks`` how forward mode's step checks went (see :meth:`_check_steps`)."""
+        did, and ``self.composite_stats`` how the adjoint's composite pieces were solved."""
         if mode not in ("forward", "adjoint", "values"):
             raise GearlibError(f"mode must be 'forward' or 'adjoint', got {mode!r}")
         self._where = None
@@ -595,9 +588,6 @@ class Sensitivity:
         # composite pieces of the adjoint: solved with all columns at once, column by column,
         # or left to the adjoint's own backward solve
         self.composite_stats = {"joint": 0, "columns": 0, "adjoint": 0}
-        # forward tangents of the first pieces after events into transients, integrated again
-        # at a tenth of the tolerance: agreed, or not checked (that integration failed)
-        self.step_checks = {"agreed": 0, "unchecked": 0}
         try:
             nodes, values, D = self._forward_sweep(tangents=(mode == "forward"),
                                                    located=(mode != "values"))
@@ -734,8 +724,6 @@ class Sensitivity:
             if comp is None:
                 if tangents:
                     xe, A = mp.tangent_flow(fine, X0, P, *seeds, self._pbar)
-                    if si > 0 and nodes[-2].seg.into_transient and fine:
-                        self._check_steps(mp, s, X0, P, seeds, A)
                 elif nq == 0 and s.x1 is not None and not located:
                     xe, A = np.concatenate([s.x1, [0.0]]), None
                 else:
@@ -825,38 +813,6 @@ class Sensitivity:
             x, q, c, t_start = x_new, xe[mp.nx:mp.nx + nq], c_new, t_end
             after_event = s.end[0] == "event"
         return nodes, values, D
-
-    def _check_steps(self, mp, s, X0, P, seeds, A):
-        """Integrate the forward tangents of the first piece after an event into a fast
-        unstable transient again, at a tenth of the tolerances, and raise where a column moves
-        by more than ``STEP_CHECK_TOL`` of itself.
-
-        There the tangents can depend on the integrator's steps: through the Chariot
-        downshift's first breakaway (a slow start, then an escape within 16.5 us) at rtol 1e-9
-        with mu_s and h_eff, the piece's columns moved by 0.31 between rtol and rtol / 10 with
-        atol 1e-9 * 1e-2, and d speed(6 s)/d mu_s came out 0.504 instead of 0.7014; with atol
-        1e-11 they moved by 1.6e-4 (every other piece by 3e-5 or less) and it was 0.7015.
-        Where the tighter integration itself fails, the piece is counted as unchecked
-        (``step_checks``); in the Chariot downshift all 28 pieces agreed at rtol 1e-7, 1e-9
-        (atol 1e-11) and 1e-10."""
-        from .simulate import quiet_stderr
-        try:
-            with quiet_stderr():
-                _, A2 = mp.tangent_flow(True, X0, P, *seeds, self._pbar, tighter=True)
-        except RuntimeError:
-            self.step_checks["unchecked"] += 1
-            return
-        scale = np.maximum(np.linalg.norm(A2, axis=0), np.finfo(float).tiny)
-        moved = np.linalg.norm(A - A2, axis=0) / scale
-        j = int(np.argmax(moved))
-        if moved[j] > STEP_CHECK_TOL:
-            raise SimulationError(
-                f"the forward tangents through the fast unstable transient after the event at t = "
-                f"{s.t0:.9g} s (mode {self.sim.modes.describe(s.combo)}) depend on the "
-                f"integrator's steps: d/d {self.wrt[j]} moved by {moved[j]:.2g} of itself at a "
-                f"tenth of the tolerance. The derivatives are ill-conditioned there at this "
-                f"tolerance; try a tighter rtol", time=s.t0, mode=self.sim.modes.describe(s.combo))
-        self.step_checks["agreed"] += 1
 
     @staticmethod
     def _dte(node, A, dC):

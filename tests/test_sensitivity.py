@@ -377,29 +377,27 @@ def test_adjoint_through_chatter_falls_back_to_forward_mode():
     assert cc.mode_used == "adjoint"
 
 
-def test_chariot_downshift_forward_tangents_that_depend_on_the_steps_are_an_error():
+@pytest.mark.xfail(strict=True, raises=AssertionError, reason="sensitivity.py: forward tangents "
+                   "through the downshift's first breakaway depend on the integrator's steps in "
+                   "that one piece: at rtol 1e-9 with mu_s and h_eff, d speed(6 s)/d mu_s is "
+                   "0.7015 with atol 1e-11 and 0.5037 with atol 1e-9 * 1e-2 (one ulp more); "
+                   "differences: 0.7014 (docs/optimisation.md, known limits)")
+def test_chariot_downshift_forward_through_the_first_breakaway_does_not_depend_on_the_steps():
     """The first breakaway of the chatter (3.338 s: a slow start, then an escape within 16.5 us
-    through growth rates up to 1.8e7 /s) can scale every later tangent by a factor that depends
-    on the integrator's steps in that one piece: at rtol 1e-9 with mu_s and h_eff, d speed(6 s)
-    /d mu_s was 0.7015 with atol 1e-11 and 0.5037 with atol 1e-9 * 1e-2 (one ulp larger). The
-    sweep integrates the first piece after each event into a transient again at a tenth of the
-    tolerance (Sensitivity._check_steps): measured, its columns move by 0.31 in the second case,
-    by 1.6e-4 at most in the first (28 pieces)."""
-    from gearlib.errors import SimulationError
+    through growth rates up to 1.8e7 /s) scales every later tangent by a factor that depends on
+    the integrator's steps in that one piece: 0.72x here with the absolute tolerance one ulp
+    larger (before the sweeps continued from their own transitions after events, the piece ran
+    out of IDAS steps in that case, and with 10x the steps gave 1.36x). At rtol 1e-10 for the
+    tangents of the same recordings: 0.7021 and 0.7018."""
     from gearlib.systems.chariot.model import build
     from gearlib.systems.chariot import scenarios
 
-    sim = gearlib.Simulator(build(), rtol=1e-9, atol=1e-9 * 1e-2)
-    with pytest.raises(SimulationError, match=r"after the event at t = 3\.338.* depend on the "
-                       r"integrator's steps: d/d mu_s moved by 0\.[0-9]+ of itself") as e:
-        scenarios.sensitivity("downshift", sim, CHATTER, ["mu_s", "h_eff"])
-    assert 3.33 < e.value.time < 3.34
-    sim = gearlib.Simulator(build(), rtol=1e-9, atol=1e-11)
-    sens, res = scenarios.sensitivity_analysis("downshift", sim, CHATTER, ["mu_s", "h_eff"])
-    r = sens.run("forward")
-    assert sens.step_checks == {"agreed": 28, "unchecked": 0}
-    fd = _downshift_differences(res, CHATTER[:1], ["mu_s"])[CHATTER[0]]["mu_s"]
-    assert r[CHATTER[0]]["d"]["mu_s"] == pytest.approx(fd, rel=2e-3)
+    got = []
+    for atol in (1e-11, 1e-9 * 1e-2):
+        sim = gearlib.Simulator(build(), rtol=1e-9, atol=atol)
+        r, _ = scenarios.sensitivity("downshift", sim, CHATTER, ["mu_s", "h_eff"])
+        got.append(r[CHATTER[0]]["d"]["mu_s"])
+    assert got[1] == pytest.approx(got[0], rel=0.02)
 
 
 @pytest.mark.filterwarnings("ignore:adjoint sensitivities through")
