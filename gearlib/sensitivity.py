@@ -138,9 +138,9 @@ ADJOINT_TRANSIENTS = 8
 #: step limit of a composite piece's forward Jacobian (see Sensitivity._composite_flow); its
 #: pieces take at least 1000 steps (max_step_size 1/1000), the successful ones ~1000-3000
 COMPOSITE_STEPS = 20000
-#: forward sweeps locate each event that starts a fast unstable transient on their own
-#: trajectory to this fraction of the simulator's event tolerance, in practice to the guard's
-#: round-off (Sensitivity._to_event)
+#: the sweeps (forward and adjoint) locate each event that starts a fast unstable transient on
+#: their own trajectory to this fraction of the simulator's event tolerance, in practice to the
+#: guard's round-off (Sensitivity._to_event)
 SWEEP_EVENT_TOL = 1e-6
 
 
@@ -445,7 +445,7 @@ class Sensitivity:
                 # time); after a located event, and for the later pieces of a split segment, the
                 # sweep continues from its own state (see _forward_sweep)
                 piece.restart = len(bounds) == 2
-                piece.rec_x0, piece.rec_c = s.x0, s.c  # a sweep overwrites x0 and c where it continues
+                piece.rec_c = s.c  # the recorded constants: a sweep overwrites c where it continues
                 piece.seg_t0 = s.t0
                 piece.transient = transient
                 piece.into_transient = False
@@ -614,7 +614,7 @@ class Sensitivity:
     def _warn_adjoint(self, fallback):
         """Warn when the adjoint passes through many fast unstable transients; True: use
         forward mode instead. (Measured through the downshift's 28 slip phases: the adjoint is
-        0.15-15 % off, depending on the parameters in the sweep and the tolerance;
+        0.08-5 % off, depending on the parameters in the sweep and the tolerance;
         docs/optimisation.md, known limits.)"""
         t_last = self._last_time()
         n = len({p.seg_t0 for p in self.segments if p.transient and p.seg_t0 < t_last})
@@ -699,10 +699,10 @@ class Sensitivity:
             fine = getattr(s, "fine", False)
             if s.restart and not (located and after_event):  # from the recorded start
                 # (the quadratures propagated)
-                x, c, t_start = np.array(s.rec_x0, float), np.array(s.rec_c, float), s.t0
-                s.x0, s.c = s.rec_x0, s.rec_c
+                x, c, t_start = np.array(s.x0, float), np.array(s.rec_c, float), s.t0
+                s.c = s.rec_c
             else:  # after an event, or a later piece of a segment: from the state propagated
-                s.x0, s.c = x, c
+                s.c = c  # (the piece's own flows and the adjoint read its constants from it)
             X0 = np.concatenate([x, q, [0.0]])
             P = np.concatenate([c, [t_start, s.t1 - t_start, s.ts]])
             seeds = (np.vstack([S, np.zeros((1, n))]), np.vstack([dC, zero_t])) if tangents else None

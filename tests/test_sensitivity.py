@@ -419,9 +419,9 @@ def test_chariot_downshift_adjoint_through_the_chatter():
 
 
 def test_a_sweep_leaves_the_recorded_starts_to_the_next_run():
-    """After an event the sweeps continue from their own transition and write that start into
-    their segment; a later run on the same Sensitivity that restarts the segment (the values
-    mode restarts every whole segment) must still find the recorded start there."""
+    """After an event the sweeps continue from their own transition and write its constants
+    into their segment; a later run on the same Sensitivity that restarts the segment (the
+    values mode restarts every whole segment) must still start from the recorded ones."""
     sim, res = _cc()
     alone = Sensitivity(sim, res, CC_OUTPUTS, ["J3.J"]).run("values")
     sens = Sensitivity(sim, res, CC_OUTPUTS, ["J3.J"])
