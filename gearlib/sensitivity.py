@@ -506,20 +506,18 @@ class Sensitivity:
                 raise GearlibError(f"{fi.name}: {fi.signal} does not switch to mode {fi.level} in "
                                    f"[{fi.a:g}, {fi.b:g}] s")
             return ("segment", hits[0] if fi.which == "first" else hits[-1])
-        res = self.res
-        m = self.sim.modes
-        f = ca.Function("y", [m.var_syms], [self.sig(fi.signal)])
-        V = np.vstack([res[n] for n in m.var_names])
-        y = np.array([float(f(V[:, j])) for j in range(V.shape[1])]) if V.shape[1] < 50 else \
-            np.array(f.map(V.shape[1], "serial")(V), dtype=float).ravel()
-        t = res.time
+        y = self._sampled(fi.signal)
+        t = self.res.time
         sel = (t >= fi.a) & (t <= fi.b)
         idx = np.nonzero(sel)[0]
         if not len(idx):
             raise GearlibError(f"{fi.name}: the window is outside the run")
         if fi.kind in ("max", "min"):
             k = idx[np.argmax(y[idx] if fi.kind == "max" else -y[idx])]
-            return self._refine(fi, t[k], extremum=True)
+            tw = t[idx]  # between the samples beside the extreme one (events repeat a time)
+            before, after = tw[tw < t[k]], tw[tw > t[k]]
+            bracket = (before[-1] if len(before) else t[k], after[0] if len(after) else t[k])
+            return self._refine(fi, t[k], extremum=True, bracket=bracket)
         lev = float(fi.level)
         d = y[idx] - lev
         ch = np.nonzero(((d[:-1] < 0) & (d[1:] >= 0)) | ((d[:-1] > 0) & (d[1:] <= 0)))[0]
@@ -528,6 +526,24 @@ class Sensitivity:
                                f"[{fi.a:g}, {fi.b:g}] s")
         j = idx[ch[0] if fi.which == "first" else ch[-1]]
         return self._refine(fi, 0.5 * (t[j] + t[j + 1]), extremum=False, bracket=(t[j], t[j + 1]))
+
+    def _sampled(self, name):
+        """The signal ``name`` on the recorded samples (one evaluation per signal)."""
+        cache = self.__dict__.setdefault("_samples", {})
+        y = cache.get(name)
+        if y is None:
+            m = self.sim.modes
+            e = ca.SX(self.sig(name))
+            # only the variables it depends on (all 293 of the Chariot's took 20x longer)
+            used = [i for i, d in enumerate(ca.which_depends(e, m.var_syms, 1, False)) if d]
+            f = ca.Function("y", [m.var_syms[used]], [e])
+            V = np.vstack([self.res[m.var_names[i]] for i in used]) if used else \
+                np.zeros((0, len(self.res.time)))
+            y = np.array(f(V), dtype=float).ravel()
+            if y.size == 1:  # a constant signal
+                y = np.full(len(self.res.time), float(y[0]))
+            cache[name] = y
+        return y
 
     def _segment_at(self, t):
         """The recorded (unsplit) segment containing ``t``."""
@@ -544,26 +560,58 @@ class Sensitivity:
             return np.array(s.x0, float)
         return mp.flow(s, s.x0, np.zeros(mp.nq), s.t0, t - s.t0)[0][:mp.nx]
 
-    def _refine(self, fi, t, extremum, bracket=None):
-        """Newton on ``dy/dt = 0`` (extremum) or ``y = level`` (crossing) inside the segment
-        of ``t``, with exact time derivatives of the signal; each step re-integrates from the
-        sample before it."""
+    def _refine(self, fi, t, extremum, bracket):
+        """The root of ``dy/dt`` (extremum) or ``y - level`` (crossing) in ``bracket`` (the
+        samples around it, clipped to the segment of ``t``): Newton with exact time derivatives
+        of the signal, safeguarded by bisection. An extremum without a stationary point in its
+        bracket sits at the bracket's end (a window's edge, an event): the better end is taken.
+
+        The state at the bracket's start is integrated once from the segment's start, and each
+        step integrates from there over at most two samples. (A re-integration from the
+        segment's start for every step took other steps each time: its error, 1e-8 s in a
+        crossing time at rtol 1e-8, kept the iteration from converging until its limit of 30.)
+        Stops at 1e-13 relative, or where a step no longer halves the last (the noise floor)."""
         s = self._segment_at(t)
         mp = self.maps(s.combo)
         sig = mp.signal(fi.signal)
-        lo, hi = bracket if bracket else (max(s.t0, fi.a), min(s.t1, fi.b))
-        lo, hi = max(lo, s.t0), min(hi, s.t1)
-        for _ in range(30):
-            x = self._state_at(s, t)
-            y, _, _, _, yd, ydd = (float(np.array(v).ravel()[0]) for v in sig(x, s.c, t, s.ts))
+        lo, hi = max(bracket[0], s.t0, fi.a), min(bracket[1], s.t1, fi.b)
+        xa = self._state_at(s, lo)
+
+        def h(tt):  # (function whose root is sought, its time derivative, y)
+            x = xa if tt == lo else mp.flow(s, xa, np.zeros(mp.nq), lo, tt - lo)[0][:mp.nx]
+            y, _, _, _, yd, ydd = (float(np.array(v).ravel()[0]) for v in sig(x, s.c, tt, s.ts))
+            return (yd, ydd, y) if extremum else (y - float(fi.level), yd, y)
+
+        if not hi > lo:
+            return lo
+        ha, hb = h(lo), h(hi)
+        if ha[0] == 0.0 or hb[0] == 0.0:
+            return lo if ha[0] == 0.0 else hi
+        if ha[0] * hb[0] > 0:  # no root inside
             if extremum:
-                step = -yd / ydd if ydd != 0 else 0.0
+                better = (ha[2] >= hb[2]) == (fi.kind == "max")
+                return lo if better else hi
+            return min(max(t, lo), hi)
+        a, b = (lo, hi) if ha[0] < 0 else (hi, lo)  # h(a) < 0 < h(b)
+        t = min(max(t, lo), hi)
+        last = math.inf
+        for _ in range(60):
+            v, dv, _ = h(t)
+            if v == 0.0:
+                return t
+            if v < 0:
+                a = t
             else:
-                step = -(y - float(fi.level)) / yd if yd != 0 else 0.0
-            tn = min(max(t + step, lo), hi)
-            if abs(tn - t) <= 1e-13 * max(1.0, abs(t)):
+                b = t
+            tn = t - v / dv if dv != 0 else math.nan
+            if not min(a, b) < tn < max(a, b):  # Newton leaves the bracket: bisect
+                tn = 0.5 * (a + b)
+            d = abs(tn - t)
+            if d <= 1e-13 * max(1.0, abs(t)) or abs(b - a) <= 1e-13 * max(1.0, abs(t)):
                 return tn
-            t = tn
+            if d > 0.5 * last and d < 1e-9 * max(1.0, abs(t)):  # the noise floor
+                return t
+            t, last = tn, d
         return t
 
     # ---- sweeps -------------------------------------------------------------------------------

@@ -19,17 +19,19 @@ def cal():
     return Calibration(targets=UPSHIFT, params=NAMES, rtol=1e-8)
 
 
-def test_metric_jacobian_matches_central_differences(cal):
+def test_metric_jacobian_matches_central_differences():
+    cal = Calibration(targets=UPSHIFT, params=NAMES, rtol=1e-9)
     p = cal.nominal()
     m, J = cal.evaluate(p)
     # the crossings are the metrics of the validation table (metrics.shift_metrics, on samples)
     np.testing.assert_allclose(m, cal.sampled, atol=1e-5)
-    # relative steps per parameter and metric (order of UPSHIFT): the settle times are strongly
-    # curved in h_eff (their last band crossing is near an oscillation peak: differences at 1e-3
-    # / 1e-4 carry 1 % / 0.2 % truncation error, 1e-5 converges), while the response times move
-    # so little with kI (1e-2 s per unit) that steps below 1e-2 drown in the crossings'
-    # integration error (~1e-8 s at rtol 1e-8; at rtol 1e-9 all steps 3e-3..3e-2 agree to 1e-5)
-    steps = {"h_eff": (1e-3, 1e-3, 1e-5, 1e-5), "kI": (1e-2, 1e-2, 1e-3, 1e-3)}
+    # relative steps per parameter and metric (order of UPSHIFT), at rtol 1e-9: the settle times
+    # are strongly curved in h_eff (their last band crossing is near an oscillation peak:
+    # differences at 1e-4 carry 0.2 % truncation error, 1e-5 converges), while the response
+    # times move so little with h_eff and kI that smaller steps drown in the crossings'
+    # integration error (~1e-9 s here; at rtol 1e-8 the differences of kI's at steps 1e-3 to
+    # 1e-2 scatter by up to 7e-3)
+    steps = {"h_eff": (1e-4, 1e-4, 1e-5, 1e-5), "kI": (2e-3, 2e-3, 2e-3, 2e-3)}
     for j, name in enumerate(NAMES):
         fd = {}
         for rel in set(steps[name]):
@@ -49,9 +51,9 @@ def test_calibration_recovers_known_parameters_from_synthetic_timings(cal):
     synthetic.__dict__.update(cal.__dict__)
     synthetic.targets = tuple(dataclasses.replace(t, value=float(v)) for t, v in zip(UPSHIFT, m_true))
     synthetic.evaluations = 0
-    # the timings at rtol 1e-8 resolve the parameters to ~1e-6: the fit stalls at a sum of
-    # squares of 2.5e-13 (timing residuals of 5e-8 s) with kI 1.4e-6 off the truth, where the
-    # next step (1.4e-6) no longer reduces the residual; xtol is set above that floor
+    # the timings at rtol 1e-8 resolve the parameters to ~1e-6: the fit stops at a sum of
+    # squares of 1.5e-12 (timing residuals up to 1e-7 s) with kI 1e-6 off the truth, where the
+    # next step no longer reduces the residual; xtol is set above that floor
     rep = fit(synthetic, xtol=1e-5, log=None)
     for name, truth in zip(NAMES, p_true):
         d = rep["parameters"][name]
