@@ -563,8 +563,8 @@ class Sensitivity:
     def _refine(self, fi, t, extremum, bracket):
         """The root of ``dy/dt`` (extremum) or ``y - level`` (crossing) in ``bracket`` (the
         samples around it, clipped to the segment of ``t``): Newton with exact time derivatives
-        of the signal, safeguarded by bisection. An extremum without a stationary point in its
-        bracket sits at the bracket's end (a window's edge, an event): the better end is taken.
+        of the signal, safeguarded by bisection. An extremum without a stationary point of its
+        kind in the bracket sits at an end (a window's edge, an event): the better end is taken.
 
         The state at the bracket's start is integrated once from the segment's start, and each
         step integrates from there over at most two samples. (A re-integration from the
@@ -587,7 +587,8 @@ class Sensitivity:
         ha, hb = h(lo), h(hi)
         if ha[0] == 0.0 or hb[0] == 0.0:
             return lo if ha[0] == 0.0 else hi
-        if ha[0] * hb[0] > 0:  # no root inside
+        # no root inside, or (extremum) only one of the other kind: the extremum is at an end
+        if ha[0] * hb[0] > 0 or (extremum and (ha[0] > 0) != (fi.kind == "max")):
             if extremum:
                 better = (ha[2] >= hb[2]) == (fi.kind == "max")
                 return lo if better else hi
