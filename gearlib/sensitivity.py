@@ -142,6 +142,16 @@ COMPOSITE_STEPS = 20000
 #: their own trajectory to this fraction of the simulator's event tolerance, in practice to the
 #: guard's round-off (Sensitivity._to_event)
 SWEEP_EVENT_TOL = 1e-6
+#: forward mode: where the tangents at the end of the first piece after an event into a fast
+#: unstable transient move by more than STEP_CHECK_TOL of themselves when that piece is
+#: integrated at a tenth of the tolerances, both sets are carried on to the outputs, and
+#: derivatives that differ there by more than TWIN_TOL are a warning with both values
+#: (Sensitivity._step_check, _twin_check). Measured at the downshift's first breakaway: moves
+#: of 0.023 (rtol 1e-10, 5 parameters; the outputs then differ by 2.1 %, the first within
+#: 7e-4 of the differences), 0.15 (rtol 1e-9, mu_s alone: 16 %, the first within 5e-4) and
+#: 0.31 (rtol 1e-9, mu_s and h_eff, atol one ulp above 1e-11: 28 %, the first 0.72x wrong)
+STEP_CHECK_TOL = 0.1
+TWIN_TOL = 1e-2
 
 
 # ---- per-mode derivative functions ---------------------------------------------------------------
@@ -235,7 +245,7 @@ class _ModeMaps:
             xf = np.array(Fa(x0=np.concatenate([X0, Pi]), p=P)["xf"]).ravel()[:len(X0)]
         return xf, X0, P, {"xf": xf, "fine": fine}
 
-    def tangent_flow(self, fine, X0, P, dX0, dP, pbar=None, max_steps=None):
+    def tangent_flow(self, fine, X0, P, dX0, dP, pbar=None, max_steps=None, tighter=False):
         """End state and tangents ``(X(1), dX(1))`` of one solve of the state together with its
         sensitivity equations ``dS/dtau = ode_X S + ode_P dP``: the tangents belong to exactly
         the trajectory returned, so that an event can be located on it (see
@@ -248,7 +258,7 @@ class _ModeMaps:
         inertia through a long steady phase (where they are round-off) made IDAS resolve the
         shaft oscillations of that round-off, and run out of steps."""
         n = dX0.shape[1]
-        F = self._tan.get((n, fine, max_steps))
+        F = self._tan.get((n, fine, max_steps, tighter))
         if F is None:
             X, P_, tau, ode = self._X, self._P, self._tau, self._ode
             Sx = ca.SX.sym("Sx", X.numel(), n)
@@ -260,8 +270,11 @@ class _ModeMaps:
                     "x": ca.vertcat(X, ca.vec(Sx)), "p": ca.vertcat(P_, ca.vec(Sp)), "t": tau,
                     "ode": ca.densify(ca.vertcat(ode, ca.vec(dode)))}, 0.0, [1.0],
                     dict(self._opts_fine if fine else self._opts,
-                         **({"max_num_steps": max_steps} if max_steps else {})))
-            self._tan[(n, fine, max_steps)] = F
+                         **({"max_num_steps": max_steps} if max_steps else {}),
+                         # ``tighter``: at a tenth of the tolerances (Sensitivity._step_check)
+                         **({"reltol": self._opts["reltol"] / 10,
+                             "abstol": self._opts["abstol"] / 10} if tighter else {})))
+            self._tan[(n, fine, max_steps, tighter)] = F
         sc = np.ones(n) if pbar is None else np.asarray(pbar, float)
         nX = len(X0)
         r = F(x0=np.concatenate([X0, (np.asarray(dX0, float) * sc).ravel(order="F")]),
@@ -623,7 +636,8 @@ class Sensitivity:
         Through more than ``ADJOINT_TRANSIENTS`` segments with fast unstable transients (long
         stick-slip chatter) the adjoint is not reliable; there it warns and, with ``fallback``,
         computes the derivatives in forward mode instead. ``self.mode_used`` says which mode
-        did, and ``self.composite_stats`` how the adjoint's composite pieces were solved."""
+        did, ``self.composite_stats`` how the adjoint's composite pieces were solved, and
+        ``self.step_checks`` how forward mode's step checks went (see :meth:`_step_check`)."""
         if mode not in ("forward", "adjoint", "values"):
             raise GearlibError(f"mode must be 'forward' or 'adjoint', got {mode!r}")
         self._where = None
@@ -738,6 +752,9 @@ class Sensitivity:
         nodes = []
         t_last = self._last_time()
         t_start = first.t0
+        pbar = self._pbar
+        twin = None  # (columns before, time, mode) once the tangents are carried twice
+        self.step_checks = {"agreed": 0, "twinned": 0, "unchecked": 0}
         for si, s in enumerate(segs):
             if s.t0 > t_last:
                 break  # no output depends on the rest of the run
@@ -772,13 +789,26 @@ class Sensitivity:
                     xe, A, P = r
             if comp is None:
                 if tangents:
-                    xe, A = mp.tangent_flow(fine, X0, P, *seeds, self._pbar)
+                    xe, A = mp.tangent_flow(fine, X0, P, *seeds, pbar)
+                    if (twin is None and si > 0 and nodes[-2].seg.into_transient and fine
+                            and s.end[0] != "event"):
+                        A2 = self._step_check(mp, X0, P, seeds, pbar, A)
+                        if A2 is not None:  # carry both on: n columns more from here
+                            twin = (n, s.t0, self.sim.modes.describe(s.combo))
+                            A = np.hstack([A, A2])
+                            dC = np.hstack([dC, dC])
+                            D = np.hstack([D, D])
+                            pbar = np.concatenate([pbar, pbar])
+                            n *= 2
+                            zero_t = np.zeros((3, n))
+                            S = np.hstack([S, S])
+                            seeds = (np.hstack([seeds[0], seeds[0]]), np.vstack([dC, zero_t]))
                 elif nq == 0 and s.x1 is not None and not located:
                     xe, A = np.concatenate([s.x1, [0.0]]), None
                 else:
                     xe, A = mp.flow(s, x, q, t_start, s.t1 - t_start, self._flow_idx)[0], None
                 if located and s.end[0] == "event":
-                    xe, A, P = self._to_event(mp, s, X0, P, xe, A, seeds, self._pbar)
+                    xe, A, P = self._to_event(mp, s, X0, P, xe, A, seeds, pbar)
             t_end = t_start + P[nc + 1]
             out = {"xf": xe, "fine": fine}
             if comp is not None:
@@ -796,7 +826,7 @@ class Sensitivity:
                     Po = np.concatenate([c, [t_start, t - t_start, s.ts]])
                     X0o, outo = X0.copy(), {"fine": fine}
                     if tangents:
-                        xo, Ao = mp.tangent_flow(fine, X0, Po, *seeds, self._pbar)
+                        xo, Ao = mp.tangent_flow(fine, X0, Po, *seeds, pbar)
                         Ao = Ao[:-1]
                     else:
                         xo = mp.flow(s, x, q, t_start, t - t_start, self._flow_idx)[0]
@@ -861,7 +891,55 @@ class Sensitivity:
                 S, dC = self._jump(node, A, dC, dte)
             x, q, c, t_start = x_new, xe[mp.nx:mp.nx + nq], c_new, t_end
             after_event = s.end[0] == "event"
+        if twin is not None:
+            D = self._twin_check(D, twin)
         return nodes, values, D
+
+    def _step_check(self, mp, X0, P, seeds, pbar, A):
+        """The first piece after an event into a fast unstable transient, integrated again at
+        a tenth of the tolerances: its tangents where a column moved by more than
+        ``STEP_CHECK_TOL`` of itself, else None.
+
+        The tangents through such an escape can depend on the integrator's steps: through the
+        Chariot downshift's first breakaway (a slow start, then an escape within 16.5 us) at
+        rtol 1e-9 with mu_s and h_eff, the piece's columns moved by 0.31 with atol 1e-9 * 1e-2,
+        and d speed(6 s)/d mu_s came out 0.504 instead of 0.7014. But the end of the piece is
+        no measure of the error in the outputs (a column moved by 0.023 where the output's
+        derivative was right to 7e-4), so the sweep carries both on (``_twin_check``). Where
+        the tighter integration fails, the piece is counted as unchecked (``step_checks``)."""
+        from .simulate import quiet_stderr
+        try:
+            with quiet_stderr():
+                A2 = mp.tangent_flow(True, X0, P, *seeds, pbar, tighter=True)[1]
+        except RuntimeError:  # the tighter integration failed (IDAS): left unchecked
+            self.step_checks["unchecked"] += 1
+            return None
+        scale = np.maximum(np.linalg.norm(A2, axis=0), np.finfo(float).tiny)
+        if np.max(np.linalg.norm(A - A2, axis=0) / scale) > STEP_CHECK_TOL:
+            self.step_checks["twinned"] += 1
+            return A2
+        self.step_checks["agreed"] += 1
+        return None
+
+    def _twin_check(self, D, twin):
+        """The derivatives of the first tangent set (see ``_step_check``), with a warning where
+        the second differs by more than ``TWIN_TOL`` (relative, with a floor of 1e-6 of the
+        output's largest derivative). Either can be the better one (measured both ways), so
+        the warning gives both."""
+        n, t0, mode = twin
+        D1, D2 = D[:, :n], D[:, n:]
+        floor = 1e-6 * np.max(np.abs(D1), axis=1, keepdims=True)
+        rel = np.abs(D1 - D2) / np.maximum(np.maximum(np.abs(D1), np.abs(D2)), floor + 1e-300)
+        k, j = np.unravel_index(int(np.argmax(rel)), rel.shape)
+        if rel[k, j] > TWIN_TOL:
+            warnings.warn(
+                f"the forward derivatives through the fast unstable transient after the event at "
+                f"t = {t0:.9g} s (mode {mode}) depend on the integrator's steps: d "
+                f"{self.f[k].name}/d {self.wrt[j]} is {D1[k, j]:.6g}, and {D2[k, j]:.6g} with "
+                f"that piece at a tenth of the tolerance ({rel[k, j]:.2g} apart). They are "
+                f"ill-conditioned there at this tolerance; compare another rtol",
+                UserWarning, stacklevel=4)
+        return D1
 
     @staticmethod
     def _dte(node, A, dC):

@@ -415,27 +415,33 @@ def test_adjoint_through_chatter_falls_back_to_forward_mode():
     assert cc.mode_used == "adjoint"
 
 
-@pytest.mark.xfail(strict=True, raises=AssertionError, reason="sensitivity.py: forward tangents "
-                   "through the downshift's first breakaway depend on the integrator's steps in "
-                   "that one piece: at rtol 1e-9 with mu_s and h_eff, d speed(6 s)/d mu_s is "
-                   "0.7015 with atol 1e-11 and 0.5037 with atol 1e-9 * 1e-2 (one ulp more); "
-                   "differences: 0.7014 (docs/optimisation.md, known limits)")
-def test_chariot_downshift_forward_through_the_first_breakaway_does_not_depend_on_the_steps():
+def test_chariot_downshift_forward_through_the_first_breakaway_is_checked():
     """The first breakaway of the chatter (3.338 s: a slow start, then an escape within 16.5 us
     through growth rates up to 1.8e7 /s) scales every later tangent by a factor that depends on
-    the integrator's steps in that one piece: 0.72x here with the absolute tolerance one ulp
-    larger (before the sweeps continued from their own transitions after events, the piece ran
-    out of IDAS steps in that case, and with 10x the steps gave 1.36x). At rtol 1e-10 for the
-    tangents of the same recordings: 0.7021 and 0.7018."""
+    the integrator's steps in that one piece. At rtol 1e-9 with mu_s and h_eff, d speed(6 s)/
+    d mu_s was 0.7015 with atol 1e-11 and, silently, 0.5037 with atol 1e-9 * 1e-2 (one ulp
+    larger; differences: 0.7014). Now the first piece after each event into a transient is
+    integrated again at a tenth of the tolerances; where its tangents move by more than 0.1
+    (0.31 here), both sets are carried on to the outputs, and derivatives that differ there by
+    more than 1e-2 are a warning with both values (measured: 0.5037 and 0.7022)."""
+    import warnings
     from gearlib.systems.chariot.model import build
     from gearlib.systems.chariot import scenarios
 
-    got = []
-    for atol in (1e-11, 1e-9 * 1e-2):
-        sim = gearlib.Simulator(build(), rtol=1e-9, atol=atol)
-        r, _ = scenarios.sensitivity("downshift", sim, CHATTER, ["mu_s", "h_eff"])
-        got.append(r[CHATTER[0]]["d"]["mu_s"])
-    assert got[1] == pytest.approx(got[0], rel=0.02)
+    sim = gearlib.Simulator(build(), rtol=1e-9, atol=1e-9 * 1e-2)
+    with pytest.warns(UserWarning, match=r"after the event at t = 3\.338\d* s .*depend on the "
+                                         r"integrator's steps: d output_speed_rpm@6\.0/d mu_s"):
+        S, _ = scenarios.sensitivity_analysis("downshift", sim, CHATTER, ["mu_s", "h_eff"])
+        S.run("forward")
+    assert S.step_checks["twinned"] == 1
+    # with atol 1e-11 (0.70150, differences 0.70139) the check stays silent: one per slip
+    # phase of the chatter, all within 0.1 (measured: 1.6e-4 at most)
+    sim = gearlib.Simulator(build(), rtol=1e-9, atol=1e-11)
+    S, res = scenarios.sensitivity_analysis("downshift", sim, CHATTER, ["mu_s", "h_eff"])
+    with warnings.catch_warnings():
+        warnings.simplefilter("error")
+        S.run("forward")
+    assert S.step_checks == {"agreed": 28, "twinned": 0, "unchecked": 0}
 
 
 @pytest.mark.filterwarnings("ignore:adjoint sensitivities through")
