@@ -437,7 +437,7 @@ def test_chariot_downshift_forward_through_the_first_breakaway_is_checked():
     # with atol 1e-11 (0.70150, differences 0.70139) the check stays silent: one per slip
     # phase of the chatter, all within 0.1 (measured: 1.6e-4 at most)
     sim = gearlib.Simulator(build(), rtol=1e-9, atol=1e-11)
-    S, res = scenarios.sensitivity_analysis("downshift", sim, CHATTER, ["mu_s", "h_eff"])
+    S, _ = scenarios.sensitivity_analysis("downshift", sim, CHATTER, ["mu_s", "h_eff"])
     with warnings.catch_warnings():
         warnings.simplefilter("error")
         S.run("forward")
