@@ -369,6 +369,7 @@ class Sensitivity:
                 raise GearlibError(f"--wrt {w!r}: not a free parameter of the model" +
                                    _hint(w, flat.param_index))
         self.iw = [flat.param_index[w] for w in self.wrt]
+        self._check_steps = True
         # parameter magnitudes (tangent tolerances)
         self._pbar = _sizes(np.asarray(self.tape.pv, float).ravel()[self.iw])
         names = {v.full_name: v.sym for v in flat.variables}
@@ -629,7 +630,7 @@ class Sensitivity:
         return t
 
     # ---- sweeps -------------------------------------------------------------------------------
-    def run(self, mode="forward", fallback=True):
+    def run(self, mode="forward", fallback=True, check_steps=True):
         """Values and derivatives: ``{name: {"value": v, "d": {wrt: dv/dwrt}}}``; ``mode`` is
         "forward" (one tangent per parameter) or "adjoint" (one reverse sweep per output).
 
@@ -637,7 +638,9 @@ class Sensitivity:
         stick-slip chatter) the adjoint is not reliable; there it warns and, with ``fallback``,
         computes the derivatives in forward mode instead. ``self.mode_used`` says which mode
         did, ``self.composite_stats`` how the adjoint's composite pieces were solved, and
-        ``self.step_checks`` how forward mode's step checks went (see :meth:`_step_check`)."""
+        ``self.step_checks`` how forward mode's step checks went (see :meth:`_step_check`;
+        ``check_steps=False`` leaves them out: they cost a downshift sweep with 5 parameters at
+        rtol 1e-10 30-34 s instead of 19-20 s)."""
         if mode not in ("forward", "adjoint", "values"):
             raise GearlibError(f"mode must be 'forward' or 'adjoint', got {mode!r}")
         self._where = None
@@ -651,6 +654,7 @@ class Sensitivity:
         # composite pieces of the adjoint: solved with all columns at once, column by column,
         # or left to the adjoint's own backward solve
         self.composite_stats = {"joint": 0, "columns": 0, "adjoint": 0}
+        self._check_steps = check_steps
         try:
             nodes, values, D = self._forward_sweep(tangents=(mode == "forward"),
                                                    located=(mode != "values"))
@@ -790,8 +794,8 @@ class Sensitivity:
             if comp is None:
                 if tangents:
                     xe, A = mp.tangent_flow(fine, X0, P, *seeds, pbar)
-                    if (twin is None and si > 0 and nodes[-2].seg.into_transient and fine
-                            and s.end[0] != "event"):
+                    if (twin is None and self._check_steps and si > 0 and fine
+                            and nodes[-2].seg.into_transient and s.end[0] != "event"):
                         A2 = self._step_check(mp, X0, P, seeds, pbar, A)
                         if A2 is not None:  # carry both on: n columns more from here
                             twin = (n, s.t0, self.sim.modes.describe(s.combo))

@@ -432,8 +432,16 @@ def test_chariot_downshift_forward_through_the_first_breakaway_is_checked():
     with pytest.warns(UserWarning, match=r"after the event at t = 3\.338\d* s .*depend on the "
                                          r"integrator's steps: d output_speed_rpm@6\.0/d mu_s"):
         S, _ = scenarios.sensitivity_analysis("downshift", sim, CHATTER, ["mu_s", "h_eff"])
-        S.run("forward")
+        checked = S.run("forward")
     assert S.step_checks["twinned"] == 1
+    # the check returns the first set (the twin columns share its error test, so the steps
+    # differ a little); without the check, the same value comes silently
+    with warnings.catch_warnings():
+        warnings.simplefilter("error")
+        unchecked = S.run("forward", check_steps=False)
+    assert S.step_checks == {"agreed": 0, "twinned": 0, "unchecked": 0}
+    d = [r[CHATTER[0]]["d"]["mu_s"] for r in (checked, unchecked)]
+    assert d[1] == pytest.approx(d[0], rel=1e-3)
     # with atol 1e-11 (0.70150, differences 0.70139) the check stays silent: one per slip
     # phase of the chatter, all within 0.1 (measured: 1.6e-4 at most)
     sim = gearlib.Simulator(build(), rtol=1e-9, atol=1e-11)

@@ -113,12 +113,14 @@ def bind_signals(sim):
     return signal
 
 
-def sensitivity(name, sim, outputs, wrt, sets=None, mode="forward", fallback=True):
+def sensitivity(name, sim, outputs, wrt, sets=None, mode="forward", fallback=True,
+                check_steps=True):
     """Exact derivatives of scenario outputs (spec strings such as ``output_speed_rpm@6.0`` or
     Functionals) w.r.t. the parameters ``wrt`` (model parameter names), including the
-    dependence of the steady start on them: ``(derivatives, results)``."""
+    dependence of the steady start on them: ``(derivatives, results)``. ``fallback`` and
+    ``check_steps``: see :meth:`gearlib.sensitivity.Sensitivity.run`."""
     sens, res = sensitivity_analysis(name, sim, outputs, wrt, sets)
-    return sens.run(mode, fallback), res
+    return sens.run(mode, fallback, check_steps), res
 
 
 def sensitivity_analysis(name, sim, outputs, wrt, sets=None):
