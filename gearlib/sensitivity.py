@@ -369,7 +369,6 @@ class Sensitivity:
                 raise GearlibError(f"--wrt {w!r}: not a free parameter of the model" +
                                    _hint(w, flat.param_index))
         self.iw = [flat.param_index[w] for w in self.wrt]
-        self._check_steps = True
         # parameter magnitudes (tangent tolerances)
         self._pbar = _sizes(np.asarray(self.tape.pv, float).ravel()[self.iw])
         names = {v.full_name: v.sym for v in flat.variables}
@@ -399,6 +398,7 @@ class Sensitivity:
         te = ca.vertcat(*[e for e, _ in flat.time_events]) if flat.time_events else ca.SX(0, 1)
         self.tev_jac = ca.Function("tj", [flat.p], [ca.densify(ca.jacobian(te, flat.p))])
         self.segments = self._split(self.tape.segments)
+        self._samples = {}  # signals on the recorded samples (_sampled)
         self.times = [self._feature_time(fi) for fi in self.f]
 
     def maps(self, combo):
@@ -543,8 +543,7 @@ class Sensitivity:
 
     def _sampled(self, name):
         """The signal ``name`` on the recorded samples (one evaluation per signal)."""
-        cache = self.__dict__.setdefault("_samples", {})
-        y = cache.get(name)
+        y = self._samples.get(name)
         if y is None:
             m = self.sim.modes
             e = ca.SX(self.sig(name))
@@ -556,7 +555,7 @@ class Sensitivity:
             y = np.array(f(V), dtype=float).ravel()
             if y.size == 1:  # a constant signal
                 y = np.full(len(self.res.time), float(y[0]))
-            cache[name] = y
+            self._samples[name] = y
         return y
 
     def _segment_at(self, t):
@@ -654,10 +653,10 @@ class Sensitivity:
         # composite pieces of the adjoint: solved with all columns at once, column by column,
         # or left to the adjoint's own backward solve
         self.composite_stats = {"joint": 0, "columns": 0, "adjoint": 0}
-        self._check_steps = check_steps
         try:
             nodes, values, D = self._forward_sweep(tangents=(mode == "forward"),
-                                                   located=(mode != "values"))
+                                                   located=(mode != "values"),
+                                                   check_steps=check_steps)
             if mode == "values":
                 return {fi.name: {"value": float(values[k]), "d": {}} for k, fi in enumerate(self.f)}
             if mode == "adjoint":
@@ -716,7 +715,7 @@ class Sensitivity:
         """Functionals that are the time of the event ending segment ``si``."""
         return [k for k, fi in enumerate(self.f) if fi.kind == "event" and self.times[k][1] == si]
 
-    def _forward_sweep(self, tangents=True, located=None):
+    def _forward_sweep(self, tangents=True, located=None, check_steps=True):
         """Primal quantities of every segment and, with ``tangents``, the forward derivatives.
 
         Tangents are fixed-time state sensitivities ``s = dx/dp`` and the derivatives ``dC`` of
@@ -735,7 +734,9 @@ class Sensitivity:
         (3.1e-7 continued; 4e-8 against differences at rtol 1e-11), and 6.7 % off in d speed
         (8 s)/d mu_s through the downshift's chatter with 20 parameters at rtol 1e-10 (0.1 %
         continued). Only after a breakpoint (a fixed time) does a whole segment restart from
-        its recorded start, and in "values" mode (``located`` False) every whole segment does."""
+        its recorded start, and in "values" mode (``located`` False) every whole segment does.
+        With ``check_steps``, forward tangents through fast unstable transients are checked
+        (see :meth:`_step_check`)."""
         located = tangents if located is None else located
         n = len(self.iw)
         nc, np_ = self.nc, self.np
@@ -794,7 +795,7 @@ class Sensitivity:
             if comp is None:
                 if tangents:
                     xe, A = mp.tangent_flow(fine, X0, P, *seeds, pbar)
-                    if (twin is None and self._check_steps and si > 0 and fine
+                    if (twin is None and check_steps and si > 0 and fine
                             and nodes[-2].seg.into_transient and s.end[0] != "event"):
                         A2 = self._step_check(mp, X0, P, seeds, pbar, A)
                         if A2 is not None:  # carry both on: n columns more from here
