@@ -146,15 +146,46 @@ SWEEP_EVENT_TOL = 1e-6
 #: unstable transient move by more than STEP_CHECK_TOL of themselves when that piece is
 #: integrated at a tenth of the tolerances, both sets are carried on to the outputs, and
 #: derivatives that differ there by more than TWIN_TOL are a warning with both values
-#: (Sensitivity._step_check, _twin_check). Measured at the downshift's first breakaway: moves
+#: (Sensitivity._step_check, _twin_check). Measured at the downshift's first breakaway,
+#: before the slip speeds were integration coordinates (SLIP_COORDINATES): moves
 #: of 0.023 (rtol 1e-10, 5 parameters; the outputs then differ by 2.1 %, the first within
 #: 7e-4 of the differences), 0.15 (rtol 1e-9, mu_s alone: 16 %, the first within 5e-4) and
 #: 0.31 (rtol 1e-9, mu_s and h_eff, atol one ulp above 1e-11: 28 %, the first 0.72x wrong)
 STEP_CHECK_TOL = 0.1
 TWIN_TOL = 1e-2
+#: the sensitivity integrators take the slip speeds of slipping elements as coordinates
+#: (_slip_coordinates); measured without them (False), the downshift's first breakaway made
+#: the forward tangents depend on the integrator's steps (the moves above)
+SLIP_COORDINATES = True
 
 
 # ---- per-mode derivative functions ---------------------------------------------------------------
+def _slip_coordinates(dae):
+    """A constant change of coordinates ``y = T x`` for the sensitivity integrators of a mode
+    (None: keep ``x``), which makes the slip speeds of its slipping elements coordinates.
+
+    Each invariant that is linear in ``x`` with numeric coefficients (``w_rel >= 0`` of a
+    slipping clutch: a difference of two flange speeds) replaces one state of its support. The
+    error test then holds the slip speed to ``atol + rtol |w_rel|``; as a difference of speeds
+    of ~100 rad/s it was held only to ~``rtol * 100``, too coarse for a Stribeck breakaway,
+    which grows from zero slip (see docs/optimisation.md)."""
+    T = np.eye(dae.nx)
+    used = False
+    for k in range(dae.inv.numel()):
+        J = ca.densify(ca.jacobian(dae.inv[k], dae.x))
+        if ca.symvar(J):
+            continue
+        row = np.array(ca.evalf(J)).ravel()
+        free = [j for j in np.flatnonzero(row) if (T[j] == np.eye(dae.nx)[j]).all()]
+        if not free:
+            continue
+        trial = T.copy()
+        trial[max(free, key=lambda j: abs(row[j]))] = row
+        if np.linalg.cond(trial) < 1e6:  # independent of the rows already taken
+            T, used = trial, True
+    return T if used else None
+
+
 class _ModeMaps:
     """CasADi functions of one mode needed by the chain rule (built on first use)."""
 
@@ -176,9 +207,18 @@ class _ModeMaps:
         tau = ca.SX.sym("tau")
         t0, H = P[self.nc], P[self.nc + 1]
         tt = t0 + H * tau
-        xdot, _ = dae.fn("ode")(X[:self.nx], ca.SX(0, 1), P[:self.nc], tt, P[self.nc + 2])
+        # the integrators' states are y = T x (see _slip_coordinates)
+        self.T = _slip_coordinates(dae) if SLIP_COORDINATES else None
+        if self.T is None:
+            xs = X[:self.nx]
+        else:
+            self.Ti = np.linalg.inv(self.T)
+            xs = ca.mtimes(ca.DM(self.Ti), X[:self.nx])
+        xdot, _ = dae.fn("ode")(xs, ca.SX(0, 1), P[:self.nc], tt, P[self.nc + 2])
+        if self.T is not None:
+            xdot = ca.mtimes(ca.DM(self.T), xdot)
         qf = ca.Function("q", [x, c, t, ts], [ca.densify(ca.vertcat(*qexpr)) if qexpr else ca.SX(0, 1)])
-        qd = qf(X[:self.nx], P[:self.nc], tt, P[self.nc + 2])
+        qd = qf(xs, P[:self.nc], tt, P[self.nc + 2])
         ode = ca.densify(ca.vertcat(H * xdot, H * qd, ca.SX(1, 1)))
         rtol = getattr(sim, "sens_rtol", None) or sim.rtol
         opts = {"reltol": rtol, "abstol": rtol * sim.atol / sim.rtol, "max_num_steps": 10 * sim.max_steps,
@@ -237,13 +277,30 @@ class _ModeMaps:
         X0 = np.concatenate([x0, q0, [0.0]])
         P = np.concatenate([seg.c, [t0, H, seg.ts]])
         fine = getattr(seg, "fine", False)
+        Y0 = self._to_y(X0)
         if idx is None:
-            xf = np.array((self.Ff if fine else self.F)(x0=X0, p=P)["xf"]).ravel()
+            yf = np.array((self.Ff if fine else self.F)(x0=Y0, p=P)["xf"]).ravel()
         else:
             Fa, _ = self._adjoint(tuple(idx), fine)
             Pi = P[list(idx)]
-            xf = np.array(Fa(x0=np.concatenate([X0, Pi]), p=P)["xf"]).ravel()[:len(X0)]
+            yf = np.array(Fa(x0=np.concatenate([Y0, Pi]), p=P)["xf"]).ravel()[:len(X0)]
+        xf = self._to_x(yf)
         return xf, X0, P, {"xf": xf, "fine": fine}
+
+    def _to_y(self, X):
+        """Rows of the integrators' coordinates ``y = T x`` from ``x`` (vector or columns)."""
+        if self.T is None:
+            return X
+        Y = np.array(X, float, copy=True)
+        Y[:self.nx] = self.T @ Y[:self.nx]
+        return Y
+
+    def _to_x(self, Y):
+        if self.T is None:
+            return Y
+        X = np.array(Y, float, copy=True)
+        X[:self.nx] = self.Ti @ X[:self.nx]
+        return X
 
     def tangent_flow(self, fine, X0, P, dX0, dP, pbar=None, max_steps=None, tighter=False):
         """End state and tangents ``(X(1), dX(1))`` of one solve of the state together with its
@@ -277,10 +334,10 @@ class _ModeMaps:
             self._tan[(n, fine, max_steps, tighter)] = F
         sc = np.ones(n) if pbar is None else np.asarray(pbar, float)
         nX = len(X0)
-        r = F(x0=np.concatenate([X0, (np.asarray(dX0, float) * sc).ravel(order="F")]),
+        r = F(x0=np.concatenate([self._to_y(X0), (self._to_y(dX0) * sc).ravel(order="F")]),
               p=np.concatenate([P, (np.asarray(dP, float) * sc).ravel(order="F")]))
         xf = np.array(r["xf"]).ravel()
-        return xf[:nX], xf[nX:].reshape((nX, n), order="F") / sc
+        return self._to_x(xf[:nX]), self._to_x(xf[nX:].reshape((nX, n), order="F") / sc)
 
     def growth_rate(self, x, c, t, ts):
         """Largest real part of the eigenvalues of df/dx (> 0: an unstable transient)."""
@@ -318,13 +375,19 @@ class _ModeMaps:
         fine = bool(out.get("fine", False)) if isinstance(out, dict) else False
         Fa, R = self._adjoint(idx, fine)
         Pi = np.asarray(P)[list(idx)]
-        Xa0 = np.concatenate([X0, Pi])
-        xf = np.concatenate([np.array(out["xf"]).ravel(), Pi])
-        r = R(x0=Xa0, p=P, out_xf=xf, adj2_xf=np.concatenate([adj_xf, np.zeros(len(idx))]))
+        Xa0 = np.concatenate([self._to_y(X0), Pi])
+        xf = np.concatenate([self._to_y(np.array(out["xf"]).ravel()), Pi])
+        adj_y = np.array(adj_xf, float, copy=True)
+        if self.T is not None:  # cotangents transform with the inverse transpose
+            adj_y[:self.nx] = self.Ti.T @ adj_y[:self.nx]
+        r = R(x0=Xa0, p=P, out_xf=xf, adj2_xf=np.concatenate([adj_y, np.zeros(len(idx))]))
         a = np.array(r["adj2_x0"]).ravel()
         pb = np.zeros(len(P))
         pb[list(idx)] = a[len(X0):]
-        return a[:len(X0)], pb
+        ax = a[:len(X0)]
+        if self.T is not None:
+            ax[:self.nx] = self.T.T @ ax[:self.nx]
+        return ax, pb
 
 
 # ---- the chain rule ------------------------------------------------------------------------------

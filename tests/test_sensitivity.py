@@ -110,6 +110,33 @@ def test_forward_and_adjoint_agree_through_locks_and_unlocks(cc_derivatives):
             assert abs(fwd[name]["d"][w] - adj[name]["d"][w]) <= 1e-8 * scale, (name, w)
 
 
+def test_slip_coordinates_are_a_change_of_coordinates_only(monkeypatch):
+    """The sensitivity integrators of a slipping mode take its slip speeds as coordinates
+    (``y = T x``, sensitivity._slip_coordinates): in the CoupledClutches with clutch1 sliding
+    forward and the others free, T's rows reproduce the slip speed of the mode's invariant,
+    and the derivatives through all locks and unlocks are the same with and without them, to
+    the integrators' tolerance (rtol 1e-12; measured: 2.1e-11 of each output's largest)."""
+    import casadi as ca
+    import gearlib.sensitivity as gs
+
+    sim, res = _cc()
+    combo = tuple(1 if el.name == "clutch1" else 2 for el in sim.modes.flat.mode_elements)
+    dae = sim.modes.dae(combo)
+    T = gs._slip_coordinates(dae)
+    k = dae.inv_labels.index("w_rel >= 0")
+    x = np.random.default_rng(1).normal(size=dae.nx)
+    w_rel = float(ca.Function("g", [dae.x], [dae.inv[k]])(x))
+    assert T is not None and w_rel in [pytest.approx(v, rel=1e-14) for v in T @ x]
+    with_t = Sensitivity(sim, res, CC_OUTPUTS, list(CC_PARAMS)).run("forward")
+    monkeypatch.setattr(gs, "SLIP_COORDINATES", False)
+    sim0, res0 = _cc()
+    without = Sensitivity(sim0, res0, CC_OUTPUTS, list(CC_PARAMS)).run("forward")
+    for name in with_t:
+        scale = max(abs(v) for v in without[name]["d"].values())
+        for w in CC_PARAMS:
+            assert abs(with_t[name]["d"][w] - without[name]["d"][w]) <= 1e-8 * scale, (name, w)
+
+
 @pytest.mark.parametrize("w", list(CC_PARAMS))
 def test_coupled_clutches_sensitivities_against_central_differences(cc_derivatives, w):
     """Outputs read after several locks and unlocks (clutch1 locks at 0.79 and 0.91 s, breaks
@@ -415,41 +442,62 @@ def test_adjoint_through_chatter_falls_back_to_forward_mode():
     assert cc.mode_used == "adjoint"
 
 
-def test_chariot_downshift_forward_through_the_first_breakaway_is_checked():
-    """The first breakaway of the chatter (3.338 s: a slow start, then an escape within 16.5 us
-    through growth rates up to 1.8e7 /s) scales every later tangent by a factor that depends on
-    the integrator's steps in that one piece. At rtol 1e-9 with mu_s and h_eff, d speed(6 s)/
-    d mu_s was 0.7015 with atol 1e-11 and, silently, 0.5037 with atol 1e-9 * 1e-2 (one ulp
-    larger; differences: 0.7014). Now the first piece after each event into a transient is
-    integrated again at a tenth of the tolerances; where its tangents move by more than 0.1
-    (0.31 here), both sets are carried on to the outputs, and derivatives that differ there by
-    more than 1e-2 are a warning with both values (measured: 0.5037 and 0.7022)."""
+def test_chariot_downshift_forward_through_the_first_breakaway():
+    """The first breakaway of the chatter (3.338 s: a slow start from zero slip, then an escape
+    within 16.5 us through growth rates up to 1.8e7 /s) scaled every later tangent by a factor
+    that depended on the integrator's steps in that one piece: at rtol 1e-9 with mu_s and
+    h_eff, d speed(6 s)/d mu_s was 0.7015 with atol 1e-11 and 0.5037 with atol 1e-9 * 1e-2
+    (one ulp larger; differences: 0.7014). The slip speed was a difference of two speeds of
+    ~100 rad/s, which the error test held only to ~1e-7. With the slip speeds as integration
+    coordinates (sensitivity._slip_coordinates) both are right, measured 0.70125 and 0.70173,
+    and the step check finds all 28 first pieces of the chatter's slip phases within 0.1 of
+    their re-integration at a tenth of the tolerances."""
     import warnings
     from gearlib.systems.chariot.model import build
     from gearlib.systems.chariot import scenarios
 
+    got = []
+    for atol in (1e-9 * 1e-2, 1e-11):
+        sim = gearlib.Simulator(build(), rtol=1e-9, atol=atol)
+        S, res = scenarios.sensitivity_analysis("downshift", sim, CHATTER, ["mu_s", "h_eff"])
+        with warnings.catch_warnings():
+            warnings.simplefilter("error")
+            got.append(S.run("forward")[CHATTER[0]]["d"]["mu_s"])
+        assert S.step_checks == {"agreed": 28, "twinned": 0, "unchecked": 0}
+    fd = _downshift_differences(res, CHATTER[:1], ["mu_s"])[CHATTER[0]]["mu_s"]
+    # 2e-3: the differences read from the segment flows and from the dense output differ by
+    # 0.1-0.3 % through the chatter (see test_chariot_downshift_derivatives_through_the_chatter)
+    for d in got:
+        assert d == pytest.approx(fd, rel=2e-3), (got, fd)
+    assert got[0] == pytest.approx(got[1], rel=2e-3)
+
+
+def test_step_check_detects_step_dependent_tangents(monkeypatch):
+    """Without the slip coordinates, the first breakaway's tangents above depend on the steps
+    (0.31 move of the piece). The step check integrates the first piece after each event into
+    a transient again at a tenth of the tolerances; where its tangents move by more than 0.1,
+    both sets are carried on to the outputs, and derivatives that differ there by more than
+    1e-2 are a warning with both values (measured: 0.5037 and 0.7022). It returns the first
+    set, which check_steps=False gives silently."""
+    import warnings
+    import gearlib.sensitivity as gs
+    from gearlib.systems.chariot.model import build
+    from gearlib.systems.chariot import scenarios
+
+    monkeypatch.setattr(gs, "SLIP_COORDINATES", False)
     sim = gearlib.Simulator(build(), rtol=1e-9, atol=1e-9 * 1e-2)
     with pytest.warns(UserWarning, match=r"after the event at t = 3\.338\d* s .*depend on the "
                                          r"integrator's steps: d output_speed_rpm@6\.0/d mu_s"):
         S, _ = scenarios.sensitivity_analysis("downshift", sim, CHATTER, ["mu_s", "h_eff"])
         checked = S.run("forward")
     assert S.step_checks["twinned"] == 1
-    # the check returns the first set (the twin columns share its error test, so the steps
-    # differ a little); without the check, the same value comes silently
+    # the twin columns share the first set's error test, so its steps differ a little
     with warnings.catch_warnings():
         warnings.simplefilter("error")
         unchecked = S.run("forward", check_steps=False)
     assert S.step_checks == {"agreed": 0, "twinned": 0, "unchecked": 0}
     d = [r[CHATTER[0]]["d"]["mu_s"] for r in (checked, unchecked)]
     assert d[1] == pytest.approx(d[0], rel=1e-3)
-    # with atol 1e-11 (0.70150, differences 0.70139) the check stays silent: one per slip
-    # phase of the chatter, all within 0.1 (measured: 1.6e-4 at most)
-    sim = gearlib.Simulator(build(), rtol=1e-9, atol=1e-11)
-    S, _ = scenarios.sensitivity_analysis("downshift", sim, CHATTER, ["mu_s", "h_eff"])
-    with warnings.catch_warnings():
-        warnings.simplefilter("error")
-        S.run("forward")
-    assert S.step_checks == {"agreed": 28, "twinned": 0, "unchecked": 0}
 
 
 @pytest.mark.filterwarnings("ignore:adjoint sensitivities through")
