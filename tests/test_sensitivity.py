@@ -307,10 +307,9 @@ def test_chariot_downshift_derivatives_through_the_chatter():
 
     The 2 % bound is what the differences support here: the slip onsets of the chatter are
     ill-conditioned, and two difference quotients of the same quantity (read from the dense
-    output or from the segment flows) differ by 0.1-0.3 %. Measured at rtol 1e-7: 0.8-1.0 %
-    (mu_s) and 0.06-0.35 % (h_eff); at rtol 1e-9, with 6 parameters, 0.70227 and -709.96
-    against 0.70139 and -709.71 (docs/optimisation.md: with mu_s and h_eff alone the first
-    breakaway's piece runs out of IDAS steps at 1e-9)."""
+    output or from the segment flows) differ by 0.1-0.3 %. Measured at rtol 1e-7, with the slip
+    speeds as integration coordinates: 0.57-0.64 % (mu_s; 1.5 % with the speed requested
+    alone) and 0.04-0.5 % (h_eff); before them 0.8-1.0 % and 0.06-0.35 %."""
     from gearlib.systems.chariot.model import build
     from gearlib.systems.chariot import scenarios
 
@@ -343,8 +342,10 @@ def test_chariot_downshift_derivatives_at_tight_tolerance_do_not_depend_on_the_s
     the crossing itself (Sensitivity._to_event, SWEEP_EVENT_TOL): 0.15308, 0.15314 and, with
     20 parameters, 0.1633, still 6.7 % off, because the sweeps restarted from the recorded
     states after the other events. Continued from their own transitions (Sensitivity.
-    _forward_sweep), measured: 0.15282, 0.15307 and 0.15302 (mu_s alone, with h_eff, with 20
-    parameters), against differences of 0.15289 (h = 1e-4) and 0.15306 (h = 1e-3)."""
+    _forward_sweep): 0.15282, 0.15307 and 0.15302 (mu_s alone, with h_eff, with 20
+    parameters). With the slip speeds as integration coordinates, measured: 0.15300 and
+    0.15270 (alone, with 20 parameters), against differences of 0.15289 (h = 1e-4) and
+    0.15306 (h = 1e-3) before those coordinates."""
     from gearlib.systems.chariot.model import build
     from gearlib.systems.chariot import scenarios
 
@@ -503,10 +504,11 @@ def test_step_check_detects_step_dependent_tangents(monkeypatch):
 @pytest.mark.filterwarnings("ignore:adjoint sensitivities through")
 @pytest.mark.xfail(strict=True, raises=AssertionError, reason="sensitivity.py: the adjoint through "
                    "the downshift's chatter, with the breakaways' first pieces transposed from "
-                   "forward Jacobians, is 1.2 % (mu_s) off the forward result at rtol 1e-7 "
-                   "alone (1.1 % off the differences), 0.5 % with h_eff in the sweep, 0.06 % at "
-                   "rtol 1e-9 and 5 % with 6 parameters at 1e-10: the composite piece of the "
-                   "first breakaway is ill-conditioned (docs/optimisation.md, known limits)")
+                   "forward Jacobians, is 1.6 % (mu_s) off the forward result at rtol 1e-7 "
+                   "alone (forward: 3e-5 off the differences), 1.3 % with h_eff in the sweep, "
+                   "0.25 % at rtol 1e-9: about half of it in the composite pieces of the "
+                   "breakaways, the rest in the backward solves or the adjoint sweep's event "
+                   "locations (docs/optimisation.md, known limits)")
 def test_chariot_downshift_adjoint_through_the_chatter():
     from gearlib.systems.chariot.model import build
     from gearlib.systems.chariot import scenarios
