@@ -452,19 +452,21 @@ def test_chariot_downshift_forward_through_the_first_breakaway():
     ~100 rad/s, which the error test held only to ~1e-7. With the slip speeds as integration
     coordinates (sensitivity._slip_coordinates) both are right, measured 0.70125 and 0.70173,
     and the step check finds all 28 first pieces of the chatter's slip phases within 0.1 of
-    their re-integration at a tenth of the tolerances."""
+    their re-integration at a tenth of the tolerances. The second case runs without the check
+    (check_steps=False: no re-integration, no warning)."""
     import warnings
     from gearlib.systems.chariot.model import build
     from gearlib.systems.chariot import scenarios
 
     got = []
-    for atol in (1e-9 * 1e-2, 1e-11):
+    for atol, check in ((1e-9 * 1e-2, True), (1e-11, False)):
         sim = gearlib.Simulator(build(), rtol=1e-9, atol=atol)
         S, res = scenarios.sensitivity_analysis("downshift", sim, CHATTER, ["mu_s", "h_eff"])
         with warnings.catch_warnings():
             warnings.simplefilter("error")
-            got.append(S.run("forward")[CHATTER[0]]["d"]["mu_s"])
-        assert S.step_checks == {"agreed": 28, "twinned": 0, "unchecked": 0}
+            got.append(S.run("forward", check_steps=check)[CHATTER[0]]["d"]["mu_s"])
+        assert S.step_checks == ({"agreed": 28, "twinned": 0, "unchecked": 0} if check
+                                 else {"agreed": 0, "twinned": 0, "unchecked": 0})
     fd = _downshift_differences(res, CHATTER[:1], ["mu_s"])[CHATTER[0]]["mu_s"]
     # 2e-3: the differences read from the segment flows and from the dense output differ by
     # 0.1-0.3 % through the chatter (see test_chariot_downshift_derivatives_through_the_chatter)
@@ -478,9 +480,8 @@ def test_step_check_detects_step_dependent_tangents(monkeypatch):
     (0.31 move of the piece). The step check integrates the first piece after each event into
     a transient again at a tenth of the tolerances; where its tangents move by more than 0.1,
     both sets are carried on to the outputs, and derivatives that differ there by more than
-    1e-2 are a warning with both values (measured: 0.5037 and 0.7022). It returns the first
-    set, which check_steps=False gives silently."""
-    import warnings
+    1e-2 are a warning with both values (measured: 0.5037 and 0.7022). It returns the first."""
+    import re
     import gearlib.sensitivity as gs
     from gearlib.systems.chariot.model import build
     from gearlib.systems.chariot import scenarios
@@ -488,17 +489,14 @@ def test_step_check_detects_step_dependent_tangents(monkeypatch):
     monkeypatch.setattr(gs, "SLIP_COORDINATES", False)
     sim = gearlib.Simulator(build(), rtol=1e-9, atol=1e-9 * 1e-2)
     with pytest.warns(UserWarning, match=r"after the event at t = 3\.338\d* s .*depend on the "
-                                         r"integrator's steps: d output_speed_rpm@6\.0/d mu_s"):
+                                         r"integrator's steps: d output_speed_rpm@6\.0/d mu_s") as rec:
         S, _ = scenarios.sensitivity_analysis("downshift", sim, CHATTER, ["mu_s", "h_eff"])
-        checked = S.run("forward")
+        d = S.run("forward")[CHATTER[0]]["d"]["mu_s"]
     assert S.step_checks["twinned"] == 1
-    # the twin columns share the first set's error test, so its steps differ a little
-    with warnings.catch_warnings():
-        warnings.simplefilter("error")
-        unchecked = S.run("forward", check_steps=False)
-    assert S.step_checks == {"agreed": 0, "twinned": 0, "unchecked": 0}
-    d = [r[CHATTER[0]]["d"]["mu_s"] for r in (checked, unchecked)]
-    assert d[1] == pytest.approx(d[0], rel=1e-3)
+    msg = next(str(w.message) for w in rec if "integrator's steps" in str(w.message))
+    first, second = (float(v) for v in re.search(r"/d mu_s is (\S+), and (\S+) with", msg).groups())
+    assert d == pytest.approx(first, rel=1e-5)  # the message's 6 digits
+    assert abs(first - second) > 1e-2 * max(abs(first), abs(second))
 
 
 @pytest.mark.filterwarnings("ignore:adjoint sensitivities through")
