@@ -164,20 +164,23 @@ def _slip_coordinates(dae):
     """A constant change of coordinates ``y = T x`` for the sensitivity integrators of a mode
     (None: keep ``x``), which makes the slip speeds of its slipping elements coordinates.
 
-    Each invariant that is linear in ``x`` with numeric coefficients (``w_rel >= 0`` of a
-    slipping clutch: a difference of two flange speeds) replaces one state of its support. The
+    Each invariant that is linear in ``x`` with coefficients of the parameters only (``w_rel
+    >= 0`` of a slipping clutch: a difference of two flange speeds, through a gear ``w_b -
+    w_a / ratio``) replaces one state of its support, with its coefficients at the model's
+    parameter values (any invertible ``T`` is exact; these make the slip a coordinate). The
     error test then holds the slip speed to ``atol + rtol |w_rel|``; as a difference of speeds
     of ~100 rad/s it was held only to ~``rtol * 100``, too coarse for a Stribeck breakaway,
     which grows from zero slip (see docs/optimisation.md)."""
+    m = dae.manager
     T = np.eye(dae.nx)
     used = False
     for k in range(dae.inv.numel()):
         J = ca.densify(ca.jacobian(dae.inv[k], dae.x))
-        if ca.symvar(J):
+        if ca.depends_on(J, ca.vertcat(dae.x, TIME, segment_time)):
             continue
-        row = np.array(ca.evalf(J)).ravel()
+        row = np.array(ca.Function("J", [m.c], [J])(m.c_nominal)).ravel()
         free = [j for j in np.flatnonzero(row) if (T[j] == np.eye(dae.nx)[j]).all()]
-        if not free:
+        if not free or not np.all(np.isfinite(row)):
             continue
         trial = T.copy()
         trial[max(free, key=lambda j: abs(row[j]))] = row

@@ -137,6 +137,54 @@ def test_slip_coordinates_are_a_change_of_coordinates_only(monkeypatch):
             assert abs(with_t[name]["d"][w] - without[name]["d"][w]) <= 1e-8 * scale, (name, w)
 
 
+def test_slip_coordinates_through_a_gear_match_the_closed_form():
+    """A clutch behind a gear: J1 (w0) drives gear g (ratio r = w_a / w_b), whose flange_b
+    slips against J2 at rest. The slip speed w2 - w1 / r has a parameter in its coefficients,
+    which the slip coordinates take at the model's value. Sliding, J2 gains T / J2 and J1 loses
+    T / (r J1), so the lock is at t_l = w0 r J1 J2 / (T (J2 + r^2 J1)) and after it
+    w2 = r J1 w0 / (r^2 J1 + J2); their derivatives w.r.t. r, forward and adjoint."""
+    import casadi as ca
+    import gearlib.sensitivity as gs
+    from gearlib import Model
+    from gearlib.components.blocks import Constant
+    from gearlib.components.friction import BACKWARD, STUCK, Clutch
+    from gearlib.components.rotational import IdealGear, Inertia
+    from gearlib.sensitivity import event_time
+
+    J1, J2, w0, r, T = 1.0, 2.0, 10.0, 0.5, 5.0  # r < 1: T is not its own inverse
+    m = Model("geared")
+    m.J1 = Inertia(J=J1, phi0=0.0, w0=w0)
+    m.g = IdealGear(ratio=r)
+    m.c = Clutch(mu_k=0.5, cgeo=1.0, fn_max=T / 0.5)
+    m.J2 = Inertia(J=J2, phi0=0.0, w0=0.0)
+    m.f = Constant(k=1.0)
+    m.connect(m.J1.flange_b, m.g.flange_a)
+    m.connect(m.g.flange_b, m.c.flange_a)
+    m.connect(m.c.flange_b, m.J2.flange_a)
+    m.connect(m.f.y, m.c.f_normalized)
+    sim = gearlib.Simulator(m, rtol=1e-11, atol=1e-13)
+    res = sim.run(3.0, tape=True)
+    dae = sim.modes.dae((BACKWARD,))
+    Tm = gs._slip_coordinates(dae)
+    assert Tm is not None
+    row = Tm[[i for i in range(dae.nx) if not (Tm[i] == np.eye(dae.nx)[i]).all()][0]]
+    k = dae.state_names.index("J1.w")
+    assert abs(row[k]) == pytest.approx(1 / r, rel=1e-14)
+    x = np.random.default_rng(2).normal(size=dae.nx)
+    g = float(ca.Function("g", [dae.x, sim.modes.c], [dae.inv[0]])(x, sim.modes.c_nominal))
+    assert abs(row @ x) == pytest.approx(abs(g), rel=1e-12)
+    t_l = w0 * r * J1 * J2 / (T * (J2 + r ** 2 * J1))
+    dt_l = (w0 * J1 * J2 / T) * (J2 - r ** 2 * J1) / (J2 + r ** 2 * J1) ** 2
+    dw = J1 * w0 * (J2 - r ** 2 * J1) / (r ** 2 * J1 + J2) ** 2
+    outs = [event_time("c", STUCK), at("J2.w", 2.5)]
+    for mode in ("forward", "adjoint"):
+        out = Sensitivity(sim, res, outs, ["g.ratio"]).run(mode)
+        lock = out[outs[0].name]
+        assert lock["value"] == pytest.approx(t_l, rel=1e-9)
+        assert lock["d"]["g.ratio"] == pytest.approx(dt_l, rel=1e-8), mode
+        assert out["J2.w@2.5"]["d"]["g.ratio"] == pytest.approx(dw, rel=1e-8), mode
+
+
 @pytest.mark.parametrize("w", list(CC_PARAMS))
 def test_coupled_clutches_sensitivities_against_central_differences(cc_derivatives, w):
     """Outputs read after several locks and unlocks (clutch1 locks at 0.79 and 0.91 s, breaks
