@@ -551,7 +551,7 @@ def test_step_check_detects_step_dependent_tangents(monkeypatch):
 @pytest.mark.xfail(strict=True, raises=AssertionError, reason="sensitivity.py: the adjoint through "
                    "the downshift's chatter, with the breakaways' first pieces transposed from "
                    "forward Jacobians, is 1.6 % (mu_s) off the forward result at rtol 1e-7 "
-                   "alone (forward: 3e-5 off the differences), 1.3 % with h_eff in the sweep, "
+                   "alone (forward: within the differences' 0.1-0.3 % spread), 1.3 % with h_eff, "
                    "0.25 % at rtol 1e-9: about half of it in the composite pieces of the "
                    "breakaways, the rest in the backward solves or the adjoint sweep's event "
                    "locations (docs/optimisation.md, known limits)")
