@@ -291,19 +291,17 @@ class _ModeMaps:
         return xf, X0, P, {"xf": xf, "fine": fine}
 
     def _to_y(self, X):
-        """Rows of the integrators' coordinates ``y = T x`` from ``x`` (vector or columns)."""
-        if self.T is None:
-            return X
-        Y = np.array(X, float, copy=True)
-        Y[:self.nx] = self.T @ Y[:self.nx]
-        return Y
+        """The integrators' coordinates ``y = T x`` of the state rows of ``X`` (a vector or
+        columns; the rows after the state are kept)."""
+        return X if self.T is None else self._rows(self.T, X)
 
     def _to_x(self, Y):
-        if self.T is None:
-            return Y
-        X = np.array(Y, float, copy=True)
-        X[:self.nx] = self.Ti @ X[:self.nx]
-        return X
+        return Y if self.T is None else self._rows(self.Ti, Y)
+
+    def _rows(self, M, X):
+        out = np.array(X, float, copy=True)
+        out[:self.nx] = M @ out[:self.nx]
+        return out
 
     def tangent_flow(self, fine, X0, P, dX0, dP, pbar=None, max_steps=None, tighter=False):
         """End state and tangents ``(X(1), dX(1))`` of one solve of the state together with its
@@ -380,17 +378,14 @@ class _ModeMaps:
         Pi = np.asarray(P)[list(idx)]
         Xa0 = np.concatenate([self._to_y(X0), Pi])
         xf = np.concatenate([self._to_y(np.array(out["xf"]).ravel()), Pi])
-        adj_y = np.array(adj_xf, float, copy=True)
-        if self.T is not None:  # cotangents transform with the inverse transpose
-            adj_y[:self.nx] = self.Ti.T @ adj_y[:self.nx]
+        # cotangents transform with the inverse transpose
+        adj_y = adj_xf if self.T is None else self._rows(self.Ti.T, adj_xf)
         r = R(x0=Xa0, p=P, out_xf=xf, adj2_xf=np.concatenate([adj_y, np.zeros(len(idx))]))
         a = np.array(r["adj2_x0"]).ravel()
         pb = np.zeros(len(P))
         pb[list(idx)] = a[len(X0):]
         ax = a[:len(X0)]
-        if self.T is not None:
-            ax[:self.nx] = self.T.T @ ax[:self.nx]
-        return ax, pb
+        return (ax if self.T is None else self._rows(self.T.T, ax)), pb
 
 
 # ---- the chain rule ------------------------------------------------------------------------------
