@@ -153,7 +153,7 @@ SWEEP_EVENT_TOL = 1e-6
 #: 0.31 (rtol 1e-9, mu_s and h_eff, atol one ulp above 1e-11: 28 %, the first 0.72x wrong)
 STEP_CHECK_TOL = 0.1
 TWIN_TOL = 1e-2
-#: the sensitivity integrators take the slip speeds of slipping elements as coordinates
+#: the sensitivity integrators take slip speeds with numeric coefficients as coordinates
 #: (_slip_coordinates); measured without them (False), the downshift's first breakaway made
 #: the forward tangents depend on the integrator's steps (the moves above)
 SLIP_COORDINATES = True
@@ -162,25 +162,24 @@ SLIP_COORDINATES = True
 # ---- per-mode derivative functions ---------------------------------------------------------------
 def _slip_coordinates(dae):
     """A constant change of coordinates ``y = T x`` for the sensitivity integrators of a mode
-    (None: keep ``x``), which makes the slip speeds of its slipping elements coordinates.
+    (None: keep ``x``), which makes slip speeds of its slipping elements coordinates.
 
-    Each invariant that is linear in ``x`` with coefficients of the parameters only (``w_rel
-    >= 0`` of a slipping clutch: a difference of two flange speeds, through a gear ``w_b -
-    w_a / ratio``) replaces one state of its support, with its coefficients at the model's
-    parameter values (any invertible ``T`` is exact; these make the slip a coordinate). The
-    error test then holds the slip speed to ``atol + rtol |w_rel|``; as a difference of speeds
-    of ~100 rad/s it was held only to ~``rtol * 100``, too coarse for a Stribeck breakaway,
-    which grows from zero slip (see docs/optimisation.md)."""
-    m = dae.manager
+    Each invariant that is linear in ``x`` with numeric coefficients (``w_rel >= 0`` of a
+    slipping clutch between two flanges whose speeds are states) replaces one state of its
+    support. The error test then holds that slip speed to ``atol + rtol |w_rel|``; as a
+    difference of speeds of ~100 rad/s it was held only to ~``rtol * 100``. Slip speeds with
+    parameters in their coefficients (behind a gear, ``w_b - w_a / ratio``) stay differences:
+    taken as coordinates too (at the model's parameter values), they made the Chariot
+    upshift's adjoint agree with forward mode 5x less well (docs/optimisation.md)."""
     T = np.eye(dae.nx)
     used = False
     for k in range(dae.inv.numel()):
         J = ca.densify(ca.jacobian(dae.inv[k], dae.x))
-        if ca.depends_on(J, ca.vertcat(dae.x, TIME, segment_time)):
+        if ca.symvar(J):
             continue
-        row = np.array(ca.Function("J", [m.c], [J])(m.c_nominal)).ravel()
+        row = np.array(ca.evalf(J)).ravel()
         free = [j for j in np.flatnonzero(row) if (T[j] == np.eye(dae.nx)[j]).all()]
-        if not free or not np.all(np.isfinite(row)):
+        if not free:
             continue
         trial = T.copy()
         trial[max(free, key=lambda j: abs(row[j]))] = row

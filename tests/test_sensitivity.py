@@ -137,13 +137,12 @@ def test_slip_coordinates_are_a_change_of_coordinates_only(monkeypatch):
             assert abs(with_t[name]["d"][w] - without[name]["d"][w]) <= 1e-8 * scale, (name, w)
 
 
-def test_slip_coordinates_through_a_gear_match_the_closed_form():
+def test_lockup_behind_a_gear_matches_the_closed_form():
     """A clutch behind a gear: J1 (w0) drives gear g (ratio r = w_a / w_b), whose flange_b
-    slips against J2 at rest. The slip speed w2 - w1 / r has a parameter in its coefficients,
-    which the slip coordinates take at the model's value. Sliding, J2 gains T / J2 and J1 loses
-    T / (r J1), so the lock is at t_l = w0 r J1 J2 / (T (J2 + r^2 J1)) and after it
-    w2 = r J1 w0 / (r^2 J1 + J2); their derivatives w.r.t. r, forward and adjoint."""
-    import casadi as ca
+    slips against J2 at rest. Sliding, J2 gains T / J2 and J1 loses T / (r J1), so the lock is
+    at t_l = w0 r J1 J2 / (T (J2 + r^2 J1)) and after it w2 = r J1 w0 / (r^2 J1 + J2); their
+    derivatives w.r.t. r, forward and adjoint. The slip speed w2 - w1 / r has the ratio in its
+    coefficients, so it stays a difference of states (sensitivity._slip_coordinates)."""
     import gearlib.sensitivity as gs
     from gearlib import Model
     from gearlib.components.blocks import Constant
@@ -151,7 +150,7 @@ def test_slip_coordinates_through_a_gear_match_the_closed_form():
     from gearlib.components.rotational import IdealGear, Inertia
     from gearlib.sensitivity import event_time
 
-    J1, J2, w0, r, T = 1.0, 2.0, 10.0, 0.5, 5.0  # r < 1: T is not its own inverse
+    J1, J2, w0, r, T = 1.0, 2.0, 10.0, 0.5, 5.0
     m = Model("geared")
     m.J1 = Inertia(J=J1, phi0=0.0, w0=w0)
     m.g = IdealGear(ratio=r)
@@ -164,15 +163,7 @@ def test_slip_coordinates_through_a_gear_match_the_closed_form():
     m.connect(m.f.y, m.c.f_normalized)
     sim = gearlib.Simulator(m, rtol=1e-11, atol=1e-13)
     res = sim.run(3.0, tape=True)
-    dae = sim.modes.dae((BACKWARD,))
-    Tm = gs._slip_coordinates(dae)
-    assert Tm is not None
-    row = Tm[[i for i in range(dae.nx) if not (Tm[i] == np.eye(dae.nx)[i]).all()][0]]
-    k = dae.state_names.index("J1.w")
-    assert abs(row[k]) == pytest.approx(1 / r, rel=1e-14)
-    x = np.random.default_rng(2).normal(size=dae.nx)
-    g = float(ca.Function("g", [dae.x, sim.modes.c], [dae.inv[0]])(x, sim.modes.c_nominal))
-    assert abs(row @ x) == pytest.approx(abs(g), rel=1e-12)
+    assert gs._slip_coordinates(sim.modes.dae((BACKWARD,))) is None
     t_l = w0 * r * J1 * J2 / (T * (J2 + r ** 2 * J1))
     dt_l = (w0 * J1 * J2 / T) * (J2 - r ** 2 * J1) / (J2 + r ** 2 * J1) ** 2
     dw = J1 * w0 * (J2 - r ** 2 * J1) / (r ** 2 * J1 + J2) ** 2
@@ -496,9 +487,10 @@ def test_chariot_downshift_forward_through_the_first_breakaway():
     within 16.5 us through growth rates up to 1.8e7 /s) scaled every later tangent by a factor
     that depended on the integrator's steps in that one piece: at rtol 1e-9 with mu_s and
     h_eff, d speed(6 s)/d mu_s was 0.7015 with atol 1e-11 and 0.5037 with atol 1e-9 * 1e-2
-    (one ulp larger; differences: 0.7014). The slip speed was a difference of two speeds of
-    ~100 rad/s, which the error test held only to ~1e-7. With the slip speeds as integration
-    coordinates (sensitivity._slip_coordinates) both are right, measured 0.70125 and 0.70173,
+    (one ulp larger; differences: 0.7014). With slip speeds as integration coordinates
+    (sensitivity._slip_coordinates; here only the low clutch's qualifies, and why that helps
+    at the high clutch's breakaway is not established) both are right, measured 0.70125 and
+    0.70173,
     and the step check finds all 28 first pieces of the chatter's slip phases within 0.1 of
     their re-integration at a tenth of the tolerances. The second case runs without the check
     (check_steps=False: no re-integration, no warning)."""
