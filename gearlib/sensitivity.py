@@ -222,7 +222,7 @@ class _ModeMaps:
         qf = ca.Function("q", [x, c, t, ts], [ca.densify(ca.vertcat(*qexpr)) if qexpr else ca.SX(0, 1)])
         qd = qf(xs, P[:self.nc], tt, P[self.nc + 2])
         ode = ca.densify(ca.vertcat(H * xdot, H * qd, ca.SX(1, 1)))
-        rtol = getattr(sim, "sens_rtol", None) or sim.rtol
+        rtol = sim.rtol
         opts = {"reltol": rtol, "abstol": rtol * sim.atol / sim.rtol, "max_num_steps": 10 * sim.max_steps,
                 "calc_ic": True, "disable_internal_warnings": True,
                 "fsens_err_con": True}  # forward sensitivities under the same error control
