@@ -172,20 +172,22 @@ def _slip_coordinates(dae):
     taken as coordinates too (at the model's parameter values), they made the Chariot
     upshift's adjoint agree with forward mode 5x less well (docs/optimisation.md)."""
     T = np.eye(dae.nx)
-    used = False
+    taken = set()  # states already replaced
     for k in range(dae.inv.numel()):
         J = ca.densify(ca.jacobian(dae.inv[k], dae.x))
         if ca.symvar(J):
             continue
         row = np.array(ca.evalf(J)).ravel()
-        free = [j for j in np.flatnonzero(row) if (T[j] == np.eye(dae.nx)[j]).all()]
+        free = [j for j in np.flatnonzero(row) if j not in taken]
         if not free:
             continue
+        piv = max(free, key=lambda j: abs(row[j]))
         trial = T.copy()
-        trial[max(free, key=lambda j: abs(row[j]))] = row
+        trial[piv] = row
         if np.linalg.cond(trial) < 1e6:  # independent of the rows already taken
-            T, used = trial, True
-    return T if used else None
+            T = trial
+            taken.add(piv)
+    return T if taken else None
 
 
 class _ModeMaps:
@@ -699,7 +701,7 @@ class Sensitivity:
         did, ``self.composite_stats`` how the adjoint's composite pieces were solved, and
         ``self.step_checks`` how forward mode's step checks went (see :meth:`_step_check`;
         ``check_steps=False`` leaves them out: they cost a downshift sweep with 5 parameters at
-        rtol 1e-10 30-34 s instead of 19-20 s)."""
+        rtol 1e-10 28.5-30.0 s instead of 23.7-25.7 s)."""
         if mode not in ("forward", "adjoint", "values"):
             raise GearlibError(f"mode must be 'forward' or 'adjoint', got {mode!r}")
         self._where = None
@@ -867,7 +869,7 @@ class Sensitivity:
                             n *= 2
                             zero_t = np.zeros((3, n))
                             S = np.hstack([S, S])
-                            seeds = (np.hstack([seeds[0], seeds[0]]), np.vstack([dC, zero_t]))
+                            seeds = (np.vstack([S, np.zeros((1, n))]), np.vstack([dC, zero_t]))
                 elif nq == 0 and s.x1 is not None and not located:
                     xe, A = np.concatenate([s.x1, [0.0]]), None
                 else:
@@ -968,7 +970,7 @@ class Sensitivity:
         The tangents through such an escape can depend on the integrator's steps: through the
         Chariot downshift's first breakaway (a slow start, then an escape within 16.5 us) at
         rtol 1e-9 with mu_s and h_eff, the piece's columns moved by 0.31 with atol 1e-9 * 1e-2,
-        and d speed(6 s)/d mu_s came out 0.504 instead of 0.7014. But the end of the piece is
+        and d speed(6 s)/d mu_s came out 0.504 instead of 0.7014 (before SLIP_COORDINATES). But the end of the piece is
         no measure of the error in the outputs (a column moved by 0.023 where the output's
         derivative was right to 7e-4), so the sweep carries both on (``_twin_check``). Where
         the tighter integration fails, the piece is counted as unchecked (``step_checks``)."""

@@ -490,10 +490,9 @@ def test_chariot_downshift_forward_through_the_first_breakaway():
     (one ulp larger; differences: 0.7014). With slip speeds as integration coordinates
     (sensitivity._slip_coordinates; here only the low clutch's qualifies, and why that helps
     at the high clutch's breakaway is not established) both are right, measured 0.70125 and
-    0.70173,
-    and the step check finds all 28 first pieces of the chatter's slip phases within 0.1 of
-    their re-integration at a tenth of the tolerances. The second case runs without the check
-    (check_steps=False: no re-integration, no warning)."""
+    0.70173, and the step check finds all 28 first pieces of the chatter's slip phases within
+    0.1 of their re-integration at a tenth of the tolerances. The second case runs without the
+    check (check_steps=False: no re-integration, no warning)."""
     import warnings
     from gearlib.systems.chariot.model import build
     from gearlib.systems.chariot import scenarios
