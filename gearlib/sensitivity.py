@@ -840,14 +840,17 @@ class Sensitivity:
             P = np.concatenate([c, [t_start, s.t1 - t_start, s.ts]])
             seeds = (np.vstack([S, np.zeros((1, n))]), np.vstack([dC, zero_t])) if tangents else None
             # the adjoint through the first piece after an event into a fast unstable transient
-            # (a Stribeck breakaway): the Jacobian of the transition and the piece together,
-            # computed forward (see _composite_seeds); outputs read inside the piece keep it an
-            # ordinary one. (After a breakpoint as well, it cost the upshift's 20-parameter
-            # gradient 31x a plain run instead of 19x, for no gain.)
+            # (a Stribeck breakaway) and through the last piece of such a transient before its
+            # event (a lock-up): the Jacobian of the transition before the piece and the piece
+            # together, computed forward (see _composite_seeds); outputs read inside the piece
+            # keep it an ordinary one. (After a breakpoint as well, it cost the upshift's
+            # 20-parameter gradient 31x a plain run instead of 19x, for no gain; for the inner
+            # pieces of a transient as well, the downshift's chatter at rtol 1e-7 with mu_s was
+            # 5.7e-4 off forward mode instead of 7.5e-5.)
             comp = None
-            if (self._flow_idx is not None and si > 0 and s.transient and fine and s.t0 == s.seg_t0
-                    and nodes[-2].kind == "event" and nodes[-2].trans is not None
-                    and not self._probes(s)):
+            if (self._flow_idx is not None and si > 0 and s.transient and fine
+                    and ((s.t0 == s.seg_t0 and nodes[-2].kind == "event") or s.end[0] == "event")
+                    and nodes[-2].trans is not None and not self._probes(s)):
                 comp = self._composite_seeds(nodes[-2], nq)
                 r = self._composite_flow(mp, s, X0, P, comp, located)
                 if r is None:
@@ -1030,9 +1033,10 @@ class Sensitivity:
         return np.vstack([dV[sel], dxe[nx:]]) - np.outer(f_plus, dte), dC
 
     def _composite_seeds(self, prev, nq):
-        """Seeds ``(dX0, dP, dC1, scales)`` of a composite piece, the first piece after the
-        transition ending node ``prev``: the images under the jump condition of the unit
-        tangents of prev's end state and of the adjoint's constants (one column each).
+        """Seeds ``(dX0, dP, dC1, scales)`` of a composite piece, the piece after the
+        transition ending node ``prev``: the images under the jump condition (the identity
+        where ``prev`` is an earlier piece of the same segment) of the unit tangents of prev's
+        end state and of the adjoint's constants (one column each).
 
         A Stribeck breakaway starts at zero slip with zero slip acceleration (a grazing start)
         on the unstable slope of the friction law. The adjoint's backward solve of that piece
@@ -1042,6 +1046,13 @@ class Sensitivity:
         piece's Jacobian takes only the directions the jump produces, as forward tangents do,
         and the reverse sweep applies its transpose to the cotangent (and skips the
         transition's).
+
+        The last piece of a slip phase before its lock-up gets the same: there the slip runs
+        into zero on the same unstable slope, and the backward solve starts from the event
+        time's cotangent along the slip. With it (2026-12-17), the downshift's chatter at
+        rtol 1e-7 (d speed(6 s)/d mu_s) went from 1.6 % off forward mode to 7.5e-5, and the
+        upshift's gradient at 8 s, after the high clutch's lock at 5.45 s, from 1.9e-7 of its
+        largest scaled component to 1.5e-8.
 
         ``scales``: the column magnitudes for :meth:`_ModeMaps.tangent_flow`. A constant's
         column is scaled by its size, as parameter tangents are. A state's unit tangent moves

@@ -403,13 +403,15 @@ def test_chariot_downshift_derivatives_at_tight_tolerance_do_not_depend_on_the_s
 def test_chariot_upshift_adjoint_through_the_breakaway():
     """Through the upshift's Stribeck breakaway of the low clutch at 4.0 s (a grazing start:
     zero slip, zero slip acceleration) and the high clutch's lock at 5.45 s, at the sensitivity
-    CLI's rtol, the adjoint against forward mode. The transition and the first piece after it
-    are transposed together (their Jacobian computed forward, ``Sensitivity._composite_seeds``).
+    CLI's rtol, the adjoint against forward mode. The breakaway's transition and the first
+    piece after it are transposed together, and so is the last piece before the lock (their
+    Jacobians computed forward, ``Sensitivity._composite_seeds``).
 
     Compared in scaled parameters, ``p dy/dp`` (the gradient's size per relative change of
     each parameter): at 8 s, ``mu_s`` moves the speed by 1e-3 of what ``h_eff`` does. Measured:
-    3.4e-8 of the largest scaled component at 4.5 s and 1.5e-7 at 8 s, 1.6e-5 relative for
-    ``mu_s`` itself (before the sweeps continued from their own transitions after events:
+    7.2e-8 of the largest scaled component at 4.5 s and 1.5e-8 at 8 s, 1.8e-5 relative for
+    ``mu_s`` itself (with the lock's piece left to the backward solve: 7.2e-8, 1.9e-7 and
+    1.8e-5; that and before the slip coordinates: 3.4e-8, 1.5e-7, 1.6e-5; before the sweeps continued from their own transitions after events:
     1.9e-7, 2.6e-7 and 3.7e-5, and d/d mu_s at 8 s moved by 30 % with the simulator's event
     tolerance, which it now does by 1.2e-5 between 1e-8 and 1e-12; with CasADi's QR as IDAS's
     linear solver: 2e-7, 5e-7 and 5.5e-5; with the adjoint's own backward solve of the piece
@@ -424,20 +426,22 @@ def test_chariot_upshift_adjoint_through_the_breakaway():
     adj = sens.run("adjoint")
     assert any(e.component == "clutch_low" and e.from_mode == 0 for e in res.events)
     assert sens.mode_used == "adjoint"
-    assert sens.composite_stats["joint"] == 1 and sens.composite_stats["adjoint"] == 0
+    assert sens.composite_stats == {"joint": 2, "columns": 0, "adjoint": 0}
     p = np.array([res.parameters[w] for w in wrt])
     for o in outs:
         f = p * np.array([fwd[o]["d"][w] for w in wrt])
         a = p * np.array([adj[o]["d"][w] for w in wrt])
-        assert np.max(np.abs(a - f)) <= 5e-7 * np.max(np.abs(f)), o
+        assert np.max(np.abs(a - f)) <= 2e-7 * np.max(np.abs(f)), o
         assert adj[o]["d"]["mu_s"] == pytest.approx(fwd[o]["d"]["mu_s"], rel=5e-5), o
 
 
 def test_chariot_upshift_adjoint_gradient_of_twenty_parameters():
     """The benchmark's 20-parameter gradient of the upshift's speed at 8 s (41 composite columns
-    in one solve), against forward mode, in scaled parameters. The state columns are scaled by
-    ``1 / max(|dte|, 1 s)`` (``Sensitivity._composite_seeds``); measured: 4.0e-7 of the largest
-    scaled component (2.6e-7 when the sweeps restarted from the recorded states after events,
+    in one solve, at the breakaway and at the lock), against forward mode, in scaled
+    parameters. The state columns are scaled by ``1 / max(|dte|, 1 s)``
+    (``Sensitivity._composite_seeds``); measured: 5.4e-7 of the largest scaled component (4.8e-7
+    with the breakaway's piece alone transposed; 4.0e-7 before the slip coordinates; 2.6e-7
+    when the sweeps restarted from the recorded states after events,
     with both 1.3 % off the differences for t_ramp, 0.17 % now; with CasADi's QR as IDAS's
     linear solver 1.1e-6; with QR, 1.4e-5 with the columns scaled by the states' sizes and
     4.7e-5 with the backward solve of the breakaway piece)."""
@@ -538,23 +542,40 @@ def test_step_check_detects_step_dependent_tangents(monkeypatch):
     assert abs(first - second) > 1e-2 * max(abs(first), abs(second))
 
 
-@pytest.mark.filterwarnings("ignore:adjoint sensitivities through")
-@pytest.mark.xfail(strict=True, raises=AssertionError, reason="sensitivity.py: the adjoint through "
-                   "the downshift's chatter, with the breakaways' first pieces transposed from "
-                   "forward Jacobians, is 1.6 % (mu_s) off the forward result at rtol 1e-7 "
-                   "alone (forward: within the differences' 0.1-0.3 % spread), 1.3 % with h_eff, "
-                   "0.25 % at rtol 1e-9: about half of it in the composite pieces of the "
-                   "breakaways, the rest in the backward solves or the adjoint sweep's event "
-                   "locations (docs/optimisation.md, known limits)")
-def test_chariot_downshift_adjoint_through_the_chatter():
+def _chatter_adjoint_against_forward(rtol):
     from gearlib.systems.chariot.model import build
     from gearlib.systems.chariot import scenarios
 
-    sim = gearlib.Simulator(build(), rtol=1e-7, atol=1e-9)
-    fwd, _ = scenarios.sensitivity("downshift", sim, CHATTER[:1], ["mu_s"])
-    adj, _ = scenarios.sensitivity("downshift", sim, CHATTER[:1], ["mu_s"], mode="adjoint",
-                                   fallback=False)
-    assert adj[CHATTER[0]]["d"]["mu_s"] == pytest.approx(fwd[CHATTER[0]]["d"]["mu_s"], rel=1e-3)
+    sim = gearlib.Simulator(build(), rtol=rtol, atol=rtol * 1e-2)
+    S, _ = scenarios.sensitivity_analysis("downshift", sim, CHATTER[:1], ["mu_s"])
+    fwd = S.run("forward", check_steps=False)[CHATTER[0]]["d"]["mu_s"]
+    adj = S.run("adjoint", fallback=False)[CHATTER[0]]["d"]["mu_s"]
+    return S, fwd, adj
+
+
+@pytest.mark.filterwarnings("ignore:adjoint sensitivities through")
+def test_chariot_downshift_adjoint_through_the_chatter():
+    """At rtol 1e-7 the adjoint (``fallback=False``) through the downshift's 56 switches, with
+    the first piece of each breakaway and the last piece before each lock-up transposed from
+    forward Jacobians (56 composite pieces, all solved jointly), against forward mode:
+    measured 7.5e-5 relative (1.6 % with the breakaways' pieces alone)."""
+    S, fwd, adj = _chatter_adjoint_against_forward(1e-7)
+    assert S.mode_used == "adjoint" and S.composite_stats == {"joint": 56, "columns": 0, "adjoint": 0}
+    assert adj == pytest.approx(fwd, rel=1e-3)
+
+
+@pytest.mark.filterwarnings("ignore:adjoint sensitivities through")
+@pytest.mark.xfail(strict=True, raises=AssertionError, reason="sensitivity.py: at rtol 1e-9 the "
+                   "adjoint through the downshift's chatter is 12 % off forward mode (mu_s): the "
+                   "composite Jacobian of the first breakaway's first piece (3.338 s, a slow start "
+                   "before the escape), applied to forward mode's tangents there, is 14 % off "
+                   "forward mode's own (the 55 later composites agree to 1e-4); its seed's slip "
+                   "component of 1.4e-14 (f+ at the located point) and the sweep's start state, "
+                   "9e-9 from forward mode's, are amplified by the escape "
+                   "(docs/optimisation.md, known limits)")
+def test_chariot_downshift_adjoint_through_the_chatter_at_rtol_1e_9():
+    S, fwd, adj = _chatter_adjoint_against_forward(1e-9)
+    assert adj == pytest.approx(fwd, rel=1e-3)
 
 
 def test_a_sweep_leaves_the_recorded_starts_to_the_next_run():
