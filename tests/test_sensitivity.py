@@ -542,14 +542,14 @@ def test_step_check_detects_step_dependent_tangents(monkeypatch):
     assert abs(first - second) > 1e-2 * max(abs(first), abs(second))
 
 
-def _chatter_adjoint_against_forward(rtol):
+def _chatter_adjoint_against_forward(rtol, out):
     from gearlib.systems.chariot.model import build
     from gearlib.systems.chariot import scenarios
 
     sim = gearlib.Simulator(build(), rtol=rtol, atol=rtol * 1e-2)
-    S, _ = scenarios.sensitivity_analysis("downshift", sim, CHATTER[:1], ["mu_s"])
-    fwd = S.run("forward", check_steps=False)[CHATTER[0]]["d"]["mu_s"]
-    adj = S.run("adjoint", fallback=False)[CHATTER[0]]["d"]["mu_s"]
+    S, _ = scenarios.sensitivity_analysis("downshift", sim, [out], ["mu_s"])
+    fwd = S.run("forward", check_steps=False)[out]["d"]["mu_s"]
+    adj = S.run("adjoint", fallback=False)[out]["d"]["mu_s"]
     return S, fwd, adj
 
 
@@ -559,22 +559,22 @@ def test_chariot_downshift_adjoint_through_the_chatter():
     the first piece of each breakaway and the last piece before each lock-up transposed from
     forward Jacobians (56 composite pieces, all solved jointly), against forward mode:
     measured 7.5e-5 relative (1.6 % with the breakaways' pieces alone)."""
-    S, fwd, adj = _chatter_adjoint_against_forward(1e-7)
+    S, fwd, adj = _chatter_adjoint_against_forward(1e-7, CHATTER[0])
     assert S.mode_used == "adjoint" and S.composite_stats == {"joint": 56, "columns": 0, "adjoint": 0}
     assert adj == pytest.approx(fwd, rel=1e-3)
 
 
-@pytest.mark.filterwarnings("ignore:adjoint sensitivities through")
 @pytest.mark.xfail(strict=True, raises=AssertionError, reason="sensitivity.py: at rtol 1e-9 the "
-                   "adjoint through the downshift's chatter is 12 % off forward mode (mu_s): the "
-                   "composite Jacobian of the first breakaway's first piece (3.338 s, a slow start "
-                   "before the escape), applied to forward mode's tangents there, is 14 % off "
-                   "forward mode's own (the 55 later composites agree to 1e-4); its seed's slip "
-                   "component of 1.4e-14 (f+ at the located point) and the sweep's start state, "
-                   "9e-9 from forward mode's, are amplified by the escape "
+                   "adjoint through the downshift's first breakaway (3.338 s, a slow start before "
+                   "the escape) is 13.7 % off forward mode in d speed(3.345 s)/d mu_s (forward "
+                   "within 0.1 % of central differences), 12 % at 6 s after the whole chatter: "
+                   "that breakaway's composite Jacobian maps forward mode's tangent 14 % away "
+                   "from forward mode's own (the 55 later composites agree to 1e-4); its seed's "
+                   "slip component of 1.4e-14 (f+ at the located point) and the sweep's start "
+                   "state, 9e-9 from forward mode's, are amplified by the escape "
                    "(docs/optimisation.md, known limits)")
-def test_chariot_downshift_adjoint_through_the_chatter_at_rtol_1e_9():
-    S, fwd, adj = _chatter_adjoint_against_forward(1e-9)
+def test_chariot_downshift_adjoint_through_the_first_breakaway_at_rtol_1e_9():
+    S, fwd, adj = _chatter_adjoint_against_forward(1e-9, "output_speed_rpm@3.345")
     assert adj == pytest.approx(fwd, rel=1e-3)
 
 
