@@ -411,8 +411,8 @@ def test_chariot_upshift_adjoint_through_the_breakaway():
     each parameter): at 8 s, ``mu_s`` moves the speed by 1e-3 of what ``h_eff`` does. Measured:
     7.2e-8 of the largest scaled component at 4.5 s and 1.5e-8 at 8 s, 1.8e-5 relative for
     ``mu_s`` itself (with the lock's piece left to the backward solve: 7.2e-8, 1.9e-7 and
-    1.8e-5; that and before the slip coordinates: 3.4e-8, 1.5e-7, 1.6e-5; before the sweeps continued from their own transitions after events:
-    1.9e-7, 2.6e-7 and 3.7e-5, and d/d mu_s at 8 s moved by 30 % with the simulator's event
+    1.8e-5; that and before the slip coordinates: 3.4e-8, 1.5e-7, 1.6e-5; before the sweeps
+    continued from their own transitions after events: 1.9e-7, 2.6e-7 and 3.7e-5, and d/d mu_s at 8 s moved by 30 % with the simulator's event
     tolerance, which it now does by 1.2e-5 between 1e-8 and 1e-12; with CasADi's QR as IDAS's
     linear solver: 2e-7, 5e-7 and 5.5e-5; with the adjoint's own backward solve of the piece
     and QR, 9e-6, 1.8e-5 and 2.1e-3)."""
@@ -569,9 +569,10 @@ def test_chariot_downshift_adjoint_through_the_chatter():
                    "the escape) is 13.7 % off forward mode in d speed(3.345 s)/d mu_s (forward "
                    "within 0.1 % of central differences), 12 % at 6 s after the whole chatter: "
                    "that breakaway's composite Jacobian maps forward mode's tangent 14 % away "
-                   "from forward mode's own (the 55 later composites agree to 1e-4); its seed's "
-                   "slip component of 1.4e-14 (f+ at the located point) and the sweep's start "
-                   "state, 9e-9 from forward mode's, are amplified by the escape "
+                   "from forward mode's own (the 55 later composites agree to 1e-4). The escape "
+                   "amplifies round-off-level differences: its seed (1.3e-4 from forward mode's: "
+                   "f+ at the located point) gives 10 % from forward mode's start, and from the "
+                   "sweep's own start, 9e-9 away, that column cannot be integrated "
                    "(docs/optimisation.md, known limits)")
 def test_chariot_downshift_adjoint_through_the_first_breakaway_at_rtol_1e_9():
     S, fwd, adj = _chatter_adjoint_against_forward(1e-9, "output_speed_rpm@3.345")
