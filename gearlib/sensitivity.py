@@ -973,8 +973,8 @@ class Sensitivity:
         The tangents through such an escape can depend on the integrator's steps: through the
         Chariot downshift's first breakaway (a slow start, then an escape within 16.5 us) at
         rtol 1e-9 with mu_s and h_eff, the piece's columns moved by 0.31 with atol 1e-9 * 1e-2,
-        and d speed(6 s)/d mu_s came out 0.504 instead of 0.7014 (before SLIP_COORDINATES). But the end of the piece is
-        no measure of the error in the outputs (a column moved by 0.023 where the output's
+        and d speed(6 s)/d mu_s came out 0.504 instead of 0.7014 (before SLIP_COORDINATES).
+        But the end of the piece is no measure of the error in the outputs (a column moved by 0.023 where the output's
         derivative was right to 7e-4), so the sweep carries both on (``_twin_check``). Where
         the tighter integration fails, the piece is counted as unchecked (``step_checks``)."""
         from .simulate import quiet_stderr
