@@ -696,12 +696,23 @@ class Sensitivity:
         "forward" (one tangent per parameter) or "adjoint" (one reverse sweep per output).
 
         Through more than ``ADJOINT_TRANSIENTS`` segments with fast unstable transients (long
-        stick-slip chatter) the adjoint is not reliable; there it warns and, with ``fallback``,
-        computes the derivatives in forward mode instead. ``self.mode_used`` says which mode
-        did, ``self.composite_stats`` how the adjoint's composite pieces were solved, and
-        ``self.step_checks`` how forward mode's step checks went (see :meth:`_step_check`;
-        ``check_steps=False`` leaves them out: they cost a downshift sweep with 5 parameters at
-        rtol 1e-10 28.5-30.0 s instead of 23.7-25.7 s)."""
+        stick-slip chatter) the adjoint gains nothing over forward mode (see
+        :meth:`_warn_adjoint`); there it warns and, with ``fallback``, computes the derivatives
+        in forward mode instead.
+
+        Where the adjoint cannot transpose a composite piece (see :meth:`_composite_seeds`:
+        its columns cannot be integrated, or they move in the step check), it starts again with
+        forward tangents from the start of the run through that piece's transient, to the event
+        that ends it, and transposes only what follows (``self.forward_until``: the time up to
+        which forward tangents were taken, else None).
+
+        ``self.mode_used`` says which mode computed the derivatives, ``self.composite_stats``
+        how the adjoint's composite pieces were solved in its last sweep ("joint", "columns")
+        and how many were given up ("forward"), and ``self.step_checks`` how the step checks
+        went (forward mode's, see :meth:`_step_check`, and the adjoint's of its composites,
+        "moved" counting those given up; ``check_steps=False`` leaves them out: they cost a
+        downshift sweep with 5 parameters at rtol 1e-10 28.5-30.0 s instead of 23.7-25.7 s;
+        the adjoint's, within the noise)."""
         if mode not in ("forward", "adjoint", "values"):
             raise GearlibError(f"mode must be 'forward' or 'adjoint', got {mode!r}")
         self._where = None
@@ -712,17 +723,36 @@ class Sensitivity:
         # states: the constants whose cotangents matter, the wrt parameters and held values)
         self._flow_idx = sorted(set(self.iw) | set(range(self.np, self.nc))) \
             if mode == "adjoint" else None
-        # composite pieces of the adjoint: solved with all columns at once, column by column,
-        # or left to the adjoint's own backward solve
-        self.composite_stats = {"joint": 0, "columns": 0, "adjoint": 0}
+        self.composite_stats = {"joint": 0, "columns": 0, "forward": 0}
+        self.step_checks = {"agreed": 0, "twinned": 0, "moved": 0, "unchecked": 0}
+        self.forward_until = None
+        until = None  # the index of the segment that ends forward_until
         try:
-            nodes, values, D = self._forward_sweep(tangents=(mode == "forward"),
-                                                   located=(mode != "values"),
-                                                   check_steps=check_steps)
+            while True:
+                nodes, values, D = self._forward_sweep(tangents=(mode == "forward"),
+                                                       located=(mode != "values"),
+                                                       check_steps=check_steps,
+                                                       forward_until=until)
+                if self._failed is None:
+                    break
+                # a composite piece that could not be transposed: forward tangents through its
+                # whole transient (across breakpoints, to the event that ends it), the adjoint
+                # after it
+                segs = self.segments
+                until = next((j for j in range(self._failed, len(segs))
+                              if segs[j].end[0] == "event"), len(segs) - 1)
+                self.forward_until = segs[until].t1
+                self.composite_stats = {"joint": 0, "columns": 0,
+                                        "forward": self.composite_stats["forward"] + 1}
+                self.step_checks = dict.fromkeys(self.step_checks, 0) | {
+                    "moved": self.step_checks["moved"]}
             if mode == "values":
                 return {fi.name: {"value": float(values[k]), "d": {}} for k, fi in enumerate(self.f)}
-            if mode == "adjoint":
+            if mode == "adjoint" and (until is None or self._prefix is not None):
                 D = np.vstack([self._reverse_sweep(nodes, k) for k in range(len(self.f))])
+                if self._prefix is not None and self._prefix[4] is not None:
+                    D = self._twin_check(D, self._prefix[4])
+            # (else the forward tangents reached every output: D is forward mode's)
         except RuntimeError as exc:  # an IDAS failure inside CasADi
             import re
             m = re.search(r'returned "([A-Z_]+)"', str(exc))
@@ -741,16 +771,20 @@ class Sensitivity:
 
     def _warn_adjoint(self, fallback):
         """Warn when the adjoint passes through many fast unstable transients; True: use
-        forward mode instead. (Measured through the downshift's 28 slip phases: the adjoint is
-        0.08-5 % off, depending on the parameters in the sweep and the tolerance;
-        docs/optimisation.md, known limits.)"""
+        forward mode instead. There the adjoint gains nothing: each of its composite pieces
+        carries a column per state and per constant (41 on the upshift with 20 parameters),
+        so through the downshift's 28 slip phases it costs about as much as forward mode with
+        20 tangents (17.4x a plain run against 17.6x at rtol 1e-7, measured on 2026-12-17),
+        and at rtol 1e-7 it is further from the differences (d speed(8 s)/d mu_s with 20
+        parameters: 0.15275, forward mode 0.15297, differences 0.15289; docs/optimisation.md,
+        known limits)."""
         t_last = self._last_time()
         n = len({p.seg_t0 for p in self.segments if p.transient and p.seg_t0 < t_last})
         if n <= ADJOINT_TRANSIENTS:
             return False
         what = ("computed in forward mode instead (one tangent per parameter)" if fallback else
-                "the adjoint is not reliable there; forward mode is (mode='forward', or --mode "
-                "forward)")
+                "there the adjoint costs as much as forward mode and is less accurate at loose "
+                "tolerances (mode='forward', or --mode forward)")
         warnings.warn(f"adjoint sensitivities through {n} segments with fast unstable transients "
                       f"(Stribeck breakaways and lock-ups) before t = {t_last:g} s: {what}",
                       UserWarning, stacklevel=3)
@@ -777,7 +811,7 @@ class Sensitivity:
         """Functionals that are the time of the event ending segment ``si``."""
         return [k for k, fi in enumerate(self.f) if fi.kind == "event" and self.times[k][1] == si]
 
-    def _forward_sweep(self, tangents=True, located=None, check_steps=True):
+    def _forward_sweep(self, tangents=True, located=None, check_steps=True, forward_until=None):
         """Primal quantities of every segment and, with ``tangents``, the forward derivatives.
 
         Tangents are fixed-time state sensitivities ``s = dx/dp`` and the derivatives ``dC`` of
@@ -798,8 +832,18 @@ class Sensitivity:
         continued). Only after a breakpoint (a fixed time) does a whole segment restart from
         its recorded start, and in "values" mode (``located`` False) every whole segment does.
         With ``check_steps``, forward tangents through fast unstable transients are checked
-        (see :meth:`_step_check`)."""
+        (see :meth:`_step_check`).
+
+        The adjoint's sweep (``self._flow_idx`` set) with ``forward_until``, a segment index:
+        forward tangents through that segment and the transition after it, kept in
+        ``self._prefix`` as ``(index, S, dC, D, twin)`` for :meth:`_reverse_sweep`, which
+        starts from them. Where a composite piece cannot be transposed (see
+        :meth:`_composite_flow`), the sweep stops there, ``self._failed`` its index (see
+        :meth:`run`)."""
         located = tangents if located is None else located
+        adjoint = self._flow_idx is not None  # the adjoint's sweep
+        wanted = tangents
+        self._prefix = self._failed = None
         n = len(self.iw)
         nc, np_ = self.nc, self.np
         segs = self.segments
@@ -821,11 +865,12 @@ class Sensitivity:
         t_start = first.t0
         pbar = self._pbar
         twin = None  # (columns before, time, mode) once the tangents are carried twice
-        self.step_checks = {"agreed": 0, "twinned": 0, "unchecked": 0}
         for si, s in enumerate(segs):
             if s.t0 > t_last:
                 break  # no output depends on the rest of the run
             self._where = s
+            prefix = adjoint and forward_until is not None and si <= forward_until
+            tangents = wanted or prefix
             mp = self.maps(s.combo)
             node = _Node(s, mp)
             nodes.append(node)
@@ -848,15 +893,17 @@ class Sensitivity:
             # pieces of a transient as well, the downshift's chatter at rtol 1e-7 with mu_s was
             # 5.7e-4 off forward mode instead of 7.5e-5.)
             comp = None
-            if (self._flow_idx is not None and si > 0 and s.transient and fine
+            if (adjoint and not prefix and si > 0 and s.transient and fine
                     and ((s.t0 == s.seg_t0 and nodes[-2].kind == "event") or s.end[0] == "event")
-                    and nodes[-2].trans is not None and not self._probes(s)):
+                    and nodes[-2].trans is not None and not self._probes(s)
+                    and not (forward_until is not None and si - 1 <= forward_until)):
                 comp = self._composite_seeds(nodes[-2], nq)
-                r = self._composite_flow(mp, s, X0, P, comp, located)
+                r = self._composite_flow(mp, s, X0, P, comp, located,
+                                         check_steps and nodes[-2].seg.into_transient)
                 if r is None:
-                    comp = None  # the adjoint's own backward solve
-                else:
-                    xe, A, P = r
+                    self._failed = si
+                    return nodes, values, D
+                xe, A, P = r
             if comp is None:
                 if tangents:
                     xe, A = mp.tangent_flow(fine, X0, P, *seeds, pbar)
@@ -959,9 +1006,11 @@ class Sensitivity:
             node.trans = (Vx, Vc, Vt, f_minus, f_plus, Vv, sel)
             if tangents:
                 S, dC = self._jump(node, A, dC, dte)
+                if prefix and si == forward_until:
+                    self._prefix = (si, S, dC, D.copy(), twin)
             x, q, c, t_start = x_new, xe[mp.nx:mp.nx + nq], c_new, t_end
             after_event = s.end[0] == "event"
-        if twin is not None:
+        if twin is not None and self._prefix is None:
             D = self._twin_check(D, twin)
         return nodes, values, D
 
@@ -1079,36 +1128,64 @@ class Sensitivity:
                              _sizes(np.asarray(prev.seg.c, float)[idx])])
         return (np.vstack([S1, np.zeros((1, ncol))]), np.vstack([dC1, np.zeros((3, ncol))]), dC1, sc)
 
-    def _composite_flow(self, mp, s, X0, P, comp, located):
+    def _composite_flow(self, mp, s, X0, P, comp, located, check=False):
         """End state, Jacobian columns and P of a composite piece (see :meth:`_composite_seeds`),
-        or None where its columns outgrow IDAS (then the adjoint's own backward solve is used).
+        or None where the adjoint cannot transpose it (then :meth:`run` takes forward tangents
+        through its transient).
 
         All columns are integrated in one solve, with at most ``COMPOSITE_STEPS`` steps. Where
         that fails and the piece does not end at an event (whose location must be one for all
         columns), one solve per column: in the downshift's chatter each column alone took
-        ~1000-1300 steps where the 20 together ran out of 200000."""
+        ~1000-1300 steps where the 20 together ran out of 200000. Where that fails too: None.
+
+        With ``check`` (the first piece after a breakaway, where forward mode checks its steps
+        too), None also where the columns move in :meth:`_composite_check`."""
         from .simulate import quiet_stderr
         dX0, dP, _, sc = comp
-        stats = self.composite_stats
+        kind = None
         with quiet_stderr():  # IDAS's own message of a failed try
             try:
                 xe, A = mp.tangent_flow(True, X0, P, dX0, dP, sc, COMPOSITE_STEPS)
                 if located and s.end[0] == "event":
                     xe, A, P = self._to_event(mp, s, X0, P, xe, A, (dX0, dP), sc, COMPOSITE_STEPS)
-                stats["joint"] += 1
-                return xe, A, P
+                kind = "joint"
             except RuntimeError:
                 pass
-            if not (located and s.end[0] == "event"):
+            if kind is None and not (located and s.end[0] == "event"):
                 try:
                     cols = [mp.tangent_flow(True, X0, P, dX0[:, [j]], dP[:, [j]], sc[[j]],
                                             COMPOSITE_STEPS) for j in range(dX0.shape[1])]
-                    stats["columns"] += 1
-                    return cols[0][0], np.hstack([a for _, a in cols]), P
+                    xe, A, kind = cols[0][0], np.hstack([a for _, a in cols]), "columns"
                 except RuntimeError:
                     pass
-        stats["adjoint"] += 1
-        return None
+            if kind is None or (check and not self._composite_check(mp, X0, P, dX0, dP, sc, A)):
+                return None
+        self.composite_stats[kind] += 1
+        return xe, A, P
+
+    def _composite_check(self, mp, X0, P, dX0, dP, sc, A):
+        """False where a composite piece's columns ``A`` move by more than ``STEP_CHECK_TOL``
+        when the piece is integrated again at a tenth of the tolerances (then the adjoint takes
+        forward tangents through the transient; see :meth:`run`).
+
+        One column is integrated again, a fixed random combination of the seeds, each at its
+        integrated scale ``sc``. All of them again had doubled the adjoint's time through the
+        downshift's chatter (28 checks; rtol 1e-7, mu_s alone: 33 s instead of 16 s); one
+        costs 0.99x-1.00x (that case, and the upshift's 20-parameter gradient at rtol 1e-10)."""
+        u = np.random.default_rng(0).uniform(0.5, 1.5, len(sc))
+        u *= np.where(np.random.default_rng(1).random(len(sc)) < 0.5, -1.0, 1.0)
+        r = u * sc
+        try:
+            a2 = mp.tangent_flow(True, X0, P, dX0 @ r[:, None], dP @ r[:, None], [1.0],
+                                 COMPOSITE_STEPS, tighter=True)[1][:, 0]
+        except RuntimeError:  # the tighter integration failed (IDAS): left unchecked
+            self.step_checks["unchecked"] += 1
+            return True
+        if np.linalg.norm(A @ r - a2) > STEP_CHECK_TOL * np.linalg.norm(a2):
+            self.step_checks["moved"] += 1
+            return False
+        self.step_checks["agreed"] += 1
+        return True
 
     def _to_event(self, mp, s, X0, P, xe, A, seeds, pbar, max_steps=None):
         """End a segment that ends at an event where the event's guard is zero on the
@@ -1255,7 +1332,8 @@ class Sensitivity:
         Sn = None  # cotangent of the next segment's start sensitivity
         Cn = np.zeros(nc)  # ... of its constants
         carry = None  # from a composite node: cotangents of this node's end state and constants
-        for si in range(len(nodes) - 1, -1, -1):
+        stop = -1 if self._prefix is None else self._prefix[0]  # forward tangents up to there
+        for si in range(len(nodes) - 1, stop, -1):
             node = nodes[si]
             self._where = node.seg
             s, mp = node.seg, node.maps
@@ -1324,6 +1402,9 @@ class Sensitivity:
                 Sb += xb0[:-1]
                 Cb += pb[:nc]
             Sn, Cn = Sb, Cb
+        if self._prefix is not None:  # (Sn, Cn): of the start of the segment after the prefix
+            _, Sp, dCp, Dp, _ = self._prefix
+            return Dp[k] + Cn @ dCp + Sn @ Sp
         first = self.segments[0]
         mp0 = self.maps(first.combo)
         J0 = self.x0_jacobian if self.x0_jacobian is not None else self._start_jacobian(first)

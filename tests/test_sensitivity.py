@@ -443,7 +443,8 @@ def test_chariot_upshift_adjoint_through_the_breakaway():
     adj = sens.run("adjoint")
     assert any(e.component == "clutch_low" and e.from_mode == 0 for e in res.events)
     assert sens.mode_used == "adjoint"
-    assert sens.composite_stats == {"joint": 2, "columns": 0, "adjoint": 0}
+    assert sens.composite_stats == {"joint": 2, "columns": 0, "forward": 0}
+    assert sens.forward_until is None
     p = np.array([res.parameters[w] for w in wrt])
     for o in outs:
         f = p * np.array([fwd[o]["d"][w] for w in wrt])
@@ -478,7 +479,8 @@ def test_chariot_upshift_adjoint_gradient_of_twenty_parameters():
 
 def test_adjoint_through_chatter_falls_back_to_forward_mode():
     """The adjoint through the downshift's 28 slip phases warns and computes the derivatives in
-    forward mode (the same numbers); asked not to, it warns that it is not reliable there.
+    forward mode (the same numbers); asked not to, it warns that there the adjoint costs as
+    much and is less accurate at loose tolerances.
     Through the CoupledClutches' locks and unlocks (no unstable transient) it does not warn."""
     import warnings
     from gearlib.systems.chariot.model import build
@@ -493,7 +495,7 @@ def test_adjoint_through_chatter_falls_back_to_forward_mode():
     fwd = S.run("forward")
     assert S.mode_used == "forward"
     assert adj[CHATTER[0]]["d"]["mu_s"] == pytest.approx(fwd[CHATTER[0]]["d"]["mu_s"], rel=1e-12)
-    with pytest.warns(UserWarning, match=r"through 28 segments.*not reliable there; forward mode is"):
+    with pytest.warns(UserWarning, match=r"through 28 segments.*costs as much as forward mode"):
         assert not S._warn_adjoint(fallback=False)
     sim, res = _cc()
     cc = Sensitivity(sim, res, CC_OUTPUTS[:1], ["J3.J"])
@@ -525,8 +527,8 @@ def test_chariot_downshift_forward_through_the_first_breakaway():
         with warnings.catch_warnings():
             warnings.simplefilter("error")
             got.append(S.run("forward", check_steps=check)[CHATTER[0]]["d"]["mu_s"])
-        assert S.step_checks == ({"agreed": 28, "twinned": 0, "unchecked": 0} if check
-                                 else {"agreed": 0, "twinned": 0, "unchecked": 0})
+        assert S.step_checks == ({"agreed": 28, "twinned": 0, "moved": 0, "unchecked": 0} if check
+                                 else {"agreed": 0, "twinned": 0, "moved": 0, "unchecked": 0})
     fd = _downshift_differences(res, CHATTER[:1], ["mu_s"])[CHATTER[0]]["mu_s"]
     # 2e-3: the differences read from the segment flows and from the dense output differ by
     # 0.1-0.3 % through the chatter (see test_chariot_downshift_derivatives_through_the_chatter)
@@ -584,25 +586,55 @@ def test_chariot_downshift_adjoint_through_the_chatter():
     """At rtol 1e-7 the adjoint (``fallback=False``) through the downshift's 56 switches, with
     the first piece of each breakaway and the last piece before each lock-up transposed from
     forward Jacobians (56 composite pieces, all solved jointly), against forward mode:
-    measured 7.5e-5 relative (1.6 % with the breakaways' pieces alone)."""
+    measured 7.5e-5 relative (1.6 % with the breakaways' pieces alone; 4.6e-4 on the machine
+    of 2026-12-19, with other round-off)."""
     S, fwd, adj = _chatter_adjoint_against_forward(1e-7, CHATTER[0])
-    assert S.mode_used == "adjoint" and S.composite_stats == {"joint": 56, "columns": 0, "adjoint": 0}
+    assert S.mode_used == "adjoint" and S.composite_stats == {"joint": 56, "columns": 0, "forward": 0}
     assert adj == pytest.approx(fwd, rel=1e-3)
 
 
-@pytest.mark.xfail(strict=True, raises=AssertionError, reason="sensitivity.py: at rtol 1e-9 the "
-                   "adjoint through the downshift's first breakaway (3.338 s, a slow start before "
-                   "the escape) is 13.7 % off forward mode in d speed(3.345 s)/d mu_s (forward "
-                   "within 0.1 % of central differences), 12 % at 6 s after the whole chatter: "
-                   "that breakaway's composite Jacobian maps forward mode's tangent 14 % away "
-                   "from forward mode's own (the 55 later composites agree to 1e-4). The escape "
-                   "amplifies round-off-level differences: its seed (1.3e-4 from forward mode's: "
-                   "f+ at the located point) gives 10 % from forward mode's start, and from the "
-                   "sweep's own start, 9e-9 away, that column cannot be integrated "
-                   "(docs/optimisation.md, known limits)")
-def test_chariot_downshift_adjoint_through_the_first_breakaway_at_rtol_1e_9():
-    S, fwd, adj = _chatter_adjoint_against_forward(1e-9, "output_speed_rpm@3.345")
+@pytest.mark.filterwarnings("ignore:adjoint sensitivities through")
+def test_chariot_downshift_adjoint_through_the_chatter_at_rtol_1e_9():
+    """At rtol 1e-9 the first breakaway's composite piece (3.338 s, a slow start before the
+    escape) could not be integrated, and the backward solve that stood in for it was 16-22 %
+    off (the escape amplifies round-off-level differences of the piece's start; on another
+    machine the piece was integrated and 14 % off). The adjoint now takes forward tangents from
+    the start through that whole slip phase, to its lock at 3.3396 s, and transposes the rest:
+    measured 5.5e-5 from forward mode in d speed(6 s)/d mu_s after the 28 slip phases (rtol
+    1e-10: 3.0e-6)."""
+    S, fwd, adj = _chatter_adjoint_against_forward(1e-9, CHATTER[0])
+    assert S.mode_used == "adjoint"
     assert adj == pytest.approx(fwd, rel=1e-3)
+
+
+@pytest.mark.parametrize("cause", ["steps", "moved"])
+def test_adjoint_takes_forward_tangents_through_a_transient_it_cannot_transpose(monkeypatch, cause):
+    """Where a composite piece's columns cannot be integrated (``steps``: COMPOSITE_STEPS cut to
+    5), or move by more than STEP_CHECK_TOL at a tenth of the tolerances (``moved``: the bound
+    cut to 0, so forward mode's own step check in that stretch carries two tangent sets as
+    well), the adjoint restarts with forward tangents from the start through that transient,
+    here the upshift's slip from the low clutch's breakaway at 4.0 s to the high clutch's lock
+    at 5.45 s, and its reverse sweep starts from them. An output inside that stretch is forward
+    mode's, one after it the adjoint's, and both agree with forward mode."""
+    import gearlib.sensitivity as gs
+    from gearlib.systems.chariot.model import build
+    from gearlib.systems.chariot import scenarios
+
+    outs, wrt = ["output_speed_rpm@4.5", "output_speed_rpm@8.0"], ["mu_s", "h_eff"]
+    sim = gearlib.Simulator(build(), rtol=1e-8, atol=1e-10)
+    sens, res = scenarios.sensitivity_analysis("upshift", sim, outs, wrt)
+    monkeypatch.setattr(gs, "COMPOSITE_STEPS" if cause == "steps" else "STEP_CHECK_TOL",
+                        5 if cause == "steps" else 0.0)
+    fwd = sens.run("forward")
+    adj = sens.run("adjoint")
+    lock = next(e.time for e in res.events if e.component == "clutch_high" and e.to_mode == 0)
+    assert sens.mode_used == "adjoint" and sens.forward_until == pytest.approx(lock, abs=1e-6)
+    assert sens.composite_stats == {"joint": 0, "columns": 0, "forward": 1}
+    if cause == "moved":
+        assert sens.step_checks["moved"] == 1 and sens.step_checks["twinned"] == 1
+    for w in wrt:
+        assert adj[outs[0]]["d"][w] == fwd[outs[0]]["d"][w]
+        assert adj[outs[1]]["d"][w] == pytest.approx(fwd[outs[1]]["d"][w], rel=1e-6), w
 
 
 def test_a_sweep_leaves_the_recorded_starts_to_the_next_run():
