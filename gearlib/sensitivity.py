@@ -836,10 +836,10 @@ class Sensitivity:
 
         The adjoint's sweep (``self._flow_idx`` set) with ``forward_until``, a segment index:
         forward tangents through that segment and the transition after it, kept in
-        ``self._prefix`` as ``(index, S, dC, D, twin)`` for :meth:`_reverse_sweep`, which
-        starts from them. Where a composite piece cannot be transposed (see
-        :meth:`_composite_flow`), the sweep stops there, ``self._failed`` its index (see
-        :meth:`run`)."""
+        ``self._prefix`` as ``(index, S, dC, D, twin)`` for :meth:`_reverse_sweep`, which ends
+        on them (without a prefix, on ``self._start``: the tangents at the run's start). Where
+        a composite piece cannot be transposed (see :meth:`_composite_flow`), the sweep stops
+        there, ``self._failed`` its index (see :meth:`run`)."""
         located = tangents if located is None else located
         adjoint = self._flow_idx is not None  # the adjoint's sweep
         wanted = tangents
@@ -860,6 +860,8 @@ class Sensitivity:
         zero_t = np.zeros((3, n))
         values = np.zeros(len(self.f))
         D = np.zeros((len(self.f), n))
+        # where the reverse sweep ends: before the first segment, on the start's tangents
+        self._start = (-1, S.copy(), dC.copy(), D.copy(), None)
         nodes = []
         t_last = self._last_time()
         t_start = first.t0
@@ -1172,9 +1174,8 @@ class Sensitivity:
         integrated scale ``sc``. All of them again had doubled the adjoint's time through the
         downshift's chatter (28 checks; rtol 1e-7, mu_s alone: 33 s instead of 16 s); one
         costs 0.99x-1.00x (that case, and the upshift's 20-parameter gradient at rtol 1e-10)."""
-        u = np.random.default_rng(0).uniform(0.5, 1.5, len(sc))
-        u *= np.where(np.random.default_rng(1).random(len(sc)) < 0.5, -1.0, 1.0)
-        r = u * sc
+        rng = np.random.default_rng(0)
+        r = rng.uniform(0.5, 1.5, len(sc)) * rng.choice([-1.0, 1.0], len(sc)) * sc
         try:
             a2 = mp.tangent_flow(True, X0, P, dX0 @ r[:, None], dP @ r[:, None], [1.0],
                                  COMPOSITE_STEPS, tighter=True)[1][:, 0]
@@ -1332,7 +1333,8 @@ class Sensitivity:
         Sn = None  # cotangent of the next segment's start sensitivity
         Cn = np.zeros(nc)  # ... of its constants
         carry = None  # from a composite node: cotangents of this node's end state and constants
-        stop = -1 if self._prefix is None else self._prefix[0]  # forward tangents up to there
+        # forward tangents up to segment ``stop`` (-1: the start's), where the sweep ends on them
+        stop, Sp, dCp, Dp, _ = self._prefix or self._start
         for si in range(len(nodes) - 1, stop, -1):
             node = nodes[si]
             self._where = node.seg
@@ -1402,13 +1404,8 @@ class Sensitivity:
                 Sb += xb0[:-1]
                 Cb += pb[:nc]
             Sn, Cn = Sb, Cb
-        if self._prefix is not None:  # (Sn, Cn): of the start of the segment after the prefix
-            _, Sp, dCp, Dp, _ = self._prefix
-            return Dp[k] + Cn @ dCp + Sn @ Sp
-        first = self.segments[0]
-        mp0 = self.maps(first.combo)
-        J0 = self.x0_jacobian if self.x0_jacobian is not None else self._start_jacobian(first)
-        return np.array([Cn[i] for i in self.iw]) + Sn[:mp0.nx] @ J0
+        # (Sn, Cn): cotangents of the tangents at the start of segment stop + 1
+        return Dp[k] + Cn @ dCp + Sn @ Sp
 
     def _start_jacobian(self, seg):
         """d x0 / d wrt from fixed start values (parameters such as ``w0``)."""
