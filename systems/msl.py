@@ -2,7 +2,8 @@
 
 - ``coupled_clutches``: Modelica.Mechanics.Rotational.Examples.CoupledClutches (MSL 4.0): four
   inertias coupled by three clutches that engage and release; the reference result (Dymola,
-  DASSL 1e-6) is in ``shared/reference/msl/CoupledClutches``.
+  DASSL 1e-6) is in ``shared/reference/msl/CoupledClutches`` beside the repository
+  (``../shared/reference/...`` from its root; ``tests/reference.py`` finds it).
 - ``friction``: Modelica.Mechanics.Rotational.Examples.Friction: a drive with a clutch and a brake.
 
 Column names follow MSL (``J1.w``, ``clutch1.w_rel``, ``clutch1.mode``).

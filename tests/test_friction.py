@@ -1,5 +1,7 @@
 """Stick-slip friction: closed forms, event times, energy, MSL CoupledClutches reference."""
 import math
+import os
+import sys
 import warnings
 
 import numpy as np
@@ -13,7 +15,12 @@ from gearlib.components.rotational import (ConstantTorque, Fixed, IdealGear, Ine
 from gearlib.errors import EventBudgetError, ParameterError, SimulationError
 from gearlib.systems.msl import coupled_clutches
 
-REF = "/work/shared/reference/msl/CoupledClutches/CoupledClutches.csv"
+sys.path.insert(0, os.path.dirname(__file__))  # tests/reference.py
+import reference  # noqa: E402
+
+#: MSL's CoupledClutches reference result, in the team's shared/reference beside the repository
+REF = "msl/CoupledClutches/CoupledClutches.csv"
+needs_ref = reference.needs(REF)  # the tests that read it are skipped without it, no others
 
 
 def two_inertias(J1=1.0, J2=2.0, w0=10.0, mu=0.5, fn=10.0, peak=1.1):
@@ -112,7 +119,7 @@ def test_coupled_clutches_closed_form_before_clutch2_engages():
 
 
 def _reference():
-    ref = np.genfromtxt(REF, delimiter=",", names=True)
+    ref = np.genfromtxt(reference.require(REF), delimiter=",", names=True)
     t = ref["time"]
     keep = np.r_[np.diff(t) > 0, True]  # events are stored twice: keep the value after
     ref = ref[keep]
@@ -134,6 +141,7 @@ def cc_result():
     return sim.run(1.5)
 
 
+@needs_ref
 def test_coupled_clutches_speeds_within_the_msl_tube(cc_result):
     t, w, _, _ = _reference()
     for name, ref_w in w.items():
@@ -142,6 +150,7 @@ def test_coupled_clutches_speeds_within_the_msl_tube(cc_result):
         assert np.max(np.abs(ours - ref_w)) < tube, name
 
 
+@needs_ref
 def test_coupled_clutches_mode_sequence_and_event_times(cc_result):
     t, _, ref, ref_events = _reference()
     ours = [(e.component, e.time, e.from_mode, e.to_mode) for e in cc_result.events]

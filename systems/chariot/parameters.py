@@ -1,9 +1,10 @@
 """Parameters of the NASA Chariot two-speed gearbox model, in one place.
 
 Every entry has an SI value, an SI unit string, a description and a *source*: the table or
-equation of the paper (``/work/shared/paper/two-speed-gearbox-paper.txt``), ``assumed: <reason>``
-or ``derived: <formula> from <inputs>``. Imperial values of the paper are converted at this
-boundary with :func:`gearlib.units.convert` (``lb``/``oz`` are pound-/ounce-force there).
+equation of the paper (``shared/paper/two-speed-gearbox-paper.txt`` beside the repository, i.e.
+``../shared/paper/...`` from its root), ``assumed: <reason>`` or ``derived: <formula> from
+<inputs>``. Imperial values of the paper are converted at this boundary with
+:func:`gearlib.units.convert` (``lb``/``oz`` are pound-/ounce-force there).
 
 Sign conventions used by the consumers (gearlib model and ``benchmarks/scipy_chariot.py``):
 paper coordinates ``q = [phi_m, phi_cd1, phi_cf1, phi_cd2, phi_cf2, phi_L]`` (Eq. 9); every
