@@ -1,4 +1,5 @@
 """Stick-slip friction: closed forms, event times, energy, MSL CoupledClutches reference."""
+import contextlib
 import math
 import os
 import sys
@@ -6,6 +7,7 @@ import warnings
 
 import numpy as np
 import pytest
+from scipy.integrate import quad
 
 import gearlib
 from gearlib import Model
@@ -49,6 +51,94 @@ def test_lock_time_and_final_speed_of_two_inertias():
     # while sliding the friction torque opposes the slip and has the kinetic magnitude
     sliding = res["c.mode"] == BACKWARD
     np.testing.assert_allclose(res["c.tau"][sliding], -T)
+
+
+# ---- a lock where the slip is nonlinear in time: Stribeck law against an independent solution --
+#: (mu_k, mu_s, w_stb [rad/s]) of mu(w) = mu_k + (mu_s - mu_k) exp(-w / w_stb) (Eq. 15, delta = 1)
+STRIBECK_LOCK = {
+    "drop": (0.3, 0.5, 0.01),  # the paper's Stribeck drop: from 0.5 to 0.3 within ~0.05 rad/s
+    "rise": (0.3, 0.1, 0.5),   # mu_s < mu_k: friction rising with slip (a positive mu-v slope)
+}
+
+
+@pytest.mark.parametrize("law", sorted(STRIBECK_LOCK))
+@pytest.mark.parametrize("w1, w2", [(10.0, 0.0), (0.0, 7.0)])
+def test_stribeck_lock_time_and_speed_against_quadrature(law, w1, w2):
+    """Two free inertias J1, J2 coupled by a clutch with constant fn and a Stribeck law: while it
+    slides, ``d(w_rel)/dt = -(1/J1 + 1/J2) cgeo fn mu(|w_rel|) sign(w_rel)``, so with
+    ``k = (1/J1 + 1/J2) cgeo fn`` the slip reaches zero at
+
+        t_lock = integral_0^|w_rel(0)| dw / (k mu(w))
+               = (|w_rel(0)| + w_stb ln((mu_k + (mu_s - mu_k) exp(-|w_rel(0)| / w_stb)) / mu_s))
+                 / (k mu_k)                                   (delta = 1, closed form)
+
+    (scipy's ``quad`` of the integral confirms the closed form). Then the clutch holds: without
+    external torque a stuck clutch transmits none, within its capacity peak mu_s cgeo fn. Momentum
+    ``J1 w1 + J2 w2`` is conserved in every mode (the friction torque acts equally and oppositely),
+    so both speeds end at ``w_c = (J1 w1(0) + J2 w2(0)) / (J1 + J2)``.
+
+    Unlike the Coulomb lock above, the slip is nonlinear in time at the lock: its curvature there
+    is ``w'' = k^2 mu(0) mu'(0)``, ``mu'(0) = (mu_k - mu_s) / w_stb``, so the chord through two
+    samples dt = 1 ms apart misses the zero by about ``|w''| dt^2 / 8`` (2.8e-4 rad/s for the drop,
+    1.1e-6 rad/s for the rise, against an event tolerance of 1e-10 rad/s): the event locator must
+    iterate to find the lock. For the rise, ``|w_rel|`` is convex in time and the chord lands
+    beyond the zero; an event locator that accepted a crossing 1e4 event tolerances from zero
+    puts the lock there, where the clutch cannot stick (it still slips), and the clutch reverses
+    before it locks late. (For the drop the chord lands before the zero; accepting it early is
+    no mode change and the engine locates the crossing again from there.)
+
+    Bounds, from the reference and the simulator's tolerances, not from measured digits: the
+    lock is located where the sliding mode's invariant ``g = +-w_rel`` shifted by
+    ``2 event_tol w_nominal`` crosses zero, to 0.5 event_tol w_nominal, so |w_rel| <= 3 event_tol
+    w_nominal there; IDAS keeps the local error of each step within rtol, the global error in
+    the slip accumulated over the run is larger (allowed: 1e3 rtol |w_rel(0)|). A slip error dw
+    at the lock shifts it by dw / |d(w_rel)/dt| = dw / (k mu(0)). The common speed after the
+    lock is w_c to within the slip dropped at the lock (<= 3 event_tol w_nominal: one side's
+    speed is kept) and the momentum drift of the integration (allowed: 10 rtol |w_rel(0)|)."""
+    J1, J2, cgeo, fn = 1.0, 2.0, 1.0, 10.0
+    mu_k, mu_s, w_stb = STRIBECK_LOCK[law]
+    rtol, event_tol, w_nominal = 1e-12, 1e-10, 1.0
+    k = (1.0 / J1 + 1.0 / J2) * cgeo * fn
+    w0 = abs(w2 - w1)
+
+    def mu(w):
+        return mu_k + (mu_s - mu_k) * math.exp(-w / w_stb)
+
+    t_ref = (w0 + w_stb * math.log((mu_k + (mu_s - mu_k) * math.exp(-w0 / w_stb)) / mu_s)) \
+        / (k * mu_k)
+    t_quad, q_err = quad(lambda w: 1.0 / (k * mu(w)), 0.0, w0, epsabs=1e-13, epsrel=1e-12,
+                         limit=200, points=(w_stb, 10.0 * w_stb))
+    dt_tol = (3.0 * event_tol * w_nominal + 1e3 * rtol * w0) / (k * mu(0.0))
+    w_tol = 3.0 * event_tol * w_nominal + 10.0 * rtol * w0
+    assert q_err < 1e-3 * dt_tol and abs(t_quad - t_ref) < 1e-3 * dt_tol
+
+    m = Model("stribeck_lock")
+    m.J1 = Inertia(J=J1, phi0=0.0, w0=w1)
+    m.J2 = Inertia(J=J2, phi0=0.0, w0=w2)
+    rising = pytest.warns(UserWarning, match="friction rises with slip speed")
+    with rising if mu_s < mu_k else contextlib.nullcontext():
+        m.c = Clutch(mu_k=mu_k, mu_s=mu_s, w_stb=w_stb, delta=1.0, cgeo=cgeo, fn_max=fn,
+                     peak=1.1, w_nominal=w_nominal)
+    m.f = Constant(k=1.0)
+    m.connect(m.J1.flange_b, m.c.flange_a)
+    m.connect(m.c.flange_b, m.J2.flange_a)
+    m.connect(m.f.y, m.c.f_normalized)
+    res = gearlib.Simulator(m, rtol=rtol, atol=1e-14, event_tol=event_tol).run(t_ref + 0.5)
+
+    # one switch: the slip decays monotonically to zero and the clutch holds from then on
+    sliding = FORWARD if w2 > w1 else BACKWARD  # w_rel = w2 - w1
+    assert [(e.component, e.from_mode, e.to_mode) for e in res.events] == [("c", sliding, STUCK)]
+    t_lock = res.events[0].time
+    assert abs(t_lock - t_ref) <= dt_tol, (t_lock - t_ref, dt_tol)
+    assert np.all(res["c.mode"][res.time > t_lock] == STUCK)
+    # the speed at the lock and at the end: momentum conserved, the slip gone
+    w_c = (J1 * w1 + J2 * w2) / (J1 + J2)
+    for name in ("J1.w", "J2.w"):
+        assert abs(res.at(name, t_lock) - w_c) <= w_tol, (name, res.at(name, t_lock) - w_c, w_tol)
+        assert abs(res.final(name) - w_c) <= w_tol, (name, res.final(name) - w_c, w_tol)
+    # while sliding, the slip stays on its side of zero (no lock before the one located)
+    before = res.time < t_lock
+    assert np.all(np.sign(res["c.w_rel"][before]) == np.sign(w2 - w1))
 
 
 def test_stuck_clutch_transmits_the_analytic_reaction_torque():
