@@ -11,16 +11,18 @@ def tmp_out(tmp_path):
 
 
 # ---- hypothesis profiles (tests/test_fuzz.py) -------------------------------------------------
-# "ci" (default): few, derandomized examples, so the suite stays fast and deterministic.
-# "long": GEARLIB_FUZZ=long selects many random examples (GEARLIB_FUZZ_EXAMPLES, default 2000 per
-# test) with the example database, for fuzzing sessions. Neither has a deadline: a per-case
-# wall-clock budget against hangs is enforced by the fuzz harness itself (GEARLIB_FUZZ_BUDGET).
+# "ci" (default): 50 derandomized examples (test_fuzz.py scales them per property by its cost),
+# so the suite stays fast and deterministic.
+# "long": GEARLIB_FUZZ=long selects many random examples (GEARLIB_FUZZ_EXAMPLES, default 2000,
+# scaled alike) with the example database, for fuzzing sessions. Neither has a deadline: a
+# per-case wall-clock budget against hangs is enforced by the fuzz harness itself
+# (GEARLIB_FUZZ_BUDGET).
 import os as _os
 
 from hypothesis import HealthCheck as _HC, settings as _settings
 
 _QUIET = [_HC.too_slow, _HC.data_too_large, _HC.filter_too_much]
-_settings.register_profile("ci", max_examples=20, deadline=None, derandomize=True,
+_settings.register_profile("ci", max_examples=50, deadline=None, derandomize=True,
                            database=None, suppress_health_check=_QUIET, print_blob=True)
 _settings.register_profile("long", max_examples=int(_os.environ.get("GEARLIB_FUZZ_EXAMPLES", 2000)),
                            deadline=None, suppress_health_check=_QUIET, print_blob=True)

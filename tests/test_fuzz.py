@@ -5,8 +5,10 @@ ideal gears and clutches, with brakes, torque drives, PI speed drives and compli
 nodes; parameters span several orders of magnitude, normal forces follow steps, ramps, tables,
 sines or constants. Properties:
 
-- the run finishes or raises a gearlib error, within a wall-clock budget per case (never a hang,
-  never a crash, never NaN/inf in the results);
+- the run finishes, within a wall-clock budget per case (never a hang, never a crash, never
+  NaN/inf in the results); a valid drivetrain may end only in a SimulationError (its integration
+  failed, or its event budget ran out), and at least MIN_COMPLETE of a property's examples must
+  run to the end;
 - energy balance: stored - stored(0) - supplied + dissipated = 0 to 1e-6 of the throughput;
 - a stuck clutch or brake never transmits more than its static capacity ``tau0_max``, a sliding
   one always opposes its slip (``tau * w_rel >= 0``), a free one transmits nothing, and the
@@ -15,15 +17,25 @@ sines or constants. Properties:
   inertias, springs, dampers and clutches);
 - the same model built twice gives identical results, and so does a second run of one simulator;
 - malformed variants (a signal input cut, a flange connected to a signal, an inertia's flanges
-  joined) always raise the right gearlib error; variants that may be legitimately valid (a flange
-  connection cut, a connection doubled, a spring shorted) either raise a gearlib error or run with
-  the properties above, and a doubled connection changes nothing at all.
+  joined) always raise the right gearlib error when built; a spring or a damper shorted runs
+  with the properties above, unless the rigid join contradicts fixed start speeds, and then it
+  raises that error (:func:`short_conflict` says which); a flange connection cut runs with the
+  properties above where it leaves a shaft, gear, brake or ground dangling, raises a
+  StructureError where it leaves a torque source or a speed sensor open, and may do either at a
+  clutch (:func:`cut_target`); a doubled flange or signal connection changes nothing at all
+  (the same outcome, bit-identical results).
+
+Each test tallies its examples (:class:`Tally`): how they ended, whether they switched modes,
+which branches of the generator they took; after the last one it checks the shares above and
+that every branch of the generator was drawn. Explicit examples (``COVER``, ``FREE_COVER``)
+take every branch whatever hypothesis draws, and each mutation variant is a test of its own.
 
 Every case runs in a worker process (this file run as a script) so that a hang in compiled code
 can be stopped: a case over its budget (``GEARLIB_FUZZ_BUDGET`` seconds, default 60) is a failure
-and the worker is replaced. Profiles (tests/conftest.py): the default "ci" profile runs a few
-derandomized examples; ``GEARLIB_FUZZ=long`` runs many random ones (``GEARLIB_FUZZ_EXAMPLES`` per
-test). Cases found failing are kept below as regular regression tests.
+and the worker is replaced. Profiles (tests/conftest.py): the default "ci" profile runs
+derandomized examples (50, scaled per property by its cost: see the settings below);
+``GEARLIB_FUZZ=long`` runs many random ones (``GEARLIB_FUZZ_EXAMPLES``, scaled alike). Cases
+found failing are kept below as regular regression tests.
 """
 from __future__ import annotations
 
@@ -36,6 +48,7 @@ import sys
 import tempfile
 import time
 import traceback
+from collections import Counter
 
 # ---- model builder (used by the worker; plain data in, model out) -----------------------------
 
@@ -148,19 +161,23 @@ def build(spec, mutation=None):
         m.add("stray", Constant(k=1.0))
         m.connect(nodes[mutation["wrong_domain"]].flange_a, m.stray.y)
     info = {"friction": friction, "nodes": [f"J{i}" for i in range(len(nodes))],
-            "J": [n["J"] for n in spec["nodes"]], "connections": [s for _, _, s in conns]}
+            "J": [n["J"] for n in spec["nodes"]], "connections": [s for _, _, s in conns],
+            "ends": [(a.owner.name, b.owner.name) for a, b, signal in conns if not signal]}
     return m, info
 
 
 # ---- tasks run in the worker --------------------------------------------------------------------
 SIM = dict(rtol=1e-10, atol=1e-12, energy=True, max_events=3000)
 FLOOR_ATOL = 100.0  # slack of the energy integrals, in IDAS tolerances (global against local error)
+# the comparisons of two runs (built twice, run twice, a doubled connection) are exact, whatever
+# the accuracy: they run at ordinary tolerances (the physics checks need the tight ones above)
+SIM_EXACT = dict(rtol=1e-7, atol=1e-9)
 
 
 def _simulate(spec, mutation=None, **extra):
     import gearlib
     model, info = build(spec, mutation)
-    sim = gearlib.Simulator(model, dt=spec["t_end"] / 200, **SIM, **extra)
+    sim = gearlib.Simulator(model, dt=spec["t_end"] / 200, **{**SIM, **extra})
     return sim, sim.run(spec["t_end"]), info
 
 
@@ -272,37 +289,41 @@ def task_run(req):
     return _outcome(go)
 
 
+def _same(a, b):
+    """Two results identical to the bit: samples, values, modes, events and energy integrals."""
+    import numpy as np
+    return bool(a.names == b.names and np.array_equal(a.time, b.time)
+                and np.array_equal(a._values, b._values, equal_nan=True)
+                and np.array_equal(a._modes, b._modes) and a.events == b.events
+                and all(np.array_equal(a[n], b[n]) for n in ("energy.stored", "energy.supplied",
+                                                               "energy.dissipated")))
+
+
 def task_twice(req):
     """Build twice, run each; and run one simulator twice. Report whether all agree exactly."""
-    import numpy as np
-
     def go():
-        sim1, r1, _ = _simulate(req["spec"])
-        sim2, r2, _ = _simulate(req["spec"])
+        sim1, r1, _ = _simulate(req["spec"], **SIM_EXACT)
+        sim2, r2, _ = _simulate(req["spec"], **SIM_EXACT)
         r3 = sim1.run(req["spec"]["t_end"])
-        out = {"status": "ok"}
-        for label, a, b in (("built_twice", r1, r2), ("run_twice", r1, r3)):
-            same = (a.names == b.names and np.array_equal(a.time, b.time)
-                    and np.array_equal(a._values, b._values, equal_nan=True)
-                    and np.array_equal(a._modes, b._modes) and a.events == b.events
-                    and all(np.array_equal(a[n], b[n]) for n in ("energy.stored", "energy.supplied",
-                                                                   "energy.dissipated")))
-            out[label] = bool(same)
-        return out
+        return {"status": "ok", "events": len(r1.events), "built_twice": _same(r1, r2),
+                "run_twice": _same(r1, r3)}
     return _outcome(go)
 
 
 def task_double(req):
-    """A doubled connection must change nothing: compare with the original model."""
-    import numpy as np
+    """A doubled connection must change nothing: the original and the doubled model end alike
+    (both run, with identical results, or both raise the same error)."""
+    runs = []
 
-    def go():
-        sim1, r1, _ = _simulate(req["spec"])
-        sim2, r2, _ = _simulate(req["spec"], req["mutation"])
-        return {"status": "ok", "same": bool(np.array_equal(r1.time, r2.time) and
-                                             np.array_equal(r1._values, r2._values) and
-                                             r1.events == r2.events)}
-    out = _outcome(go)
+    def go(mutation):
+        def run():
+            runs.append(_simulate(req["spec"], mutation, **SIM_EXACT)[1])
+            return {"status": "ok", "events": len(runs[-1].events)}
+        return run
+    original = _outcome(go(None))
+    out = dict(_outcome(go(req["mutation"])), original=original)
+    if original["status"] == out["status"] == "ok":
+        out["same"] = _same(*runs)
     return out
 
 
@@ -347,10 +368,10 @@ if __name__ == "__main__" and "--worker" in sys.argv:
 
 # ---- the tests ----------------------------------------------------------------------------------
 import pytest  # noqa: E402
-from hypothesis import assume, event, given, note, settings, strategies as st  # noqa: E402
+from hypothesis import assume, event, example, given, note, settings, strategies as st  # noqa: E402
 
 BUDGET = float(os.environ.get("GEARLIB_FUZZ_BUDGET", "60"))
-N = settings.default.max_examples  # per-test counts scale with the profile (ci: 20)
+N = settings.default.max_examples  # per-test counts scale with the profile (ci: 50)
 LOCK_SLIP = 50.0  # slip allowed at a lock, in event tolerances of the slip-speed nominal
 
 
@@ -444,16 +465,24 @@ def worker():
     _WORKER.close()
 
 
-def expect_finished(out, spec):
-    """The universal property: finished, or a gearlib error; never a hang or a crash."""
+#: The error classes a valid model may end in: its integration failed, or its mode switches ran
+#: over the event budget (chatter). Every other gearlib error rejects the model, and the
+#: drivetrains below are valid by construction (every connection made, parameters in range, no
+#: fixed start speed on the driven side of a gear), so for them it is a failure of the property.
+RUN_ERRORS = ("SimulationError", "EventBudgetError")
+ALL_ERRORS = ("ModelError", "ParameterError", "ConnectorError", "StructureError") + RUN_ERRORS
+
+
+def expect_finished(out, spec, accept=RUN_ERRORS):
+    """The universal property: finished, or a gearlib error of a class in ``accept``; never a
+    hang or a crash."""
     note(f"spec = {json.dumps(spec)}")
     note(f"outcome = {json.dumps(out)[:3000]}")
     assert out["status"] != "hang", f"over the {out['budget']} s budget (hang)"
     assert out["status"] != "crash", out.get("traceback")
     assert out["status"] in ("ok", "error"), out
     if out["status"] == "error":
-        assert out["cls"] in ("ModelError", "ParameterError", "ConnectorError", "StructureError",
-                              "SimulationError", "EventBudgetError"), out
+        assert out["cls"] in accept, out
         part = out.get("partial")
         if part is not None:
             assert part["finite"], "partial result holds NaN/inf"
@@ -461,8 +490,8 @@ def expect_finished(out, spec):
     event(f"outcome: {out['status']}" + (f" {out['cls']}" if out["status"] == "error" else ""))
 
 
-def expect_properties(out, spec):
-    expect_finished(out, spec)
+def expect_properties(out, spec, accept=RUN_ERRORS):
+    expect_finished(out, spec, accept)
     if out["status"] != "ok":
         return
     assert out["finite"], "NaN/inf in the results"
@@ -491,6 +520,16 @@ def expect_properties(out, spec):
 
 
 # ---- strategies ---------------------------------------------------------------------------------
+# the choices of the generator, named once: drivetrains() draws from them and branches() labels
+# them, so that a branch added to one is missing from the tallies until something draws it
+EDGE_KINDS = ("spring", "damper", "gear", "clutch")
+FREE_EDGE_KINDS = ("spring", "damper", "clutch")  # a free tree: no gears (they take torque)
+SCHEDULE_KINDS = ("const", "step", "ramp", "table", "sine")
+DRIVE_KINDS = ("torque", "speed")
+DRIVE_COUNTS = (0, 1, 1, 2)
+DELTAS = (1.0, 2.0)
+
+
 def log_uniform(lo, hi):
     """Floats spread evenly over the decades from 10^lo to 10^hi."""
     return st.floats(lo, hi).map(lambda e: float(f"{10.0 ** e:.6g}"))
@@ -500,24 +539,24 @@ def schedule(t_end, lo=0.0, hi=1.0, allow_sine=True):
     """A signal schedule (normal force or drive) with values roughly in [lo, hi]."""
     val = st.floats(lo, hi).map(lambda v: round(v, 4))
     time = st.floats(0.0, t_end).map(lambda v: round(v, 4))
-    kinds = [
-        st.builds(lambda k: {"kind": "const", "k": k}, val),
-        st.builds(lambda o, h, s: {"kind": "step", "offset": o, "height": round(h - o, 4), "start": s},
-                  val, val, time),
-        st.builds(lambda o, h, s, d: {"kind": "ramp", "offset": o, "height": round(h - o, 4),
-                                      "start": s, "duration": d},
-                  val, val, time, st.floats(0.01, t_end).map(lambda v: round(v, 4))),
-        st.integers(2, 5).flatmap(lambda n: st.builds(
+    kinds = {
+        "const": st.builds(lambda k: {"kind": "const", "k": k}, val),
+        "step": st.builds(lambda o, h, s: {"kind": "step", "offset": o, "height": round(h - o, 4),
+                                           "start": s}, val, val, time),
+        "ramp": st.builds(lambda o, h, s, d: {"kind": "ramp", "offset": o,
+                                              "height": round(h - o, 4), "start": s, "duration": d},
+                          val, val, time, st.floats(0.01, t_end).map(lambda v: round(v, 4))),
+        "table": st.integers(2, 5).flatmap(lambda n: st.builds(
             lambda ts, vs: {"kind": "table", "times": sorted(ts), "values": vs},
             st.lists(time, min_size=n, max_size=n, unique=True), st.lists(val, min_size=n, max_size=n))),
-    ]
-    if allow_sine:
-        kinds.append(st.builds(lambda o, a, f, p: {"kind": "sine", "offset": o, "amplitude": a,
-                                                   "f": f, "phase": p},
-                               val, st.floats(0.0, (hi - lo) / 2).map(lambda v: round(v, 4)),
-                               st.floats(0.5, 20.0).map(lambda v: round(v, 3)),
-                               st.floats(0.0, 6.3).map(lambda v: round(v, 3))))
-    return st.one_of(kinds)
+        "sine": st.builds(lambda o, a, f, p: {"kind": "sine", "offset": o, "amplitude": a,
+                                              "f": f, "phase": p},
+                          val, st.floats(0.0, (hi - lo) / 2).map(lambda v: round(v, 4)),
+                          st.floats(0.5, 20.0).map(lambda v: round(v, 3)),
+                          st.floats(0.0, 6.3).map(lambda v: round(v, 3))),
+    }
+    assert set(kinds) == set(SCHEDULE_KINDS)
+    return st.one_of([kinds[k] for k in SCHEDULE_KINDS if allow_sine or k != "sine"])
 
 
 @st.composite
@@ -531,28 +570,30 @@ def friction(draw, J_scale):
     cap = J_scale * draw(log_uniform(0, 3))
     fn_max = float(f"{cap / (mu_k * cgeo):.6g}")
     return {"mu_k": mu_k, "mu_s": round(mu_k * draw(st.floats(1.0, 1.6)), 4) if stribeck else None,
-            "w_stb": draw(log_uniform(-1, 1)), "delta": draw(st.sampled_from([1.0, 2.0])),
+            "w_stb": draw(log_uniform(-1, 1)), "delta": draw(st.sampled_from(DELTAS)),
             "peak": round(draw(st.floats(1.0, 1.5)), 4), "cgeo": cgeo, "fn_max": fn_max}
 
 
 @st.composite
-def drivetrains(draw, free=False, max_nodes=5):
+def drivetrains(draw, free=False, max_nodes=5, need_edge=None):
     """A random valid drivetrain spec: a tree (often a chain) of inertias.
 
     ``free``: no gears, brakes, drives or grounds (no external torque: momentum is conserved).
+    ``need_edge``: one edge (drawn) is of this kind.
     """
     t_end = round(draw(st.floats(0.1, 0.6)), 3)
     n = draw(st.integers(2, max_nodes))
     J = [draw(log_uniform(-3, 1)) for _ in range(n)]
     chainlike = draw(st.booleans())
+    forced = draw(st.integers(1, n - 1)) if need_edge else None
     nodes, edges = [], []
     geared = set()
     for k in range(n):
         nodes.append({"J": J[k], "w0": None})
     for k in range(1, n):
         p = k - 1 if chainlike else draw(st.integers(0, k - 1))
-        kinds = ["spring", "damper", "clutch"] if free else ["spring", "damper", "gear", "clutch", "clutch"]
-        kind = draw(st.sampled_from(kinds))
+        kinds = list(FREE_EDGE_KINDS) if free else list(EDGE_KINDS) + ["clutch"]
+        kind = need_edge if k == forced else draw(st.sampled_from(kinds))
         Jm = min(J[p], J[k])
         e = {"kind": kind, "a": p, "b": k}
         if kind == "spring":
@@ -585,10 +626,10 @@ def drivetrains(draw, free=False, max_nodes=5):
             spec["grounds"].append({"node": i, "c": float(f"{J[i] * omega ** 2:.6g}"),
                                     "d": float(f"{J[i] * omega * draw(log_uniform(-2, 0)):.6g}")})
         drives = []
-        for _ in range(draw(st.sampled_from([0, 1, 1, 2]))):
+        for _ in range(draw(st.sampled_from(DRIVE_COUNTS))):
             i = draw(st.integers(0, n - 1))
             T = Jtot * draw(log_uniform(0, 2.5))
-            if draw(st.booleans()):
+            if draw(st.sampled_from(DRIVE_KINDS)) == "torque":
                 drives.append({"node": i, "kind": "torque", "signal": draw(schedule(t_end, -T, T))})
             else:
                 kp = float(f"{Jtot * draw(log_uniform(0, 2)):.6g}")
@@ -599,79 +640,413 @@ def drivetrains(draw, free=False, max_nodes=5):
     return spec
 
 
-def n_connections(spec):
-    model, info = build(spec)
-    return info["connections"]
+def cut_target(spec, ends):
+    """What cutting a flange connection between components ``ends`` leaves open: "source" (a
+    torque source's or a speed sensor's flange: nothing to act on or to measure, an
+    over-determined model), "clutch" (one side of a clutch: massless, so valid in some modes
+    only) or "element" (a shaft's, a gear's, a brake's or a ground's flange: it dangles, carries
+    no torque, and the model is valid)."""
+    if any(e.startswith(("drive", "dspeed")) for e in ends):
+        return "source"
+    if any(e[0] == "e" and e[1:].isdigit() and spec["edges"][int(e[1:])]["kind"] == "clutch"
+           for e in ends):
+        return "clutch"
+    return "element"
+
+
+def short_conflict(spec, edge):
+    """Whether rigidly joining the two ends of edge ``edge`` makes fixed start speeds disagree.
+
+    The inertias joined rigidly (by the join and by gears, ``w_a = ratio w_b``) have speeds in
+    fixed proportions; fixed start speeds that do not fit them contradict each other in every
+    mode. (Clutches and brakes can always slide, grounds and drives are not rigid.)"""
+    links = [(e["a"], e["b"], e["ratio"]) for e in spec["edges"] if e["kind"] == "gear"]
+    links.append((spec["edges"][edge]["a"], spec["edges"][edge]["b"], 1.0))
+    factor = {}  # node -> (root, f) with w_node = f w_root
+    for root in range(len(spec["nodes"])):
+        if root in factor:
+            continue
+        factor[root] = (root, 1.0)
+        todo = [root]
+        while todo:
+            i = todo.pop()
+            f = factor[i][1]
+            for a, b, r in links:
+                for x, y, g in ((a, b, 1.0 / r), (b, a, r)):  # w_b = w_a / r, w_a = r w_b
+                    if x == i and y not in factor:
+                        factor[y] = (root, f * g)
+                        todo.append(y)
+    implied = {}
+    for i, n in enumerate(spec["nodes"]):
+        if n["w0"] is not None:
+            root, f = factor[i]
+            v = n["w0"] / f
+            if root in implied and abs(implied[root] - v) > 1e-9 * (1 + abs(implied[root])):
+                return True
+            implied.setdefault(root, v)
+    return False
+
+
+# ---- what a property drew and how it ended ------------------------------------------------------
+def branches(spec):
+    """The generator branches ``spec`` took, as labels. Read off the spec itself, so that a drawn
+    spec and an explicit example are labelled alike."""
+    labels = set()
+    degree = Counter()
+    for e in spec["edges"]:
+        degree[e["a"]] += 1
+        degree[e["b"]] += 1
+        labels.add(f"edge {e['kind']}")
+        if e["kind"] == "spring":
+            labels.add("spring undamped" if e["d"] == 0 else "spring damped")
+        elif e["kind"] == "gear":
+            labels.add("gear reversing" if e["ratio"] < 0 else "gear")
+    labels.add("shape branched" if max(degree.values()) > 2 else "shape chain")
+    labels.update("start speed " + ("fixed" if n["w0"] is not None else "free")
+                  for n in spec["nodes"])
+    frictions = [e["fric"] for e in spec["edges"] if e["kind"] == "clutch"]
+    signals = [e["fn"] for e in spec["edges"] if e["kind"] == "clutch"]
+    if not spec["free"]:
+        labels.update({f"brakes {len(spec['brakes'])}", f"grounds {len(spec['grounds'])}",
+                       f"drives {len(spec['drives'])}"})
+        frictions += [b["fric"] for b in spec["brakes"]]
+        signals += [b["fn"] for b in spec["brakes"]]
+        for d in spec["drives"]:
+            labels.add(f"drive {d['kind']}")
+            signals.append(d["signal"] if d["kind"] == "torque" else d["setpoint"])
+    for f in frictions:
+        labels.add("friction " + ("with mu_s" if f["mu_s"] is not None else "without mu_s"))
+        labels.add(f"friction delta {f['delta']:g}")
+    labels.update(f"schedule {s['kind']}" for s in signals)
+    return labels
+
+
+def generator_branches(free=False):
+    """Every label :func:`branches` gives to the specs of ``drivetrains(free=free)``."""
+    labels = {f"edge {k}" for k in (FREE_EDGE_KINDS if free else EDGE_KINDS)}
+    labels |= {"spring undamped", "spring damped", "shape chain", "shape branched",
+               "start speed fixed", "start speed free",
+               "friction with mu_s", "friction without mu_s"}
+    labels |= {f"friction delta {d:g}" for d in DELTAS} | {f"schedule {k}" for k in SCHEDULE_KINDS}
+    if not free:
+        labels |= {"gear", "gear reversing", "brakes 0", "brakes 1", "grounds 0", "grounds 1"}
+        labels |= {f"drives {k}" for k in DRIVE_COUNTS} | {f"drive {k}" for k in DRIVE_KINDS}
+    return labels
+
+
+#: The least share of a property's examples meant to run that must run to the end with every
+#: check passed; the others may end only in a SimulationError (RUN_ERRORS). The models meant to
+#: run are valid: the drivetrains, the same with a connection doubled, or with a spring or a
+#: damper shorted where the fixed start speeds agree. Measured (2026-12-22) on random draws of
+#: the generator: 599 of 600 drivetrains and free trees ran to the end, and 174 of 174 such
+#: shorted ones; none ended in a SimulationError. (The one other raised a ModelError, which no
+#: valid model may: gearlib's start-mode search gave up after its budget of 300 combinations on
+#: a model with five friction elements that has a consistent start mode; a gearlib finding.)
+#: 95 % is far above what a gearlib that fails its models gives (a build failing every model
+#: with a clutch or brake in a SimulationError passed the old file, and fails this check), and
+#: leaves room for the rare SimulationError of a long-profile session. A flange connection cut
+#: next to a shaft, a gear, a brake or a ground leaves a valid model too: 487 of 487 ran (and
+#: 85 of 85 cut next to a source or a sensor raised a StructureError; of 128 cut next to a
+#: clutch, 99 ran, the others raised StructureError, SimulationError or ModelError).
+MIN_COMPLETE = 0.95
+#: The least share of completed runs with a mode switch, so that a property checks switching at
+#: all (measured on random draws: 31 % of drivetrains, 22 % of free trees; every explicit
+#: example with a clutch or a brake switches)
+MIN_SWITCHING = 0.05
+
+
+class Tally:
+    """How the examples of one property ended and which branches they took, checked once the
+    property has drawn all of them (:meth:`expect`), in the same test, so that it holds however
+    pytest distributes the tests."""
+
+    def __init__(self, name):
+        self.name = name
+        self.outcomes = Counter()  # examples meant to run: "ok" (ran to the end, checks passed)
+        self.rejected = Counter()  # examples meant to be rejected (and checked to be): the error
+        self.branches = Counter()
+        self.switching = 0  # completed runs with at least one mode switch
+
+    def add(self, out, labels=(), runs=True):
+        key = "ok" if out["status"] == "ok" else out.get("cls") or out["status"]
+        (self.outcomes if runs else self.rejected)[key] += 1
+        self.branches.update(labels)
+        if out["status"] == "ok" and out.get("events"):
+            self.switching += 1
+
+    def summary(self):
+        n = sum(self.outcomes.values())
+        return {"property": self.name, "examples": n + sum(self.rejected.values()),
+                "meant_to_run": n, "outcomes": dict(self.outcomes), "rejected": dict(self.rejected),
+                "complete": round(self.outcomes["ok"] / n, 3) if n else None,
+                "switching": self.switching, "branches": dict(sorted(self.branches.items()))}
+
+    def expect(self, min_complete=None, branches=(), min_switching=None):
+        info = self.summary()
+        print(json.dumps(info))
+        path = os.environ.get("GEARLIB_FUZZ_LOG")
+        if path:
+            with open(path, "a") as f:
+                f.write(json.dumps(dict(info, time=round(time.time(), 3), tally=True)) + "\n")
+        assert info["examples"] > 0, f"{self.name}: no example was drawn"
+        n, ok = info["meant_to_run"], self.outcomes["ok"]
+        if min_complete is not None:
+            assert n > 0 and ok >= min_complete * n, (
+                f"{self.name}: {ok} of {n} examples ran to the end ({dict(self.outcomes)}), fewer "
+                f"than {min_complete:.0%}")
+        if min_switching is not None:
+            assert self.switching >= min_switching * ok, (
+                f"{self.name}: {self.switching} of {ok} completed runs switched modes, fewer than "
+                f"{min_switching:.0%}")
+        missing = sorted(set(branches) - set(self.branches))
+        assert not missing, f"{self.name}: branches never drawn: {missing}"
+        unknown = sorted(set(self.branches) - set(branches))
+        assert not unknown, f"{self.name}: branches drawn but not declared: {unknown}"
+
+
+# ---- explicit examples: every branch of the generator, whatever hypothesis draws ---------------
+_STRIBECK = {"mu_k": 0.4, "mu_s": 0.5, "w_stb": 1.0, "delta": 2.0, "peak": 1.2, "cgeo": 0.5,
+             "fn_max": 20.0}  # holds up to 6 N m
+_PLAIN = {"mu_k": 0.3, "mu_s": None, "w_stb": 2.0, "delta": 1.0, "peak": 1.0, "cgeo": 1.0,
+          "fn_max": 10.0}  # holds up to 3 N m
+_TABLE = {"kind": "table", "times": [0.0, 0.1, 0.2], "values": [0.2, 1.0, 0.5]}
+_SINE = {"kind": "sine", "offset": 0.5, "amplitude": 0.3, "f": 5.0, "phase": 0.0}
+_NONE = {"brakes": [], "grounds": [], "drives": []}
+# small models (at most one friction element each: the cost of a model grows with them), each
+# switching modes where it has one
+COVER = [
+    # a chain: an undamped spring, a reversing gear; a ground and both kinds of drive
+    {"t_end": 0.3, "free": False, "nodes": [{"J": 0.5, "w0": 10.0}, {"J": 1.0, "w0": None},
+                                            {"J": 0.2, "w0": None}],
+     "edges": [{"kind": "spring", "a": 0, "b": 1, "c": 50.0, "d": 0.0},
+               {"kind": "gear", "a": 1, "b": 2, "ratio": -2.0}],
+     "brakes": [], "grounds": [{"node": 0, "c": 20.0, "d": 1.0}],
+     "drives": [{"node": 0, "kind": "torque",
+                 "signal": {"kind": "ramp", "offset": 0.0, "height": 5.0, "start": 0.05,
+                            "duration": 0.1}},
+                {"node": 2, "kind": "speed", "kp": 3.0, "kI": 3.0,
+                 "setpoint": {"kind": "step", "offset": 0.0, "height": 10.0, "start": 0.1}}]},
+    # a star: a damped spring, a gear, a damper; one drive
+    {"t_end": 0.3, "free": False,
+     "nodes": [{"J": 1.0, "w0": 5.0}, {"J": 0.1, "w0": 0.0}, {"J": 0.5, "w0": None},
+               {"J": 0.2, "w0": None}],
+     "edges": [{"kind": "spring", "a": 0, "b": 1, "c": 100.0, "d": 0.5},
+               {"kind": "gear", "a": 0, "b": 2, "ratio": 1.5},
+               {"kind": "damper", "a": 0, "b": 3, "d": 0.3}],
+     "brakes": [], "grounds": [], "drives": [{"node": 2, "kind": "torque",
+                                              "signal": {"kind": "const", "k": 1.0}}]},
+    # a clutch (with mu_s) that locks
+    dict(_NONE, t_end=0.3, free=False, nodes=[{"J": 0.2, "w0": 3.0}, {"J": 0.4, "w0": 0.0}],
+         edges=[{"kind": "clutch", "a": 0, "b": 1, "fric": _STRIBECK, "fn": _TABLE}]),
+    # a brake (without mu_s) that stops a damped pair
+    dict(_NONE, t_end=0.3, free=False, nodes=[{"J": 0.2, "w0": 2.0}, {"J": 0.3, "w0": 1.0}],
+         edges=[{"kind": "damper", "a": 0, "b": 1, "d": 0.2}],
+         brakes=[{"node": 1, "fric": _PLAIN, "fn": _SINE}]),
+]
+FREE_COVER = [
+    # a chain: an undamped spring, a clutch (with mu_s) that locks
+    {"t_end": 0.3, "free": True, "nodes": [{"J": 0.5, "w0": 10.0}, {"J": 1.0, "w0": None},
+                                           {"J": 0.2, "w0": 1.0}],
+     "edges": [{"kind": "spring", "a": 0, "b": 1, "c": 50.0, "d": 0.0},
+               {"kind": "clutch", "a": 1, "b": 2, "fric": _STRIBECK, "fn": _TABLE}]},
+    # a star: a damped spring, a damper, a clutch (without mu_s) that locks
+    {"t_end": 0.3, "free": True,
+     "nodes": [{"J": 1.0, "w0": 5.0}, {"J": 0.1, "w0": 0.0}, {"J": 0.3, "w0": None},
+               {"J": 0.2, "w0": 4.0}],
+     "edges": [{"kind": "spring", "a": 0, "b": 1, "c": 100.0, "d": 0.5},
+               {"kind": "damper", "a": 0, "b": 2, "d": 0.3},
+               {"kind": "clutch", "a": 0, "b": 3, "fric": _PLAIN, "fn": _SINE}]},
+] + [  # a clutch at each of the other normal forces
+    {"t_end": 0.3, "free": True, "nodes": [{"J": 0.3, "w0": 1.0}, {"J": 0.3, "w0": -0.5}],
+     "edges": [{"kind": "clutch", "a": 0, "b": 1, "fric": _PLAIN, "fn": fn}]}
+    for fn in ({"kind": "const", "k": 0.5},
+               {"kind": "step", "offset": 0.1, "height": 0.6, "start": 0.05},
+               {"kind": "ramp", "offset": 0.0, "height": 1.0, "start": 0.0, "duration": 0.2})]
+
+
+def with_examples(specs):
+    """Decorator: ``specs`` as explicit examples of a property (run first, in every profile)."""
+    def deco(fn):
+        for s in reversed(specs):
+            fn = example(spec=s)(fn)
+        return fn
+    return deco
 
 
 # ---- properties ---------------------------------------------------------------------------------
+# Each test runs its hypothesis property (examples drawn, each checked), then checks the tally of
+# all of them: the share that ran to the end, the share that switched modes, the branches drawn.
 @settings(max_examples=N)
+@with_examples(COVER)
 @given(spec=drivetrains())
-def test_random_drivetrains_finish_with_their_physics_intact(worker, spec):
+def _random_drivetrains(worker, tally, spec):
     out = worker.call("run", spec=spec)
+    tally.add(out, branches(spec))
     expect_properties(out, spec)
 
 
-@settings(max_examples=max(2, N // 2))
+def test_random_drivetrains_finish_with_their_physics_intact(worker):
+    tally = Tally("random drivetrains")
+    _random_drivetrains(worker, tally)
+    tally.expect(MIN_COMPLETE, generator_branches(), MIN_SWITCHING)
+
+
+@settings(max_examples=max(2, N // 3))
+@with_examples(FREE_COVER)
 @given(spec=drivetrains(free=True))
-def test_free_trees_conserve_angular_momentum(worker, spec):
+def _free_trees(worker, tally, spec):
     out = worker.call("run", spec=spec)
+    tally.add(out, branches(spec))
     expect_properties(out, spec)
     if out["status"] == "ok":
         assert "momentum_drift" in out
 
 
-@settings(max_examples=max(2, N // 4))
-@given(spec=drivetrains(max_nodes=4))
-def test_same_model_built_twice_gives_identical_results(worker, spec):
+def test_free_trees_conserve_angular_momentum(worker):
+    tally = Tally("free trees")
+    _free_trees(worker, tally)
+    tally.expect(MIN_COMPLETE, generator_branches(free=True), MIN_SWITCHING)
+
+
+@settings(max_examples=max(2, N // 6))
+@with_examples(COVER)
+@given(spec=drivetrains(max_nodes=3))
+def _built_twice(worker, tally, spec):
     out = worker.call("twice", spec=spec, budget=3 * BUDGET)
+    tally.add(out, branches(spec))
     expect_finished(out, spec)
     if out["status"] == "ok":
         assert out["built_twice"], "two builds of one model differ"
         assert out["run_twice"], "two runs of one simulator differ"
 
 
-@settings(max_examples=N)
-@given(spec=drivetrains(max_nodes=4), data=st.data())
-def test_malformed_variants_raise_a_gearlib_error(worker, spec, data):
-    kinds = st.sampled_from(["cut_signal", "cut_flange", "wrong_domain", "join_inertia",
-                             "double", "short_edge"])
-    kind = data.draw(kinds, label="mutation")
-    conns = n_connections(spec)
-    signal_idx = [k for k, s in enumerate(conns) if s]
-    flange_idx = [k for k, s in enumerate(conns) if not s]
-    springs = [k for k, e in enumerate(spec["edges"]) if e["kind"] in ("spring", "damper")]
-    if kind == "cut_signal":
-        assume(signal_idx)
-        mut = {"drop": data.draw(st.sampled_from(signal_idx), label="connection")}
-        out = worker.call("build", spec=spec, mutation=mut)
-        note(f"outcome = {out}")
-        assert out["status"] == "error" and out["cls"] == "ConnectorError", out
-        assert "not connected" in out["msg"] or "no source" in out["msg"]
-    elif kind == "wrong_domain":
-        mut = {"wrong_domain": data.draw(st.integers(0, len(spec["nodes"]) - 1), label="node")}
-        out = worker.call("build", spec=spec, mutation=mut)
-        assert out["status"] == "error" and out["cls"] == "ConnectorError", out
-        assert "cannot connect" in out["msg"] and "rotational" in out["msg"], out
-    elif kind == "join_inertia":
-        i = data.draw(st.integers(0, len(spec["nodes"]) - 1), label="node")
-        out = worker.call("build", spec=spec, mutation={"join_inertia": i})
-        assert out["status"] == "error" and out["cls"] == "StructureError", out
-        assert "over-determined" in out["msg"], out
-    elif kind == "double":
-        mut = {"double": data.draw(st.sampled_from(flange_idx + signal_idx), label="connection")}
-        out = worker.call("double", spec=spec, mutation=mut, budget=2 * BUDGET)
-        expect_finished(out, spec)
-        if out["status"] == "ok":
-            assert out["same"], "a doubled connection changed the results"
-    else:  # legitimately valid or a gearlib error; if it runs, its physics must hold
-        if kind == "cut_flange":
-            mut = {"drop": data.draw(st.sampled_from(flange_idx), label="connection")}
+def test_same_model_built_twice_gives_identical_results(worker):
+    tally = Tally("built twice")
+    _built_twice(worker, tally)
+    tally.expect(MIN_COMPLETE, generator_branches(), MIN_SWITCHING)
+
+
+#: mutation variants of a valid drivetrain (of at most four inertias): the error each must
+#: raise when built (class, words of its message), or None where it may run; its examples as a
+#: share of the profile's count (a variant that runs costs about ten times one that only
+#: builds); its explicit examples (spec, pick) and the branches these guarantee
+VARIANTS = {
+    "cut_signal": (("ConnectorError", ("not connected", "no source")), 1 / 3),
+    "wrong_domain": (("ConnectorError", ("cannot connect",)), 1 / 3),
+    "join_inertia": (("StructureError", ("over-determined",)), 1 / 3),
+    "cut_flange": (None, 1 / 10),
+    "short_spring": (None, 1 / 10),
+    "short_damper": (None, 1 / 10),
+    "double_flange": (None, 1 / 10),
+    "double_signal": (None, 1 / 10),
+}
+VARIANT_BRANCHES = {
+    "cut_flange": {"cut source", "cut clutch", "cut element"},
+    "short_spring": {"start speeds conflict", "start speeds agree"},
+    "short_damper": {"start speeds conflict", "start speeds agree"},
+}
+VARIANT_EXAMPLES = {
+    # a torque source's and a speed sensor's flange, a clutch's, a brake's
+    "cut_flange": [(COVER[0], 6), (COVER[0], 8), (COVER[2], 0), (COVER[3], 2)],
+    # a shorted edge whose two ends have fixed start speeds that agree, or not
+    "short_spring": [(COVER[0], 0), (COVER[1], 0)],
+    "short_damper": [(COVER[1], 0), (COVER[3], 0)],
+}
+
+
+def _mutated(variant):
+    """The property of one variant (a function of its own, so its own derandomized draws)."""
+    must, share = VARIANTS[variant]
+    short = variant[len("short_"):] if variant.startswith("short_") else None
+
+    def prop(worker, tally, spec, pick):
+        info = build(spec)[1]
+        conns = info["connections"]
+        signal_idx = [k for k, s in enumerate(conns) if s]
+        flange_idx = [k for k, s in enumerate(conns) if not s]
+        if variant in ("cut_signal", "double_signal"):
+            assume(signal_idx)
+        if variant == "cut_signal":
+            mut = {"drop": signal_idx[pick % len(signal_idx)]}
+        elif variant in ("wrong_domain", "join_inertia"):
+            mut = {variant: pick % len(spec["nodes"])}
+        elif variant == "cut_flange":
+            mut = {"drop": flange_idx[pick % len(flange_idx)]}
+            target = cut_target(spec, info["ends"][pick % len(flange_idx)])
+        elif short:
+            edges = [k for k, e in enumerate(spec["edges"]) if e["kind"] == short]
+            mut = {"short_edge": edges[pick % len(edges)]}
         else:
-            assume(springs)
-            mut = {"short_edge": data.draw(st.sampled_from(springs), label="edge")}
-        out = worker.call("run", spec=spec, mutation=mut)
-        expect_properties(out, spec)
+            idx = signal_idx if variant == "double_signal" else flange_idx
+            mut = {"double": idx[pick % len(idx)]}
+        note(f"mutation = {mut}")
+        if must is not None:  # a malformed model: rejected when it is built, by the right error
+            out = worker.call("build", spec=spec, mutation=mut)
+            tally.add(out, runs=False)
+            note(f"outcome = {out}")
+            cls, words = must
+            assert out["status"] == "error" and out["cls"] == cls, out
+            assert any(w in out["msg"] for w in words), out
+            if variant == "wrong_domain":
+                assert "rotational" in out["msg"], out
+        elif variant.startswith("double_"):  # nothing changes: the same outcome, the same results
+            out = worker.call("double", spec=spec, mutation=mut, budget=2 * BUDGET)
+            tally.add(out)
+            expect_finished(out, spec)
+            orig = out["original"]
+            assert (orig["status"], orig.get("cls")) == (out["status"], out.get("cls")), (
+                "a doubled connection changed the outcome")
+            if out["status"] == "ok":
+                assert out["same"], "a doubled connection changed the results"
+        elif short:  # valid, unless the rigid join contradicts fixed start speeds
+            conflict = short_conflict(spec, mut["short_edge"])
+            out = worker.call("run", spec=spec, mutation=mut)
+            tally.add(out, ["start speeds conflict" if conflict else "start speeds agree"],
+                      runs=not conflict)
+            if conflict:
+                note(f"outcome = {out}")
+                assert out["status"] == "error" and out["cls"] == "ModelError", out
+                assert "fixed start values conflict" in out["msg"], out
+            else:
+                expect_properties(out, spec)
+        else:  # a cut flange: valid or not by what it leaves open (cut_target)
+            out = worker.call("run", spec=spec, mutation=mut)
+            tally.add(out, [f"cut {target}"], runs=target == "element")
+            if target == "source":
+                note(f"outcome = {out}")
+                assert out["status"] == "error" and out["cls"] == "StructureError", out
+            elif target == "clutch":  # runs, or is rejected; if it runs, its physics hold
+                expect_properties(out, spec, accept=ALL_ERRORS)
+            else:
+                expect_properties(out, spec)
+
+    prop.__name__ = prop.__qualname__ = f"mutated_{variant}"
+    for spec, pick in reversed(VARIANT_EXAMPLES.get(variant, [])):
+        prop = example(spec=spec, pick=pick)(prop)
+    # the comparisons of two runs cost twice as much: on smaller models
+    specs = drivetrains(max_nodes=3 if variant.startswith("double_") else 4, need_edge=short)
+    return settings(max_examples=max(2, round(N * share)))(
+        given(spec=specs, pick=st.integers(0, 2 ** 16))(prop))
+
+
+MUTATED = {v: _mutated(v) for v in VARIANTS}
+
+
+@pytest.mark.parametrize("variant", list(VARIANTS))
+def test_malformed_variants_raise_a_gearlib_error(worker, variant):
+    """Malformed variants raise the right gearlib error when built. A shorted spring or damper
+    runs with its physics intact unless it contradicts fixed start speeds, and then gearlib says
+    so; a cut flange runs where it leaves a shaft, gear, brake or ground dangling, is rejected
+    where it leaves a source or sensor open, and may be either at a clutch; a doubled connection
+    changes nothing."""
+    must = VARIANTS[variant][0]
+    tally = Tally(f"variant {variant}")
+    MUTATED[variant](worker, tally)
+    if must is not None:
+        tally.expect()
+        assert tally.rejected[must[0]] == sum(tally.rejected.values()), tally.summary()
+    else:
+        tally.expect(MIN_COMPLETE, VARIANT_BRANCHES.get(variant, ()))
 
 
 # ---- regression cases found by fuzzing ----------------------------------------------------------
@@ -797,15 +1172,46 @@ def test_integration_failure_while_locating_an_event_is_a_simulation_error(monke
 
 def test_two_clutches_around_a_grounded_inertia_simulate(monkeypatch):
     """Found by the long fuzz profile: IDACalcIC failed (NaN in the right-hand side) on every
-    step from t = 0.0698 s. The cause was CasADi's default linear solver (its sparse QR gives
-    NaN for a Jacobian entry of ~1e-156, casadi #2717): clutch e1 slips at 19 w_stb, where its
-    Stribeck term exp(-(w/w_stb)^2) is that small. With CSparse's LU (gearlib's default) the
-    run completes with its physics intact; with 'qr' it still fails."""
-    sim, res, info = _simulate(_TWO_CLUTCHES)
-    assert sim.solver_options["linear_solver"] == "csparse"
-    assert res.complete and res.t_end == pytest.approx(_TWO_CLUTCHES["t_end"])
+    step from t = 0.0698 s. The cause was CasADi's sparse QR, then the linear solver gearlib's
+    integrators used (it gives NaN for a Jacobian entry of ~1e-156, casadi #2717): clutch e1
+    slides at 19-22 w_stb, where its Stribeck term exp(-(w/w_stb)^2) is that small. gearlib now
+    runs IDAS with CSparse's LU (``DEFAULT_SOLVER_OPTIONS``) and the run completes with its
+    physics intact.
+
+    What is gearlib's, and tested here: every integrator it builds gets that linear solver, a
+    user's ``solver_options`` override it, and with 'qr' the run either completes with its
+    physics intact (a CasADi with #2717 fixed) or stops with a SimulationError holding finite
+    partial results (as with CasADi 3.8), never a bare CasADi error."""
+    import casadi
+    solvers = []
+    real = casadi.integrator
+
+    def spy(*args, **kw):  # the linear solver each integrator gearlib builds is given
+        opts = args[-1] if isinstance(args[-1], dict) else kw.get("opts", {})
+        solvers.append(opts.get("linear_solver"))
+        return real(*args, **kw)
+
+    monkeypatch.setattr(casadi, "integrator", spy)
     for name in ("note", "event"):  # hypothesis's reporting, outside a hypothesis test
         monkeypatch.setitem(globals(), name, lambda *a, **k: None)
+    t_end = _TWO_CLUTCHES["t_end"]
+    sim, res, info = _simulate(_TWO_CLUTCHES)
+    assert solvers and set(solvers) == {"csparse"}
+    assert res.complete and res.t_end == pytest.approx(t_end)
     expect_properties(check_properties(sim, res, info, _TWO_CLUTCHES), _TWO_CLUTCHES)
-    with pytest.raises(gearlib.SimulationError, match="IDA_NO_RECOVERY"):
-        _simulate(_TWO_CLUTCHES, solver_options={"linear_solver": "qr"})
+    # the case still reaches what broke 'qr': e1 sliding where exp(-(w/w_stb)^2) (w_stb = 1) is
+    # so small that its square is subnormal
+    sliding = np.isin(res["e1.mode"], (FORWARD, BACKWARD))
+    assert np.any(np.exp(-res["e1.w_rel"][sliding] ** 2) ** 2 < sys.float_info.min)
+
+    solvers.clear()
+    try:
+        sim, res, info = _simulate(_TWO_CLUTCHES, solver_options={"linear_solver": "qr"})
+    except gearlib.SimulationError as exc:
+        part = exc.result
+        assert part is not None and not part.complete and 0 < part.t_end < t_end
+        assert np.all(np.isfinite(part._values))
+    else:
+        assert res.complete and res.t_end == pytest.approx(t_end)
+        expect_properties(check_properties(sim, res, info, _TWO_CLUTCHES), _TWO_CLUTCHES)
+    assert solvers and set(solvers) == {"qr"}
