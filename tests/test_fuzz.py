@@ -763,21 +763,21 @@ class Tally:
     def __init__(self, name):
         self.name = name
         self.outcomes = Counter()  # examples meant to run: "ok" (ran to the end, checks passed)
-        self.rejected = Counter()  # examples meant to be rejected (and checked to be): the error
+        self.others = Counter()  # the others (meant to be rejected, or either): their outcomes
         self.branches = Counter()
         self.switching = 0  # completed runs with at least one mode switch
 
     def add(self, out, labels=(), runs=True):
         key = "ok" if out["status"] == "ok" else out.get("cls") or out["status"]
-        (self.outcomes if runs else self.rejected)[key] += 1
+        (self.outcomes if runs else self.others)[key] += 1
         self.branches.update(labels)
         if out["status"] == "ok" and out.get("events"):
             self.switching += 1
 
     def summary(self):
         n = sum(self.outcomes.values())
-        return {"property": self.name, "examples": n + sum(self.rejected.values()),
-                "meant_to_run": n, "outcomes": dict(self.outcomes), "rejected": dict(self.rejected),
+        return {"property": self.name, "examples": n + sum(self.others.values()),
+                "meant_to_run": n, "outcomes": dict(self.outcomes), "others": dict(self.others),
                 "complete": round(self.outcomes["ok"] / n, 3) if n else None,
                 "switching": self.switching, "branches": dict(sorted(self.branches.items()))}
 
@@ -1044,7 +1044,7 @@ def test_malformed_variants_raise_a_gearlib_error(worker, variant):
     MUTATED[variant](worker, tally)
     if must is not None:
         tally.expect()
-        assert tally.rejected[must[0]] == sum(tally.rejected.values()), tally.summary()
+        assert tally.others[must[0]] == sum(tally.others.values()), tally.summary()
     else:
         tally.expect(MIN_COMPLETE, VARIANT_BRANCHES.get(variant, ()))
 
