@@ -135,6 +135,10 @@ def parse(spec):
 #: more segments with fast unstable transients than this before the last output: the adjoint
 #: warns (the Chariot upshift has 2, the downshift's chatter 28)
 ADJOINT_TRANSIENTS = 8
+#: the adjoint's derivatives agree with a forward directional derivative to this fraction of
+#: the gradient's size in relative parameter changes, or they are a warning (and, with the
+#: fallback, forward mode's; Sensitivity._verify_adjoint)
+ADJOINT_CHECK_TOL = 1e-3
 #: step limit of a composite piece's forward Jacobian (see Sensitivity._composite_flow); its
 #: pieces take at least 1000 steps (max_step_size 1/1000), the successful ones ~1000-3000
 COMPOSITE_STEPS = 20000
@@ -142,16 +146,13 @@ COMPOSITE_STEPS = 20000
 #: their own trajectory to this fraction of the simulator's event tolerance, in practice to the
 #: guard's round-off (Sensitivity._to_event)
 SWEEP_EVENT_TOL = 1e-6
-#: forward mode: where the tangents at the end of the first piece after an event into a fast
-#: unstable transient move by more than STEP_CHECK_TOL of themselves when that piece is
-#: integrated at a tenth of the tolerances, both sets are carried on to the outputs, and
-#: derivatives that differ there by more than TWIN_TOL are a warning with both values
-#: (Sensitivity._step_check, _twin_check). Measured at the downshift's first breakaway,
-#: before the slip speeds were integration coordinates (SLIP_COORDINATES): moves
-#: of 0.023 (rtol 1e-10, 5 parameters; the outputs then differ by 2.1 %, the first within
-#: 7e-4 of the differences), 0.15 (rtol 1e-9, mu_s alone: 16 %, the first within 5e-4) and
-#: 0.31 (rtol 1e-9, mu_s and h_eff, atol one ulp above 1e-11: 28 %, the first 0.72x wrong)
-STEP_CHECK_TOL = 0.1
+#: the tangents at the end of the first piece after an event into a fast unstable transient
+#: are checked against integrations of that piece with other steps: they agree when every
+#: column is within STEP_CHECK_TOL of its size (Sensitivity._consensus). Where two others agree
+#: and the sweep's own does not, theirs replace it; where no two agree, forward mode carries two
+#: sets on to the outputs, and derivatives that differ there by more than TWIN_TOL are a warning
+#: with both values (Sensitivity._step_check, _twin_check)
+STEP_CHECK_TOL = 1e-2
 TWIN_TOL = 1e-2
 #: the sensitivity integrators take slip speeds with numeric coefficients as coordinates
 #: (_slip_coordinates); measured without them (False), the downshift's first breakaway made
@@ -304,7 +305,7 @@ class _ModeMaps:
         out[:self.nx] = M @ out[:self.nx]
         return out
 
-    def tangent_flow(self, fine, X0, P, dX0, dP, pbar=None, max_steps=None, tighter=False):
+    def tangent_flow(self, fine, X0, P, dX0, dP, pbar=None, max_steps=None, tol_factor=1.0):
         """End state and tangents ``(X(1), dX(1))`` of one solve of the state together with its
         sensitivity equations ``dS/dtau = ode_X S + ode_P dP``: the tangents belong to exactly
         the trajectory returned, so that an event can be located on it (see
@@ -315,9 +316,13 @@ class _ModeMaps:
         ``S[:, j]`` to the absolute tolerance ``atol / pbar[j]``, as IDAS's own
         ``IDASensEEtolerances`` does. Held to ``atol`` itself, the tangents w.r.t. a small
         inertia through a long steady phase (where they are round-off) made IDAS resolve the
-        shaft oscillations of that round-off, and run out of steps."""
+        shaft oscillations of that round-off, and run out of steps.
+
+        ``tol_factor`` scales both tolerances (the step checks' re-integrations,
+        :meth:`Sensitivity._consensus`)."""
         n = dX0.shape[1]
-        F = self._tan.get((n, fine, max_steps, tighter))
+        key = (n, fine, max_steps, tol_factor)
+        F = self._tan.get(key)
         if F is None:
             X, P_, tau, ode = self._X, self._P, self._tau, self._ode
             Sx = ca.SX.sym("Sx", X.numel(), n)
@@ -330,10 +335,9 @@ class _ModeMaps:
                     "ode": ca.densify(ca.vertcat(ode, ca.vec(dode)))}, 0.0, [1.0],
                     dict(self._opts_fine if fine else self._opts,
                          **({"max_num_steps": max_steps} if max_steps else {}),
-                         # ``tighter``: at a tenth of the tolerances (Sensitivity._step_check)
-                         **({"reltol": self._opts["reltol"] / 10,
-                             "abstol": self._opts["abstol"] / 10} if tighter else {})))
-            self._tan[(n, fine, max_steps, tighter)] = F
+                         reltol=self._opts["reltol"] * tol_factor,
+                         abstol=self._opts["abstol"] * tol_factor))
+            self._tan[key] = F
         sc = np.ones(n) if pbar is None else np.asarray(pbar, float)
         nX = len(X0)
         r = F(x0=np.concatenate([self._to_y(X0), (self._to_y(dX0) * sc).ravel(order="F")]),
@@ -691,9 +695,10 @@ class Sensitivity:
         return t
 
     # ---- sweeps -------------------------------------------------------------------------------
-    def run(self, mode="forward", fallback=True, check_steps=True):
+    def run(self, mode="forward", fallback=True, check_steps=True, verify=True):
         """Values and derivatives: ``{name: {"value": v, "d": {wrt: dv/dwrt}}}``; ``mode`` is
-        "forward" (one tangent per parameter) or "adjoint" (one reverse sweep per output).
+        "forward" (one tangent per parameter), "adjoint" (one reverse sweep per output) or
+        "values" (no derivatives).
 
         Through more than ``ADJOINT_TRANSIENTS`` segments with fast unstable transients (long
         stick-slip chatter) the adjoint gains nothing over forward mode (see
@@ -701,73 +706,166 @@ class Sensitivity:
         in forward mode instead.
 
         Where the adjoint cannot transpose a composite piece (see :meth:`_composite_seeds`:
-        its columns cannot be integrated, or they move in the step check), it starts again with
-        forward tangents from the start of the run through that piece's transient, to the event
-        that ends it, and transposes only what follows (``self.forward_until``: the time up to
-        which forward tangents were taken, else None).
+        its columns cannot be integrated, they move in the step check, or the check itself
+        cannot be integrated), it starts again with forward tangents from the start of the run
+        through that piece's transient, to the event that ends it, and transposes only what
+        follows (``self.forward_until``: the time up to which forward tangents were taken, else
+        None).
+
+        With ``verify`` (the default), the adjoint's derivatives are checked against one forward
+        directional derivative (see :meth:`_verify_adjoint`); where they disagree it warns and,
+        with ``fallback``, computes them in forward mode instead.
 
         ``self.mode_used`` says which mode computed the derivatives, ``self.composite_stats``
         how the adjoint's composite pieces were solved in its last sweep ("joint", "columns")
-        and how many were given up ("forward"), and ``self.step_checks`` how the step checks
-        went (forward mode's, see :meth:`_step_check`, and the adjoint's of its composites,
-        "moved" counting those given up; ``check_steps=False`` leaves them out: they cost a
-        downshift sweep with 5 parameters at rtol 1e-10 28.5-30.0 s instead of 23.7-25.7 s;
-        the adjoint's, within the noise)."""
+        and how many were given up ("forward"), ``self.step_checks`` how the step checks went
+        (forward mode's, see :meth:`_step_check`, and the adjoint's of its composites, "moved"
+        counting those given up), and ``self.adjoint_check`` the verification's numbers (None
+        without one). ``check_steps=False`` leaves the step checks out: they cost a downshift
+        sweep with 5 parameters at rtol 1e-10 28.5-30.0 s instead of 23.7-25.7 s; the
+        adjoint's, within the noise."""
         if mode not in ("forward", "adjoint", "values"):
-            raise GearlibError(f"mode must be 'forward' or 'adjoint', got {mode!r}")
+            raise GearlibError(f"mode must be 'forward', 'adjoint' or 'values', got {mode!r}")
         self._where = None
         if mode == "adjoint" and self._warn_adjoint(fallback):
             mode = "forward"
         self.mode_used = mode  # what computed the last run's derivatives
-        # the adjoint's primal: the integrators its backward solves differentiate (constant
-        # states: the constants whose cotangents matter, the wrt parameters and held values)
-        self._flow_idx = sorted(set(self.iw) | set(range(self.np, self.nc))) \
-            if mode == "adjoint" else None
         self.composite_stats = {"joint": 0, "columns": 0, "forward": 0}
-        self.step_checks = {"agreed": 0, "twinned": 0, "moved": 0, "unchecked": 0}
-        self.forward_until = None
-        until = None  # the index of the segment that ends forward_until
+        self.step_checks = {"agreed": 0, "replaced": 0, "twinned": 0, "moved": 0,
+                            "unchecked": 0}
+        self.forward_until = self.adjoint_check = None
         try:
-            while True:
-                nodes, values, D = self._forward_sweep(tangents=(mode == "forward"),
-                                                       located=(mode != "values"),
-                                                       check_steps=check_steps,
-                                                       forward_until=until)
-                if self._failed is None:
-                    break
-                # a composite piece that could not be transposed: forward tangents through its
-                # whole transient (across breakpoints, to the event that ends it), the adjoint
-                # after it
-                segs = self.segments
-                until = next((j for j in range(self._failed, len(segs))
-                              if segs[j].end[0] == "event"), len(segs) - 1)
-                self.forward_until = segs[until].t1
-                self.composite_stats = {"joint": 0, "columns": 0,
-                                        "forward": self.composite_stats["forward"] + 1}
-                self.step_checks = dict.fromkeys(self.step_checks, 0) | {
-                    "moved": self.step_checks["moved"]}
-            if mode == "values":
-                return {fi.name: {"value": float(values[k]), "d": {}} for k, fi in enumerate(self.f)}
-            if mode == "adjoint" and (until is None or self._prefix is not None):
-                D = np.vstack([self._reverse_sweep(nodes, k) for k in range(len(self.f))])
-                if self._prefix is not None and self._prefix[4] is not None:
-                    D = self._twin_check(D, self._prefix[4])
-            # (else the forward tangents reached every output: D is forward mode's)
+            if mode == "adjoint":
+                values, D = self._adjoint_run(check_steps)
+                if verify and not self._verify_adjoint(values, D, check_steps, fallback) \
+                        and fallback:
+                    self.mode_used = mode = "forward"
+                    values, D = self._forward_run(check_steps)
+            else:
+                values, D = self._forward_run(check_steps, tangents=mode == "forward")
         except RuntimeError as exc:  # an IDAS failure inside CasADi
-            import re
-            m = re.search(r'returned "([A-Z_]+)"', str(exc))
-            reason = f"IDAS returned {m.group(1)}" if m else str(exc).strip().splitlines()[-1]
-            s = self._where
-            at = (f" in the segment [{s.t0:.9g}, {s.t1:.9g}] s, mode "
-                  f"{self.sim.modes.describe(s.combo)}" if s is not None else "")
-            raise SimulationError(
-                f"the {mode} sensitivity integration failed{at}: {reason}. The sensitivities "
-                f"can need more steps than the simulation (through stick-slip chatter "
-                f"especially); try a looser rtol, or fewer than the {len(self.wrt)} parameters",
-                time=None if s is None else s.t0,
-                mode=None if s is None else self.sim.modes.describe(s.combo)) from None
+            raise self._integration_error(exc, mode) from None
+        if mode == "values":
+            return {fi.name: {"value": float(values[k]), "d": {}} for k, fi in enumerate(self.f)}
         return {fi.name: {"value": float(values[k]), "d": dict(zip(self.wrt, map(float, D[k])))}
                 for k, fi in enumerate(self.f)}
+
+    def _forward_run(self, check_steps, tangents=True, direction=None):
+        """Values and forward derivatives (None without ``tangents``; one column along
+        ``direction`` in the wrt parameters, if given)."""
+        self._flow_idx = None
+        _, values, D = self._forward_sweep(tangents=tangents, located=tangents,
+                                           check_steps=check_steps, direction=direction)
+        return values, D
+
+    def _adjoint_run(self, check_steps):
+        """Values and the adjoint's derivatives (see :meth:`run`)."""
+        # the adjoint's primal: the integrators its backward solves differentiate (constant
+        # states: the constants whose cotangents matter, the wrt parameters and held values)
+        self._flow_idx = sorted(set(self.iw) | set(range(self.np, self.nc)))
+        until = None  # the index of the segment that ends forward_until
+        while True:
+            nodes, values, D = self._forward_sweep(tangents=False, located=True,
+                                                   check_steps=check_steps, forward_until=until)
+            if self._failed is None:
+                break
+            # a composite piece that could not be transposed: forward tangents through its
+            # whole transient (across breakpoints, to the event that ends it), the adjoint
+            # after it
+            segs = self.segments
+            until = next((j for j in range(self._failed, len(segs))
+                          if segs[j].end[0] == "event"), len(segs) - 1)
+            self.forward_until = segs[until].t1
+            self.composite_stats = {"joint": 0, "columns": 0,
+                                    "forward": self.composite_stats["forward"] + 1}
+            self.step_checks = dict.fromkeys(self.step_checks, 0) | {
+                "moved": self.step_checks["moved"], "unchecked": self.step_checks["unchecked"]}
+        if until is None or self._prefix is not None:
+            D = np.vstack([self._reverse_sweep(nodes, k) for k in range(len(self.f))])
+            if self._prefix is not None and self._prefix[4] is not None:
+                D = self._twin_check(D, self._prefix[4])
+        # (else the forward tangents reached every output: D is forward mode's)
+        return values, D
+
+    def _verify_adjoint(self, values, D, check_steps, fallback):
+        """Check the adjoint's derivatives ``D`` against forward mode along one direction ``r``
+        of the wrt parameters: a single forward tangent, ``dx/da`` for the parameters
+        ``p + a r``, gives ``D r`` independently of the adjoint's composites and backward
+        solves. The direction gives each parameter an equal share of the product: with the
+        gradient in relative changes ``G_kj = D_kj p_j`` and each parameter's weight ``w_j =
+        max_k |G_kj| / max_i |G_ki|`` (its share for the output it moves most), ``r_j = p_j u_j
+        / max(w_j, 1e-3)``, ``u_j`` of fixed random sign and size in [0.5, 1.5]; so the
+        relative error of a single derivative shows, down to 1e-3 of the largest.
+
+        True where, for every output ``k``, ``|(D r)_k - (D_fwd r)_k| <= ADJOINT_CHECK_TOL *
+        max(|terms|, |(D_fwd r)_k|, 10 rtol |y_k|)``, ``|terms|`` the Euclidean norm of the
+        terms ``D_kj r_j`` (the floor: derivatives at the integration's noise). Else a warning
+        naming the output and both numbers. ``self.adjoint_check`` keeps ``r``, both products,
+        the largest error and the forward sweep's step checks. A forward sweep that fails is a
+        warning that the adjoint is unchecked; one whose step check finds its tangent depending
+        on the steps (see :meth:`_step_check`) leaves the adjoint unconfirmed.
+
+        IDAS occasionally accepts an inaccurate integration of a Stribeck escape (see
+        :meth:`_step_check`), and which step sequence meets one depends on the last bits of the
+        arithmetic; the adjoint's composite pieces and backward solves are integrated with
+        other steps than forward mode's. Through the downshift's chatter at rtol 1e-9, d
+        speed(6 s)/d mu_s by the adjoint was 2.5e-3 and 3.8e-3 off forward mode with atol or
+        rtol one ulp apart, every composite's check agreeing."""
+        rng = np.random.default_rng(20)
+        n = len(self.iw)
+        G = np.abs(D) * self._pbar
+        w = np.max(G / np.maximum(np.max(G, axis=1, keepdims=True), np.finfo(float).tiny), axis=0)
+        r = self._pbar / np.maximum(w, 1e-3) * rng.uniform(0.5, 1.5, n) * rng.choice([-1.0, 1.0], n)
+        stats, checks = dict(self.composite_stats), dict(self.step_checks)
+        try:
+            with warnings.catch_warnings(record=True) as caught:
+                warnings.simplefilter("always")
+                _, Df = self._forward_run(check_steps, direction=r)
+        except RuntimeError as exc:
+            err = self._integration_error(exc, "forward")
+            warnings.warn(f"the adjoint's derivatives could not be checked against forward mode "
+                          f"({err}); they are unchecked", UserWarning, stacklevel=3)
+            return True
+        finally:  # the forward sweep's own step checks are kept in adjoint_check
+            checked, self.composite_stats, self.step_checks = self.step_checks, stats, checks
+        fwd, adj = Df[:, 0], D @ r
+        scale = np.maximum(np.maximum(np.linalg.norm(D * r, axis=1), np.abs(fwd)),
+                           10 * self.sim.rtol * np.abs(values))
+        err = np.abs(adj - fwd) / np.maximum(scale, np.finfo(float).tiny)
+        k = int(np.argmax(err))
+        self.adjoint_check = {"direction": r, "adjoint": adj, "forward": fwd,
+                              "error": float(err[k]), "step_checks": checked}
+        steps = any("depend on the integrator's steps" in str(w.message) for w in caught)
+        if err[k] <= ADJOINT_CHECK_TOL and not steps:
+            return True
+        what = ("computed in forward mode instead" if fallback else
+                "returned as computed (fallback=False)")
+        if steps:  # the forward tangent itself is ill-conditioned: forward mode says where
+            warnings.warn(f"the adjoint's derivatives could not be checked: the forward tangent "
+                          f"that checks them depends on the integrator's steps; {what}",
+                          UserWarning, stacklevel=3)
+            return False
+        warnings.warn(
+            f"the adjoint's derivatives of {self.f[k].name} disagree with forward mode along a "
+            f"random direction in the parameters: {adj[k]:.8g} against "
+            f"{fwd[k]:.8g}, {err[k]:.2g} of the gradient's size (tolerance "
+            f"{ADJOINT_CHECK_TOL:g}); {what}", UserWarning, stacklevel=3)
+        return False
+
+    def _integration_error(self, exc, mode):
+        """The SimulationError for an IDAS failure (``exc``) inside a sweep."""
+        import re
+        m = re.search(r'returned "([A-Z_]+)"', str(exc))
+        reason = f"IDAS returned {m.group(1)}" if m else str(exc).strip().splitlines()[-1]
+        s = self._where
+        at = (f" in the segment [{s.t0:.9g}, {s.t1:.9g}] s, mode "
+              f"{self.sim.modes.describe(s.combo)}" if s is not None else "")
+        return SimulationError(
+            f"the {mode} sensitivity integration failed{at}: {reason}. The sensitivities "
+            f"can need more steps than the simulation (through stick-slip chatter "
+            f"especially); try a looser rtol, or fewer than the {len(self.wrt)} parameters",
+            time=None if s is None else s.t0,
+            mode=None if s is None else self.sim.modes.describe(s.combo))
 
     def _warn_adjoint(self, fallback):
         """Warn when the adjoint passes through many fast unstable transients; True: use
@@ -811,7 +909,8 @@ class Sensitivity:
         """Functionals that are the time of the event ending segment ``si``."""
         return [k for k, fi in enumerate(self.f) if fi.kind == "event" and self.times[k][1] == si]
 
-    def _forward_sweep(self, tangents=True, located=None, check_steps=True, forward_until=None):
+    def _forward_sweep(self, tangents=True, located=None, check_steps=True, forward_until=None,
+                       direction=None):
         """Primal quantities of every segment and, with ``tangents``, the forward derivatives.
 
         Tangents are fixed-time state sensitivities ``s = dx/dp`` and the derivatives ``dC`` of
@@ -839,7 +938,10 @@ class Sensitivity:
         ``self._prefix`` as ``(index, S, dC, D, twin)`` for :meth:`_reverse_sweep`, which ends
         on them (without a prefix, on ``self._start``: the tangents at the run's start). Where
         a composite piece cannot be transposed (see :meth:`_composite_flow`), the sweep stops
-        there, ``self._failed`` its index (see :meth:`run`)."""
+        there, ``self._failed`` its index (see :meth:`run`).
+
+        With ``direction`` (a vector over the wrt parameters), one tangent column along it
+        instead of one per parameter (the adjoint's check, :meth:`_verify_adjoint`)."""
         located = tangents if located is None else located
         adjoint = self._flow_idx is not None  # the adjoint's sweep
         wanted = tangents
@@ -857,6 +959,11 @@ class Sensitivity:
             dC[i, j] = 1.0
         S = np.zeros((mp.nx + nq, n))
         S[:mp.nx] = self.x0_jacobian if self.x0_jacobian is not None else self._start_jacobian(first)
+        pbar = self._pbar
+        if direction is not None:  # one tangent along the direction, held to the sum of the
+            # tolerances of its parts (column j: atol / pbar_j)
+            S, dC, n = S @ direction[:, None], dC @ direction[:, None], 1
+            pbar = np.array([1.0 / np.sum(np.abs(direction) / pbar)])
         zero_t = np.zeros((3, n))
         values = np.zeros(len(self.f))
         D = np.zeros((len(self.f), n))
@@ -865,7 +972,6 @@ class Sensitivity:
         nodes = []
         t_last = self._last_time()
         t_start = first.t0
-        pbar = self._pbar
         twin = None  # (columns before, time, mode) once the tangents are carried twice
         for si, s in enumerate(segs):
             if s.t0 > t_last:
@@ -911,7 +1017,7 @@ class Sensitivity:
                     xe, A = mp.tangent_flow(fine, X0, P, *seeds, pbar)
                     if (twin is None and check_steps and si > 0 and fine
                             and nodes[-2].seg.into_transient and s.end[0] != "event"):
-                        A2 = self._step_check(mp, X0, P, seeds, pbar, A)
+                        xe, A, A2 = self._step_check(mp, X0, P, seeds, pbar, xe, A)
                         if A2 is not None:  # carry both on: n columns more from here
                             twin = (n, s.t0, self.sim.modes.describe(s.combo))
                             A = np.hstack([A, A2])
@@ -1016,31 +1122,28 @@ class Sensitivity:
             D = self._twin_check(D, twin)
         return nodes, values, D
 
-    def _step_check(self, mp, X0, P, seeds, pbar, A):
-        """The first piece after an event into a fast unstable transient, integrated again at
-        a tenth of the tolerances: its tangents where a column moved by more than
-        ``STEP_CHECK_TOL`` of itself, else None.
+    def _step_check(self, mp, X0, P, seeds, pbar, xe, A):
+        """The first piece after an event into a fast unstable transient, checked against
+        integrations with other steps (:meth:`_consensus`): ``(xe, A, A2)``, the piece's end
+        state and tangents (the sweep's own, or those of two other integrations that agree with
+        each other where the sweep's does not) and, where no two of them agree, a second tangent
+        set ``A2`` to carry on (else None).
 
-        The tangents through such an escape can depend on the integrator's steps: through the
-        Chariot downshift's first breakaway (a slow start, then an escape within 16.5 us) at
-        rtol 1e-9 with mu_s and h_eff, the piece's columns moved by 0.31 with atol 1e-9 * 1e-2,
-        and d speed(6 s)/d mu_s came out 0.504 instead of 0.7014 (before SLIP_COORDINATES).
-        But the end of the piece is no measure of the error in the outputs (a column moved by 0.023 where the output's
-        derivative was right to 7e-4), so the sweep carries both on (``_twin_check``). Where
-        the tighter integration fails, the piece is counted as unchecked (``step_checks``)."""
-        from .simulate import quiet_stderr
-        try:
-            with quiet_stderr():
-                A2 = mp.tangent_flow(True, X0, P, *seeds, pbar, tighter=True)[1]
-        except RuntimeError:  # the tighter integration failed (IDAS): left unchecked
-            self.step_checks["unchecked"] += 1
-            return None
-        scale = np.maximum(np.linalg.norm(A2, axis=0), np.finfo(float).tiny)
-        if np.max(np.linalg.norm(A - A2, axis=0) / scale) > STEP_CHECK_TOL:
-            self.step_checks["twinned"] += 1
-            return A2
-        self.step_checks["agreed"] += 1
-        return None
+        IDAS occasionally accepts an inaccurate integration of such an escape: at the
+        downshift's first breakaway (rtol 1e-9, atol 1e-9 * 1e-2, mu_s one ulp below its
+        value, one tangent column along -0.094 mu_s), the sweep's own integration of the first
+        piece ended 5e-5 rad/s and 8 % (tangents) away from integrations at 0.3, 0.1, 0.03, 3
+        and 10 times the tolerances, which agreed with each other to 2e-3, and d speed(6 s)/d
+        mu_s came out 0.6533 instead of 0.7016. Which step sequence meets such a step depends
+        on the last bits of the arithmetic. Where no two integrations agree, the sweep carries
+        both sets on (``_twin_check``): the end of the piece is no measure of the error in the
+        outputs. Where the piece cannot be integrated with other steps, it is counted as
+        unchecked (``step_checks``)."""
+        verdict, alt = self._consensus(mp, X0, P, *seeds, pbar, A)
+        self.step_checks[verdict] += 1
+        if verdict == "replaced":
+            return alt[0], alt[1], None
+        return xe, A, (alt[1] if verdict == "twinned" else None)
 
     def _twin_check(self, D, twin):
         """The derivatives of the first tangent set (see ``_step_check``), with a warning where
@@ -1166,9 +1269,10 @@ class Sensitivity:
         return xe, A, P
 
     def _composite_check(self, mp, X0, P, dX0, dP, sc, A):
-        """False where a composite piece's columns ``A`` move by more than ``STEP_CHECK_TOL``
-        when the piece is integrated again at a tenth of the tolerances (then the adjoint takes
-        forward tangents through the transient; see :meth:`run`).
+        """False where a composite piece's columns ``A`` are not confirmed by integrations with
+        other steps (:meth:`_consensus`), or where it cannot be integrated again (then the
+        adjoint takes forward tangents through the transient, which check their own steps; see
+        :meth:`run`).
 
         One column is integrated again, a fixed random combination of the seeds, each at its
         integrated scale ``sc``. All of them again had doubled the adjoint's time through the
@@ -1176,17 +1280,39 @@ class Sensitivity:
         costs 0.99x-1.00x (that case, and the upshift's 20-parameter gradient at rtol 1e-10)."""
         rng = np.random.default_rng(0)
         r = rng.uniform(0.5, 1.5, len(sc)) * rng.choice([-1.0, 1.0], len(sc)) * sc
-        try:
-            a2 = mp.tangent_flow(True, X0, P, dX0 @ r[:, None], dP @ r[:, None], [1.0],
-                                 COMPOSITE_STEPS, tighter=True)[1][:, 0]
-        except RuntimeError:  # the tighter integration failed (IDAS): left unchecked
-            self.step_checks["unchecked"] += 1
-            return True
-        if np.linalg.norm(A @ r - a2) > STEP_CHECK_TOL * np.linalg.norm(a2):
-            self.step_checks["moved"] += 1
-            return False
-        self.step_checks["agreed"] += 1
-        return True
+        verdict, _ = self._consensus(mp, X0, P, dX0 @ r[:, None], dP @ r[:, None], [1.0],
+                                     A @ r[:, None], COMPOSITE_STEPS)
+        self.step_checks["moved" if verdict in ("replaced", "twinned") else verdict] += 1
+        return verdict == "agreed"
+
+    @staticmethod
+    def _consensus(mp, X0, P, dX0, dP, pbar, A, max_steps=None):
+        """The tangents ``A`` of a fine piece against integrations of the same piece with other
+        steps (at 0.1, 10 and 0.3 times the tolerances, as far as needed): ``(verdict, alt)``.
+        "agreed": one of them agrees with ``A`` (every column within ``STEP_CHECK_TOL`` of its
+        size); "replaced": two of them agree with each other and not with ``A``, ``alt`` the
+        first of the two as ``(end state, tangents)``; "twinned": no two agree, ``alt`` the
+        first other integration; "unchecked": none could be integrated (IDAS ran out of steps),
+        ``alt`` None."""
+        from .simulate import quiet_stderr
+
+        def close(a, b):
+            scale = np.maximum(np.linalg.norm(b, axis=0), np.finfo(float).tiny)
+            return np.max(np.linalg.norm(a - b, axis=0) / scale) <= STEP_CHECK_TOL
+
+        alts = []
+        for factor in (0.1, 10.0, 0.3):
+            try:
+                with quiet_stderr():
+                    alt = mp.tangent_flow(True, X0, P, dX0, dP, pbar, max_steps, tol_factor=factor)
+            except RuntimeError:
+                continue
+            if close(A, alt[1]):
+                return "agreed", alt
+            if any(close(a[1], alt[1]) for a in alts):
+                return "replaced", next(a for a in alts if close(a[1], alt[1]))
+            alts.append(alt)
+        return ("twinned", alts[0]) if alts else ("unchecked", None)
 
     def _to_event(self, mp, s, X0, P, xe, A, seeds, pbar, max_steps=None):
         """End a segment that ends at an event where the event's guard is zero on the

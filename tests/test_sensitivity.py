@@ -527,8 +527,8 @@ def test_chariot_downshift_forward_through_the_first_breakaway():
         with warnings.catch_warnings():
             warnings.simplefilter("error")
             got.append(S.run("forward", check_steps=check)[CHATTER[0]]["d"]["mu_s"])
-        assert S.step_checks == ({"agreed": 28, "twinned": 0, "moved": 0, "unchecked": 0} if check
-                                 else {"agreed": 0, "twinned": 0, "moved": 0, "unchecked": 0})
+        assert S.step_checks == ({"agreed": 28, "replaced": 0, "twinned": 0, "moved": 0, "unchecked": 0} if check
+                                 else dict.fromkeys(S.step_checks, 0))
     fd = _downshift_differences(res, CHATTER[:1], ["mu_s"])[CHATTER[0]]["mu_s"]
     # 2e-3: the differences read from the segment flows and from the dense output differ by
     # 0.1-0.3 % through the chatter (see test_chariot_downshift_derivatives_through_the_chatter)
