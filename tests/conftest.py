@@ -27,3 +27,26 @@ _settings.register_profile("ci", max_examples=50, deadline=None, derandomize=Tru
 _settings.register_profile("long", max_examples=int(_os.environ.get("GEARLIB_FUZZ_EXAMPLES", 2000)),
                            deadline=None, suppress_health_check=_QUIET, print_blob=True)
 _settings.load_profile("long" if _os.environ.get("GEARLIB_FUZZ") == "long" else "ci")
+
+
+# ---- round-off perturbation (GEARLIB_ROUNDOFF) ------------------------------------------------
+# GEARLIB_ROUNDOFF=up|down runs every Simulator of the suite with rtol and atol one ulp above or
+# below what the test asked for: the arithmetic then differs in its last bits only, as on another
+# machine. A test that holds with one and fails with another depends on round-off (a defect of
+# the test or of the code); see docs/checks.md, "Round-off".
+_ROUNDOFF = _os.environ.get("GEARLIB_ROUNDOFF")
+if _ROUNDOFF:
+    import math as _math
+
+    from gearlib import Simulator as _Simulator
+
+    if _ROUNDOFF not in ("up", "down"):
+        raise ValueError(f"GEARLIB_ROUNDOFF={_ROUNDOFF!r}: use 'up' or 'down'")
+    _toward = _math.inf if _ROUNDOFF == "up" else 0.0
+    _init = _Simulator.__init__
+
+    def _perturbed_init(self, model, *, rtol=1e-8, atol=1e-10, **kw):
+        _init(self, model, rtol=_math.nextafter(rtol, _toward),
+              atol=_math.nextafter(atol, _toward), **kw)
+
+    _Simulator.__init__ = _perturbed_init
