@@ -3,7 +3,8 @@
 - forward: IDAS forward sensitivities for :data:`WRT5` (5 parameters) of the output speed at
   the end of the run;
 - adjoint: the gradient of the same scalar for :data:`WRT20` (20 parameters) by the adjoint
-  sweep.
+  sweep, with its check against a forward directional derivative (the default,
+  ``adjoint20``) and without it (``adjoint20_unchecked``: ``run(verify=False)``).
 
 Both through :func:`gearlib.systems.chariot.scenarios.sensitivity` (steady start with its
 parameter Jacobian, the taped run, the sweeps), against ``scenarios.run`` (a plain run) on the
@@ -39,7 +40,7 @@ def _plain(sim, name, t_end):
     return scenarios.run(name, sim, t_end=t_end)
 
 
-def _sens(sim, name, output, wrt, mode, t_end):
+def _sens(sim, name, output, wrt, mode, t_end, verify=True):
     from gearlib.systems.chariot import scenarios
     from gearlib.sensitivity import at
     if t_end is not None:  # shortened horizon (quick mode): the run stops at t_end
@@ -49,7 +50,7 @@ def _sens(sim, name, output, wrt, mode, t_end):
     sens, res = scenarios.sensitivity_analysis(name, sim, [at(output[0], output[1])], wrt, sets)
     with warnings.catch_warnings():  # the fallback's warning: reported from mode_used
         warnings.simplefilter("ignore")
-        out = sens.run(mode)
+        out = sens.run(mode, verify=verify)
     out["parameters"] = res.parameters
     out["mode_used"] = sens.mode_used
     return out
@@ -65,7 +66,8 @@ def sensitivities(rec, reps=3, scenarios=("upshift", "downshift"), tolerances=(1
             case = f"sens_{name}_rtol{rtol:.0e}"
             sim = _simulator(rtol)
             _plain(sim, name, t_end)  # builds the modes
-            kinds = {"forward5": (WRT5, "forward", output), "adjoint20": (WRT20, "adjoint", output)}
+            kinds = {"forward5": (WRT5, "forward", output), "adjoint20": (WRT20, "adjoint", output),
+                     "adjoint20_unchecked": (WRT20, "adjoint", output)}
             failed = {}
             vals = {}
             pvals = {}
@@ -75,7 +77,7 @@ def sensitivities(rec, reps=3, scenarios=("upshift", "downshift"), tolerances=(1
                 wrt, mode, o = kinds[k]
                 try:
                     with quiet_stderr():
-                        s, out = timed(_sens, sim, name, o, wrt, mode, t_end)
+                        s, out = timed(_sens, sim, name, o, wrt, mode, t_end, _verify(k))
                 except Exception as exc:  # noqa: BLE001  (reported, not hidden)
                     failed[k] = _short(exc)
                     log(f"[sens] {case} {k} FAILED: {failed[k]}")
@@ -101,7 +103,7 @@ def sensitivities(rec, reps=3, scenarios=("upshift", "downshift"), tolerances=(1
                 for k, (wrt, mode, o) in kinds.items():
                     if k in failed:
                         continue
-                    T[k].append(timed(_sens, sim, name, o, wrt, mode, t_end)[0])
+                    T[k].append(timed(_sens, sim, name, o, wrt, mode, t_end, _verify(k))[0])
                 log(f"[sens] {case} rep {rep + 1}/{reps}: plain {P[-1]:.2f} s, " + ", ".join(
                     f"{k} {v[-1]:.2f} s" for k, v in T.items() if v))
             rec.add(case, "plain_s", None, "s", samples=P,
@@ -109,6 +111,9 @@ def sensitivities(rec, reps=3, scenarios=("upshift", "downshift"), tolerances=(1
             for k, (wrt, mode, o) in kinds.items():
                 what = (f"{mode} sensitivities of {o[0]}@{o[1]:g} w.r.t. {len(wrt)} parameters "
                         f"({', '.join(wrt)})")
+                if mode == "adjoint":
+                    what += ("; checked against a forward directional derivative" if _verify(k)
+                             else "; without the check against forward mode (verify=False)")
                 if k in fell_back:
                     what += ("; computed in forward mode: the run passes more than "
                              "ADJOINT_TRANSIENTS Stribeck transients")
@@ -120,11 +125,11 @@ def sensitivities(rec, reps=3, scenarios=("upshift", "downshift"), tolerances=(1
                 rec.add(case, f"{k}_s", None, "s", samples=T[k], note=what)
                 ratios = [a / b for a, b in zip(T[k], P)]
                 extra = {}
-                if k.startswith("adjoint20"):
+                if k.startswith("adjoint20") and _verify(k):  # the target: what users get
                     extra = {"target": "<= 5", "met": median(ratios) <= 5}
                 rec.add(case, f"{k}_x_plain", None, "1", samples=ratios,
                         note="sensitivity wall / plain-run wall, per repetition", **extra)
-            if len(vals) == 2:
+            if "forward5" in vals and "adjoint20" in vals:
                 # forward and adjoint on the 5 common parameters (a consistency check)
                 f, a = vals["forward5"], vals["adjoint20"]
                 worst, which = 0.0, None
@@ -143,6 +148,11 @@ def sensitivities(rec, reps=3, scenarios=("upshift", "downshift"), tolerances=(1
                         "1", note=f"max |p (dy/dp_fwd - dy/dp_adj)| / max |p dy/dp_fwd| on "
                                   f"{', '.join(WRT5)}; largest for {w_max}")
     return rec
+
+
+def _verify(kind):
+    """Whether the adjoint of ``kind`` is checked against forward mode."""
+    return not kind.endswith("_unchecked")
 
 
 def _short(exc):

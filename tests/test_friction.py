@@ -507,19 +507,20 @@ def test_zeno_accumulation_is_an_error_naming_the_brake_and_raised_quickly():
     shrinks geometrically towards t_acc = 0.5 s: each half period the brake breaks away (where
     |torque| reaches the capacity), slides and locks again, ever faster, infinitely many switches
     before t_acc. With a Zeno budget of 20 switches in 1 ms the run stops just before t_acc with
-    an EventBudgetError naming the brake, in well under a second of work."""
-    import time as _time
+    an EventBudgetError naming the brake, after little work: at most 10 integrator calls per
+    switch it made (locating each event and trying its modes; measured on 2026-12-22: 182 calls
+    for 36 switches), counted by the simulator, not timed."""
     A, t_acc, k, cap = ZENO["A"], ZENO["t_acc"], ZENO["k"], ZENO["cap"]
     sim = gearlib.Simulator(_zeno_model(), zeno_window=1e-3, zeno_count=20, zeno_cycles=0)
     # the same budget is not exceeded while the switches are still slow
     early = sim.run(0.45)
     assert early.complete and 4 <= len(early.events) < 20
-    tic = _time.perf_counter()
+    calls = sim.stats["integrator_calls"]
     with pytest.raises(EventBudgetError, match=r"Zeno behaviour: 21 mode switches within 0.001 s "
                                                r"before t = .* the last of brake") as info:
         sim.run(0.6)
-    assert _time.perf_counter() - tic < 5.0
     err = info.value
+    assert sim.stats["integrator_calls"] - calls <= 10 * len(err.result.events)
     assert "brake" in str(err) and err.time < t_acc and t_acc - err.time < 1e-3
     res = err.result
     assert res is not None and not res.complete and res.t_end <= err.time + 1e-12
