@@ -811,8 +811,10 @@ class Sensitivity:
         other steps than forward mode's. Through the downshift's chatter at rtol 1e-9, d
         speed(6 s)/d mu_s by the adjoint was 2.5e-3 and 3.8e-3 off forward mode with atol or
         rtol one ulp apart, every composite's check agreeing."""
-        rng = np.random.default_rng(20)
         n = len(self.iw)
+        if not n or not len(self.f):
+            return True
+        rng = np.random.default_rng(20)
         G = np.abs(D) * self._pbar
         w = np.max(G / np.maximum(np.max(G, axis=1, keepdims=True), np.finfo(float).tiny), axis=0)
         r = self._pbar / np.maximum(w, 1e-3) * rng.uniform(0.5, 1.5, n) * rng.choice([-1.0, 1.0], n)
@@ -1160,7 +1162,7 @@ class Sensitivity:
                 f"the forward derivatives through the fast unstable transient after the event at "
                 f"t = {t0:.9g} s (mode {mode}) depend on the integrator's steps: d "
                 f"{self.f[k].name}/d {self.wrt[j]} is {D1[k, j]:.6g}, and {D2[k, j]:.6g} with "
-                f"that piece at a tenth of the tolerance ({rel[k, j]:.2g} apart). They are "
+                f"that piece integrated with other steps ({rel[k, j]:.2g} apart). They are "
                 f"ill-conditioned there at this tolerance; compare another rtol",
                 UserWarning, stacklevel=4)
         return D1
