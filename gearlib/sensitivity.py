@@ -466,6 +466,9 @@ class Sensitivity:
         self.segments = self._split(self.tape.segments)
         self._samples = {}  # signals on the recorded samples (_sampled)
         self.times = [self._feature_time(fi) for fi in self.f]
+        # extrema that sit on an event or a breakpoint (a kink): their time moves with it
+        self.kinks = {k for k, fi in enumerate(self.f)
+                      if fi.kind in ("max", "min") and self._on_switch(self.times[k])}
 
     def maps(self, combo):
         # cached on the simulator per (mode, integrands, signal table)
@@ -606,6 +609,11 @@ class Sensitivity:
                                f"[{fi.a:g}, {fi.b:g}] s")
         j = idx[ch[0] if fi.which == "first" else ch[-1]]
         return self._refine(fi, 0.5 * (t[j] + t[j + 1]), extremum=False, bracket=(t[j], t[j + 1]))
+
+    def _on_switch(self, t):
+        """Whether ``t`` is the time of an event or breakpoint of the recorded run."""
+        segs = self.tape.segments
+        return any(b.t0 == t and a.end[0] in ("event", "breakpoint") for a, b in zip(segs, segs[1:]))
 
     def _sampled(self, name):
         """The signal ``name`` on the recorded samples (one evaluation per signal)."""
@@ -970,11 +978,12 @@ class Sensitivity:
         values = np.zeros(len(self.f))
         D = np.zeros((len(self.f), n))
         # where the reverse sweep ends: before the first segment, on the start's tangents
-        self._start = (-1, S.copy(), dC.copy(), D.copy(), None)
+        self._start = (-1, S.copy(), dC.copy(), D.copy(), None, None)
         nodes = []
         t_last = self._last_time()
         t_start = first.t0
         twin = None  # (columns before, time, mode) once the tangents are carried twice
+        moved = None  # d (time of the event or breakpoint that starts the segment) / columns
         for si, s in enumerate(segs):
             if s.t0 > t_last:
                 break  # no output depends on the rest of the run
@@ -1063,6 +1072,9 @@ class Sensitivity:
                 if tangents:
                     w, wc = self._output_row(fi, mp, s, xo, t)
                     D[k] += sign * (w @ Ao + wc @ dC)
+                    if X0o is None and k in self.kinks and moved is not None:
+                        # an extremum on a switch: y(t_s(p)), the switch's time moving too
+                        D[k] += sign * self._rate(fi, mp, s, xo, t) * np.tile(moved, n // len(moved))
             x_end = xe[:mp.nx]
             fe, qe = (np.array(v).ravel() for v in mp.f(x_end, s.c, t_end, s.ts))
             f_minus = np.concatenate([fe, qe])
@@ -1087,6 +1099,10 @@ class Sensitivity:
                 dte = self._dte(node, A, dC)
                 for k in self._event_functionals(si):
                     D[k] = dte
+                if node.kind in ("event", "breakpoint"):
+                    for k, sign, t, X0o, _, _, xo in node.probes:
+                        if k in self.kinks and X0o is X0:  # read at the end, on the switch
+                            D[k] += sign * self._rate(self.f[k], mp, s, xo, t) * dte
             if s.next_combo is None or si == len(segs) - 1 or s.t1 >= t_last:
                 break
             # transition into the next segment
@@ -1116,8 +1132,9 @@ class Sensitivity:
             node.trans = (Vx, Vc, Vt, f_minus, f_plus, Vv, sel)
             if tangents:
                 S, dC = self._jump(node, A, dC, dte)
+                moved = dte if node.kind in ("event", "breakpoint") else None
                 if prefix and si == forward_until:
-                    self._prefix = (si, S, dC, D.copy(), twin)
+                    self._prefix = (si, S, dC, D.copy(), twin, moved)
             x, q, c, t_start = x_new, xe[mp.nx:mp.nx + nq], c_new, t_end
             after_event = s.end[0] == "event"
         if twin is not None and self._prefix is None:
@@ -1422,6 +1439,11 @@ class Sensitivity:
             return t
         return float(np.array(mp.signal(fi.signal)(xo[:mp.nx], s.c, t, s.ts)[0]).ravel()[0])
 
+    @staticmethod
+    def _rate(fi, mp, s, xo, t):
+        """dy/dt of the functional's signal along the mode of ``s`` at state ``xo``, time ``t``."""
+        return float(np.array(mp.signal(fi.signal)(xo[:mp.nx], s.c, t, s.ts)[4]).ravel()[0])
+
     def _output_row(self, fi, mp, s, xo, t):
         """d output = w . (state tangent at fixed t) + wc . dC."""
         nx, nq = mp.nx, mp.nq
@@ -1462,7 +1484,8 @@ class Sensitivity:
         Cn = np.zeros(nc)  # ... of its constants
         carry = None  # from a composite node: cotangents of this node's end state and constants
         # forward tangents up to segment ``stop`` (-1: the start's), where the sweep ends on them
-        stop, Sp, dCp, Dp, _ = self._prefix or self._start
+        stop, Sp, dCp, Dp, _, moved = self._prefix or self._start
+        kink_b = 0.0  # cotangent of the time of the switch that starts the node after this one
         for si in range(len(nodes) - 1, stop, -1):
             node = nodes[si]
             self._where = node.seg
@@ -1470,7 +1493,8 @@ class Sensitivity:
             nx, nq = mp.nx, mp.nq
             Cb = np.zeros(nc)
             A_b = np.zeros(nx + nq)
-            dte_b = 1.0 if k in self._event_functionals(si) else 0.0
+            dte_b = (1.0 if k in self._event_functionals(si) else 0.0) + kink_b
+            kink_b = 0.0
             if node.trans is not None and Sn is not None:
                 Vx, Vc, Vt, f_minus, f_plus, Vv, sel = node.trans
                 dte_b -= float(f_plus @ Sn)
@@ -1498,6 +1522,11 @@ class Sensitivity:
                 A_b = A_b + carry[0]
                 Cb[self._flow_idx] += carry[1]
                 carry = None
+            if node.kind in ("event", "breakpoint") and k in self.kinks:
+                # an extremum read at the end of this segment, on its switch, moves with it
+                dte_b += sum(sign * self._rate(self.f[k], mp, s, xo, t)
+                             for kk, sign, t, X0o, _, _, xo in node.probes
+                             if kk == k and X0o is node.X0)
             if node.kind == "event":
                 gx, gc, gdot = node.ginfo
                 A_b -= gx * (dte_b / gdot)
@@ -1512,6 +1541,8 @@ class Sensitivity:
                     Cb += sign * wc
                     if X0o is None:
                         Sb += sign * w  # read at the segment start
+                        if k in self.kinks:  # on a switch, whose time moves too
+                            kink_b += sign * self._rate(self.f[k], mp, s, xo, t)
                     elif X0o is node.X0:
                         A_b = A_b + sign * w  # read at the segment end
                     else:
@@ -1533,7 +1564,7 @@ class Sensitivity:
                 Cb += pb[:nc]
             Sn, Cn = Sb, Cb
         # (Sn, Cn): cotangents of the tangents at the start of segment stop + 1
-        return Dp[k] + Cn @ dCp + Sn @ Sp
+        return Dp[k] + Cn @ dCp + Sn @ Sp + (kink_b * moved if moved is not None else 0.0)
 
     def _start_jacobian(self, seg):
         """d x0 / d wrt from fixed start values (parameters such as ``w0``)."""

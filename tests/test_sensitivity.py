@@ -83,6 +83,100 @@ def test_extrema_match_the_closed_form():
         assert edge["d"]["J.w0"] == pytest.approx(1.0, rel=1e-9)
 
 
+def _clutch_into_a_damped_inertia(mu=0.5):
+    """J1 (1 kg m2, 10 rad/s) -> a clutch slipping at mu fn cgeo = 10 mu N m -> J2 (1 kg m2),
+    a damper (2 N m s/rad) from J2 to the ground."""
+    from gearlib import Model
+    from gearlib.components.blocks import Constant
+    from gearlib.components.friction import Clutch
+    from gearlib.components.rotational import Damper, Fixed, Inertia
+
+    m = Model("kink")
+    m.J1 = Inertia(J=1.0, phi0=0.0, w0=10.0)
+    m.c = Clutch(mu_k=mu, cgeo=1.0, fn_max=10.0)
+    m.J2 = Inertia(J=1.0, phi0=0.0, w0=0.0)
+    m.d = Damper(d=2.0)
+    m.g = Fixed()
+    m.f = Constant(k=1.0)
+    for a, b in ((m.J1.flange_b, m.c.flange_a), (m.c.flange_b, m.J2.flange_a),
+                 (m.J2.flange_b, m.d.flange_a), (m.d.flange_b, m.g.flange)):
+        m.connect(a, b)
+    m.connect(m.f.y, m.c.f_normalized)
+    return m
+
+
+@pytest.mark.parametrize("later", [False, True])
+def test_an_extremum_on_an_event_moves_with_the_event(later):
+    """J2's speed peaks where the clutch locks (a kink: it rises while the clutch slides,
+    w2 = (T/d)(1 - exp(-d t/J2)), and decays after, the pair on the damper), so max(J2.w) is
+    w2(t_l(p)) and its derivative is the total one, ``dw2/dp + w2'(t_l) dt_l/dp``, with t_l from
+    F = w1(0) - T t/J1 - w2(t) = 0 (``dt_l/dp = -F_p/F_t``), T = 10 mu_k. Forward and adjoint,
+    with the maximum read at the end of the sliding segment (the last output) and at the start of
+    the stuck one (``later``: another output after it). Without the term the derivatives were
+    4.76261 and -0.36172 (the fixed-time sensitivity) against 3.85608 and -0.34533."""
+    from scipy.optimize import brentq
+
+    J1, J2, d, w0, mu = 1.0, 1.0, 2.0, 10.0, 0.5
+    T = 10.0 * mu
+    w2 = lambda t: (T / d) * (1.0 - math.exp(-d * t / J2))                     # noqa: E731
+    t_l = brentq(lambda t: w0 - T * t / J1 - w2(t), 1e-9, w0 * J1 / T)
+    e = math.exp(-d * t_l / J2)
+    w2dot = (T / J2) * e
+    F_t = -T / J1 - w2dot
+    dw2 = {"T": (1.0 - e) / d, "J2": -(T * t_l / J2 ** 2) * e}
+    F_p = {"T": -t_l / J1 - dw2["T"], "J2": -dw2["J2"]}
+    total = {p: dw2[p] + w2dot * (-F_p[p] / F_t) for p in ("T", "J2")}
+    expect = {"c.mu_k": 10.0 * total["T"], "J2.J": total["J2"]}
+
+    sim = gearlib.Simulator(_clutch_into_a_damped_inertia(mu), rtol=1e-11, atol=1e-13)
+    res = sim.run(3.0, tape=True)
+    assert [e.time for e in res.events] == [pytest.approx(t_l, abs=1e-8)]
+    outs = [maximum("J2.w", 0.0, 3.0)] + ([at("J1.w", 2.5)] if later else [])
+    for mode in ("forward", "adjoint"):
+        r = Sensitivity(sim, res, outs, list(expect)).run(mode)[outs[0].name]
+        assert r["value"] == pytest.approx(w2(t_l), rel=1e-9)
+        for p, v in expect.items():
+            assert r["d"][p] == pytest.approx(v, rel=1e-7), (mode, p)
+
+
+def test_an_extremum_on_a_breakpoint_moves_with_it():
+    """An inertia J with a damper d to the ground, driven by a torque T that a step switches off
+    at t_s: w = (T/d)(1 - exp(-d t/J)) rises until t_s and decays after, so max(w) = w(t_s) and
+    d max/d t_s = w'(t_s) = (T/J) exp(-d t_s/J) (the speed before t_s does not depend on t_s),
+    forward and adjoint."""
+    from gearlib import Model
+    from gearlib.components.blocks import Step
+    from gearlib.components.rotational import Damper, Fixed, Inertia, Torque
+
+    J, d, T, t_s = 2.0, 1.0, 3.0, 0.7
+    m = Model("breakpoint_kink")
+    m.J = Inertia(J=J, phi0=0.0, w0=0.0)
+    m.drive = Torque()
+    m.src = Step(height=-T, offset=T, start_time=t_s)
+    m.d = Damper(d=d)
+    m.g = Fixed()
+    m.connect(m.drive.flange, m.J.flange_a)
+    m.connect(m.src.y, m.drive.tau)
+    m.connect(m.J.flange_b, m.d.flange_a)
+    m.connect(m.d.flange_b, m.g.flange)
+    sim = gearlib.Simulator(m, rtol=1e-11, atol=1e-13)
+    res = sim.run(2.0, tape=True)
+    outs = [maximum("J.w", 0.0, 2.0), minimum("J.w", 0.5, 1.5)]
+    for mode in ("forward", "adjoint"):
+        r = Sensitivity(sim, res, outs, ["src.start_time", "src.offset"]).run(mode)
+        mx = r[outs[0].name]
+        assert mx["value"] == pytest.approx((T / d) * (1 - math.exp(-d * t_s / J)), rel=1e-9)
+        assert mx["d"]["src.start_time"] == pytest.approx((T / J) * math.exp(-d * t_s / J),
+                                                          rel=1e-7), mode
+        # the minimum over [0.5, 1.5] s sits on the window's edge at 1.5 s: no switch there
+        mn = r[outs[1].name]
+        w_s = (T / d) * (1 - math.exp(-d * t_s / J))
+        assert mn["value"] == pytest.approx(w_s * math.exp(-d * (1.5 - t_s) / J), rel=1e-9)
+        assert mn["d"]["src.start_time"] == pytest.approx(
+            (T / J) * math.exp(-d * t_s / J) * math.exp(-d * (1.5 - t_s) / J)
+            + w_s * (d / J) * math.exp(-d * (1.5 - t_s) / J), rel=1e-7), mode
+
+
 CC_PARAMS = {"clutch1.peak": 1.1, "J3.J": 1.0, "sin1.amplitude": 10.0, "J1.w0": 10.0,
              "clutch1.fn_max": 20.0}
 # J3 slows through 2.7 rad/s at ~1.08 s, after clutch2 and clutch1 have locked (0.71, 0.79,
