@@ -63,20 +63,7 @@ def _manager(obj):
 
 
 def _combo(m, mode):
-    if mode is None:
-        mode = {}
-    if isinstance(mode, dict):
-        names = [el.name for el in m.elements]
-        unknown = [k for k in mode if k not in names]
-        if unknown:
-            raise LinearisationError(f"mode names unknown elements {unknown}; elements with "
-                                     f"modes are {names}")
-        return tuple(mode.get(el.name, el.modeset.start_order[0]) for el in m.elements)
-    combo = tuple(mode)
-    if len(combo) != len(m.elements):
-        raise LinearisationError(f"mode {combo} has {len(combo)} codes for {len(m.elements)} "
-                                 f"elements with modes")
-    return combo
+    return m.combo(mode, what="mode", error=LinearisationError)
 
 
 def mode_dae(sim, mode):

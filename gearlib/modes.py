@@ -333,6 +333,41 @@ class ModeManager:
             out[k] = B[k] if r == -1 else A[k] * root_val.get(r, V[r]) + B[k]
         return out
 
+    def combo(self, mode, what="initial_mode", error=None):
+        """The combination of mode codes that ``mode`` ({element name: code}, elements left out
+        in their first start mode; or a tuple of codes in element order) names. An unknown
+        element (with the closest names), a code the element does not have or a tuple of the
+        wrong length is an ``error`` (default ModelError) naming ``what``."""
+        import difflib
+        from .errors import ModelError
+        error = error or ModelError
+        elements = self.elements
+        known = [el.name for el in elements]
+        if mode is None:
+            mode = {}
+        if not isinstance(mode, dict):
+            combo = tuple(mode)
+            if len(combo) != len(elements):
+                raise error(f"{what} {combo} has {len(combo)} codes for {len(elements)} "
+                            f"elements with modes")
+            mode = dict(zip(known, combo))
+        unknown = [k for k in mode if k not in known]
+        if unknown:
+            close = difflib.get_close_matches(str(unknown[0]), known, n=1)
+            hint = f" (did you mean {close[0]!r}?)" if close else ""
+            raise error(f"{what}: {', '.join(repr(k) for k in unknown)} "
+                        f"{'is not an element' if len(unknown) == 1 else 'are not elements'} "
+                        f"with modes{hint}; the elements with modes are "
+                        f"{', '.join(repr(k) for k in known) if known else '(none)'}")
+        combo = []
+        for el in elements:
+            code = mode.get(el.name, el.modeset.start_order[0])
+            if code not in el.modeset.modes:
+                raise error(f"{what}: {el.name} has no mode {code!r}; modes are "
+                            f"{list(el.modeset.modes)}")
+            combo.append(code)
+        return tuple(combo)
+
     def describe(self, combo):
         if not combo:
             return "(no modes)"

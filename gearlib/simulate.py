@@ -21,7 +21,6 @@ from __future__ import annotations
 
 import atexit
 import contextlib
-import difflib
 import math
 import os
 import sys
@@ -51,6 +50,10 @@ from .symbolic import DerMarker, Var, lookup, segment_time, time as TIME
 #: test_two_clutches_around_a_grounded_inertia_simulate). Measured on the Chariot scenarios: the
 #: same speed within noise (0.92-1.08x), switch times within 1e-6 s at rtol 1e-7.
 DEFAULT_SOLVER_OPTIONS = {"linear_solver": "csparse"}
+
+
+#: time events within this fraction of max(1, |t|) of each other are one breakpoint
+COINCIDENT = 1e-12
 
 
 @dataclass
@@ -252,9 +255,17 @@ class _Run:
             return []
         f = ca.Function("tev", [flat.p], [ca.vertcat(*[te for te, _ in flat.time_events])])
         vals = np.array(f(self.pv)).ravel()
-        out = sorted({float(v) for v in vals if math.isfinite(v) and self.t0 < v < self.t1})
-        # the first time-event expression giving each breakpoint (for its parameter derivative)
-        self.tape.breakpoint_exprs = [int(np.nonzero(vals == v)[0][0]) for v in out]
+        # time events closer than COINCIDENT (relative) to each other or to the ends of the run
+        # are one (a Ramp ending at 0.2 + 0.4 = 0.6000000000000001 and a table point at 0.6):
+        # the segment between them would be round-off, its samples duplicates
+        out, exprs = [], []
+        for v, i in sorted((float(v), i) for i, v in enumerate(vals) if math.isfinite(v)):
+            near = COINCIDENT * max(1.0, abs(v))
+            if v - self.t0 <= near or self.t1 - v <= near or (out and v - out[-1] <= near):
+                continue
+            out.append(v)
+            exprs.append(i)  # the first time-event expression giving it (its parameter derivative)
+        self.tape.breakpoint_exprs = exprs
         return out
 
     # ---- initial state ----------------------------------------------------------------------
@@ -481,24 +492,7 @@ class _Run:
         V_held = (self.m.propagate_start(V, fixed, np.concatenate([self.pv, np.zeros(self.m.nh)]))
                   if self.m.nh else V)
         elements = self.m.elements
-        known = [el.name for el in elements]
-        unknown = [k for k in self.initial_mode if k not in known]
-        if unknown:
-            close = difflib.get_close_matches(str(unknown[0]), known, n=1)
-            hint = (f" (did you mean {close[0]!r}?)" if close else "")
-            raise ModelError(
-                f"initial_mode: {', '.join(repr(k) for k in unknown)} "
-                f"{'is not an element' if len(unknown) == 1 else 'are not elements'} with modes"
-                f"{hint}; the elements with modes are "
-                f"{', '.join(repr(k) for k in known) if known else '(none)'}")
-        combo = []
-        for el in elements:
-            code = self.initial_mode.get(el.name, el.modeset.start_order[0])
-            if code not in el.modeset.modes:
-                raise ModelError(f"initial_mode: {el.name} has no mode {code!r}; "
-                                 f"modes are {list(el.modeset.modes)}")
-            combo.append(code)
-        combo = tuple(combo)
+        combo = self.m.combo(self.initial_mode)
         # Start values define the physical state; the search only chooses modes. A combination
         # whose rigid constraints contradict fixed start values is inconsistent.
         budget, tried = 300, 0

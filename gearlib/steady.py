@@ -39,7 +39,7 @@ def _residual(sim, combo, t):
 
 
 def _combo(sim, mode):
-    return tuple(mode.get(el.name, el.modeset.start_order[0]) for el in sim.modes.elements)
+    return sim.modes.combo(mode, what="steady_state mode")
 
 
 def steady_state(sim, mode, t, guess=None, params=None, tol=1e-10, max_iter=60):
@@ -71,7 +71,7 @@ def steady_state(sim, mode, t, guess=None, params=None, tol=1e-10, max_iter=60):
     for _ in range(max_iter):
         r, Jr, _ = F(x, c)
         r = np.array(r).ravel()
-        err, scale = np.max(np.abs(r)), max(1.0, np.max(np.abs(x)))
+        err, scale = np.max(np.abs(r), initial=0.0), max(1.0, np.max(np.abs(x), initial=0.0))
         if err < tol * scale:
             break
         # Newton converges quadratically until the residual hits its rounding floor: the J f rows

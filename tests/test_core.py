@@ -143,6 +143,33 @@ def test_two_gear_chain_with_shafts_against_hand_derived_linear_ode():
 
 
 # ---- bad input ----------------------------------------------------------------------------------
+def test_nearly_coincident_time_events_are_one_breakpoint():
+    """A Ramp from 0.2 s over 0.4 s ends at 0.2 + 0.4 = 0.6000000000000001 s, a TimeTable has a
+    knot at 0.6 s: one breakpoint, not a segment of 1.1e-16 s (whose samples were ~200
+    duplicates). The drive J w' = ramp + table then gives w(1 s) = (0.2 + 0.4) + 0.5 = 1.1 rad/s
+    (the ramp's area and the table's triangle), and only the breakpoints repeat a sample time
+    (their values before and after)."""
+    from gearlib.components.blocks import Add, Ramp, TimeTable
+    from gearlib.components.rotational import Torque
+
+    m = Model("coincident")
+    m.J = Inertia(J=1.0, phi0=0.0, w0=0.0)
+    m.drive = Torque()
+    m.r = Ramp(height=1.0, duration=0.4, start_time=0.2)
+    m.tt = TimeTable(times=[0.0, 0.6, 1.0], values=[0.0, 1.0, 0.0])
+    m.sum = Add()
+    m.connect(m.r.y, m.sum.u1)
+    m.connect(m.tt.y, m.sum.u2)
+    m.connect(m.sum.y, m.drive.tau)
+    m.connect(m.drive.flange, m.J.flange_a)
+    res = gearlib.Simulator(m, rtol=1e-10, atol=1e-12).run(1.0, tape=True)
+    assert 0.2 + 0.4 != 0.6
+    assert [(s.t0, s.t1) for s in res.tape.segments] == [(0.0, 0.2), (0.2, 0.6), (0.6, 1.0)]
+    repeated = res.time[1:][np.diff(res.time) == 0]
+    assert sorted(repeated) == [0.2, 0.6]
+    assert res.final("J.w") == pytest.approx(1.1, rel=1e-8)
+
+
 def test_unconnected_signal_input_is_named():
     m = Model("m")
     m.J = Inertia(J=1.0)
@@ -271,3 +298,26 @@ def test_integration_failure_reports_time_state_and_keeps_results():
     t = res.time[res.time < 0.9]
     np.testing.assert_allclose(res["b.x"][: len(t)], 1 / (1 - t), rtol=1e-5)
     assert "integration failed" in str(err) and "last good state" in str(err)
+
+
+def test_steady_state_rejects_an_unknown_element_in_its_mode():
+    """steady_state's mode is checked like a run's initial_mode: a misspelt element is named,
+    with the closest element (it was ignored, and the operating point of another mode
+    returned)."""
+    from gearlib.components.friction import STUCK, Brake
+    from gearlib.steady import steady_state
+
+    m = Model("held")
+    m.J = Inertia(J=1.0, phi0=0.0, w0=0.0)
+    m.brake = Brake(mu_k=0.5, cgeo=1.0, fn_max=10.0)
+    m.f = Constant(k=1.0)
+    m.connect(m.J.flange_b, m.brake.flange_a)
+    m.connect(m.f.y, m.brake.f_normalized)
+    sim = gearlib.Simulator(m)
+    with pytest.raises(ModelError, match=r"steady_state mode: 'brak' is not an element with modes "
+                                         r"\(did you mean 'brake'\?\)"):
+        steady_state(sim, {"brak": STUCK}, 0.0)
+    with pytest.raises(ModelError, match=r"steady_state mode: brake has no mode 7"):
+        steady_state(sim, {"brake": 7}, 0.0)
+    # stuck, the mode has no state at all: its operating point is the rest it holds
+    assert steady_state(sim, {"brake": STUCK}, 0.0)["J.w"] == 0.0

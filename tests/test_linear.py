@@ -131,7 +131,7 @@ def test_sliding_clutch_keeps_two_bodies_and_is_not_viscous():
     ({"clutch": FORWARD}, ["J1.phi", "J1.flange_b.phi"], "dependent"),
     ({"clutch": FORWARD}, ["J1.w", "J2.phi"], "non-position states"),
     ({"clutch": STUCK}, ["J1.phi_x"], "did you mean J1.phi"),
-    ({"klutch": STUCK}, ["J1.phi"], "unknown elements"),
+    ({"klutch": STUCK}, ["J1.phi"], r"mode: .klutch. is not an element with modes"),
 ])
 def test_clear_errors(mode, q, message):
     with pytest.raises(LinearisationError, match=message):
