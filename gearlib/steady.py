@@ -67,25 +67,56 @@ def steady_state(sim, mode, t, guess=None, params=None, tol=1e-10, max_iter=60):
         a = float(ca.evalf(substitute(a, m.c, c)))
         b = float(ca.evalf(substitute(b, m.c, c)))
         x[names.index(root.full_name)] = (val - b) / a
-    best, stalled = np.inf, 0
-    for _ in range(max_iter):
-        r, Jr, _ = F(x, c)
-        r = np.array(r).ravel()
-        err, scale = np.max(np.abs(r), initial=0.0), max(1.0, np.max(np.abs(x), initial=0.0))
-        if err < tol * scale:
-            break
-        # Newton converges quadratically until the residual hits its rounding floor: the J f rows
-        # of stiff shafts cancel terms of ~1e8 (floor ~1e-7, above tol * scale). Accept a
-        # residual that has stopped falling once it is that small.
-        best, stalled = (err, 0) if err < 0.5 * best else (best, stalled + 1)
-        if stalled >= 3 and best < 1e-6 * scale:
-            break
-        x = x + np.linalg.lstsq(np.array(Jr), -r, rcond=None)[0]
-    else:
-        raise SimulationError(f"steady_state: no operating point found in mode "
-                              f"{m.describe(combo)} (residual {np.max(np.abs(r)):.3g})")
+    x = _solve(F, x, c, tol, max_iter, lambda x, r, why: SimulationError(
+        f"steady_state: no operating point found in mode {m.describe(combo)}: {why}; it stopped "
+        f"at {_where(names, x)} with the residual {np.max(np.abs(r), initial=0.0):.3g} (largest "
+        f"for {_worst(dae, r)}). Try a guess nearer the operating point (e.g. the expected "
+        f"speeds), or check that one exists for these parameters"))
     V = np.array(dae.fn("outputs")(x, np.zeros(0), c, t, t)).ravel()
     return dict(zip(m.var_names, V.tolist()))
+
+
+def _solve(F, x, c, tol, max_iter, failure):
+    """Gauss-Newton with minimum-norm steps and a backtracking line search on ``|R|``: a step
+    is halved until the residual falls (by 1e-4 of the step's predicted decrease), so the
+    iterates never run away from a guess where the residual is flat (a saturated tanh load).
+    Converged at ``|R| < tol * max(1, |x|)``; also where no step makes the residual fall and it is
+    below 1e-6 of that scale (the J f rows of stiff shafts cancel terms of ~1e8: their rounding
+    floor is ~1e-7). Else ``failure(x, r, why)`` is raised."""
+    r = np.array(F(x, c)[0]).ravel()
+    for _ in range(max_iter):
+        err, scale = np.max(np.abs(r), initial=0.0), max(1.0, np.max(np.abs(x), initial=0.0))
+        if err < tol * scale:
+            return x
+        Jr = np.array(F(x, c)[1])
+        dx = np.linalg.lstsq(Jr, -r, rcond=None)[0]
+        norm, alpha = np.linalg.norm(r), 1.0
+        while alpha >= 1e-12:
+            r_new = np.array(F(x + alpha * dx, c)[0]).ravel()
+            if np.all(np.isfinite(r_new)) and np.linalg.norm(r_new) <= (1.0 - 1e-4 * alpha) * norm:
+                break
+            alpha *= 0.5
+        else:
+            if err < 1e-6 * scale:
+                return x  # the residual's rounding floor
+            raise failure(x, r, "no step along the Newton direction lowers the residual")
+        x, r = x + alpha * dx, r_new
+    if np.max(np.abs(r), initial=0.0) < 1e-6 * max(1.0, np.max(np.abs(x), initial=0.0)):
+        return x
+    raise failure(x, r, f"{max_iter} iterations did not converge")
+
+
+def _where(names, x, most=4):
+    return ", ".join(f"{n} = {v:.6g}" for n, v in list(zip(names, x))[:most]) or "(no states)"
+
+
+def _worst(dae, r):
+    """The residual row that is largest: a state's derivative or its rate of change."""
+    pos = set(dae.red.position_states)
+    nonpos = [k for k in range(dae.nx) if k not in pos]
+    labels = [f"d{dae.state_names[k]}/dt" for k in nonpos] + \
+        [f"d^2 {n}/dt^2" for n in dae.state_names]
+    return labels[int(np.argmax(np.abs(r)))] if len(r) else "-"
 
 
 def steady_state_jacobian(sim, mode, t, values, params=None, wrt=()):

@@ -321,3 +321,34 @@ def test_steady_state_rejects_an_unknown_element_in_its_mode():
         steady_state(sim, {"brake": 7}, 0.0)
     # stuck, the mode has no state at all: its operating point is the rest it holds
     assert steady_state(sim, {"brake": STUCK}, 0.0)["J.w"] == 0.0
+
+
+def _tanh_loaded(tau):
+    from gearlib.components.loads import TanhDynamometer
+    m = Model("tanh_loaded")
+    m.J = Inertia(J=1.0, phi0=0.0, w0=0.0)
+    m.src = ConstantTorque(tau_constant=tau)
+    m.dyno = TanhDynamometer(T_set=3.0, V_d=0.5)
+    m.connect(m.src.flange, m.J.flange_a)
+    m.connect(m.J.flange_b, m.dyno.flange)
+    return gearlib.Simulator(m)
+
+
+@pytest.mark.parametrize("guess", [0.5, 5.0, 10.0, 30.0])
+def test_steady_state_from_a_far_guess(guess):
+    """A constant torque of 2 N m against T_set tanh(V_d w) (3 N m, 0.5 s/rad) runs steady at
+    w = atanh(2/3) / 0.5 = 1.6094 rad/s. Far out on the flat part of the tanh, Newton's step
+    overshoots (from 5 rad/s it used to end 'no operating point found', from 30 rad/s at
+    -1.2e12 rad/s, accepted); the line search on the residual keeps every step downhill."""
+    from gearlib.steady import steady_state
+    w = steady_state(_tanh_loaded(2.0), {}, 0.0, guess={"J.w": guess})["J.w"]
+    assert w == pytest.approx(math.atanh(2.0 / 3.0) / 0.5, rel=1e-10)
+
+
+def test_steady_state_without_an_operating_point_says_where_it_stopped():
+    """4 N m against a load that saturates at 3 N m: no steady speed. The error says so, with the
+    state where the search stopped and the residual that is left (the acceleration, 1 rad/s2)."""
+    from gearlib.steady import steady_state
+    with pytest.raises(SimulationError, match=r"no operating point found .*it stopped at J\.phi = "
+                                              r".*J\.w = .*residual 1 \(largest for dJ\.w/dt\)"):
+        steady_state(_tanh_loaded(4.0), {}, 0.0, guess={"J.w": 2.0})
