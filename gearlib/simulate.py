@@ -37,6 +37,7 @@ from .errors import EventBudgetError, ModelError, ParameterError, SimulationErro
 from .component import Hold
 from .fastcall import FastFunction
 from .flatten import FlatSystem
+from . import modesearch
 from .modes import ModeManager
 from .results import Event, Results
 from .symbolic import DerMarker, Var, lookup, segment_time, time as TIME
@@ -435,45 +436,34 @@ class _Run:
         return h
 
     def resolve(self, t, ts, V, combo, holds, phase, budget=300, hold_rate=None):
-        """Breadth-first search for a consistent mode combination near ``combo``
-        (``hold_rate``: rates of the held expressions before the switch, see :meth:`evaluate`)."""
+        """A consistent mode combination near ``combo`` (:func:`gearlib.modesearch.search`;
+        ``hold_rate``: rates of the held expressions before the switch, see :meth:`evaluate`)."""
         elements = self.m.elements
         start = tuple(combo)
-        frontier = deque([start])
-        seen = {start}
-        tried = 0
         structural = {}  # combination -> why it cannot be formed
         rejected = Counter()  # element -> how often its invariants failed
-        while frontier:
-            C = frontier.popleft()
-            tried += 1
-            if tried > budget:
-                break
+
+        def check(C):
             h = self.holds_for(C, start if phase != "initial" else None, holds, V)
             try:
                 bad, x, z, c = self.evaluate(C, t, ts, V, h, entering=None if hold_rate is None
                                              else (start, hold_rate))
             except StructureError as exc:
                 structural[C] = str(exc)
-                bad = {k for k in range(len(C)) if C[k] != start[k]} or set(range(len(C)))
-            else:
-                if not bad:
-                    return C, x, z, c, h
-                rejected.update(bad)
-            for k in sorted(bad):
-                mode = elements[k].modeset.modes[C[k]]
-                if phase == "initial":
-                    order = elements[k].modeset.start_order
-                else:
-                    order = list(mode.successors) + [c_ for c_ in elements[k].modeset.start_order
-                                                     if c_ not in mode.successors]
-                for code in order:
-                    if code == C[k]:
-                        continue
-                    C2 = C[:k] + (code,) + C[k + 1:]
-                    if C2 not in seen:
-                        seen.add(C2)
-                        frontier.append(C2)
+                return {k for k in range(len(C)) if C[k] != start[k]} or set(range(len(C))), None
+            rejected.update(bad)
+            return bad, (x, z, c, h)
+
+        def order(C, k):
+            modeset = elements[k].modeset
+            if phase == "initial":
+                return modeset.start_order
+            succ = list(modeset.modes[C[k]].successors)
+            return succ + [c_ for c_ in modeset.start_order if c_ not in succ]
+
+        C, found, tried = modesearch.search(start, check, order, budget)
+        if C is not None:
+            return (C, *found)
         parts = []
         if rejected:
             parts.append("invariants fail for " + ", ".join(
@@ -495,51 +485,43 @@ class _Run:
         combo = self.m.combo(self.initial_mode)
         # Start values define the physical state; the search only chooses modes. A combination
         # whose rigid constraints contradict fixed start values is inconsistent.
-        budget, tried = 300, 0
-        frontier = deque([combo])
-        seen = {combo}
         conflict = None
-        while frontier and tried < budget:
-            C = frontier.popleft()
-            tried += 1
+
+        def check(C):
+            nonlocal conflict
             try:
                 dae = self.m.dae(C)
             except StructureError as exc:
                 if not elements:
                     raise
                 conflict = exc
-                bad = {k for k in range(len(C))}
-                dae = None
-            if dae is not None:
-                h = self.m.hold_values(V_held, self.pv) if self.m.nh else np.zeros(0)
-                c = np.concatenate([self.pv, h])
-                self.check_parameters(dae, c)
-                x, clash = self.initial_x(dae, V, fixed, c)
-                if clash is not None:
-                    why, by_mode = clash
-                    conflict = why
-                    bad = {k for k, code in enumerate(C) if elements[k].modeset.modes[code].equations
-                           and any(True for _ in elements[k].holds)} if by_mode else set()
-                    if not bad:
-                        raise ModelError(why)
-                    if C == combo and self.initial_mode:
-                        raise ModelError(f"initial_mode {self.m.describe(C)} is not consistent with "
-                                         f"the start values at t = {t:g} s: {why}")
-                else:
-                    Vc = self.values(dae, x, c, t, ts, V)
-                    bad, x, z, c = self.evaluate(C, t, ts, Vc, h, x_given=x)
-                    if C == combo and self.initial_mode and bad:
-                        names = ", ".join(elements[k].name for k in bad)
-                        raise SimulationError(f"initial_mode is not consistent at t = {t:g} s for {names}",
-                                              time=t, mode=self.m.describe(C))
-                    if not bad:
-                        return C, x, z, c, h
-            for k in sorted(bad):
-                for code in elements[k].modeset.start_order:
-                    C2 = C[:k] + (code,) + C[k + 1:]
-                    if C2 not in seen:
-                        seen.add(C2)
-                        frontier.append(C2)
+                return set(range(len(C))), None
+            h = self.m.hold_values(V_held, self.pv) if self.m.nh else np.zeros(0)
+            c = np.concatenate([self.pv, h])
+            self.check_parameters(dae, c)
+            x, clash = self.initial_x(dae, V, fixed, c)
+            if clash is not None:
+                why, by_mode = clash
+                conflict = why
+                bad = {k for k, code in enumerate(C) if elements[k].modeset.modes[code].equations
+                       and any(True for _ in elements[k].holds)} if by_mode else set()
+                if not bad:
+                    raise ModelError(why)
+                if C == combo and self.initial_mode:
+                    raise ModelError(f"initial_mode {self.m.describe(C)} is not consistent with "
+                                     f"the start values at t = {t:g} s: {why}")
+                return bad, None
+            Vc = self.values(dae, x, c, t, ts, V)
+            bad, x, z, c = self.evaluate(C, t, ts, Vc, h, x_given=x)
+            if C == combo and self.initial_mode and bad:
+                names = ", ".join(elements[k].name for k in bad)
+                raise SimulationError(f"initial_mode is not consistent at t = {t:g} s for {names}",
+                                      time=t, mode=self.m.describe(C))
+            return bad, (x, z, c, h)
+
+        C, found, _ = modesearch.search(combo, check, lambda C, k: elements[k].modeset.start_order)
+        if C is not None:
+            return (C, *found)
         if isinstance(conflict, str):
             raise ModelError(f"fixed start values conflict in every consistent mode: {conflict}")
         if isinstance(conflict, StructureError):

@@ -592,3 +592,58 @@ def test_mode_daes_are_built_lazily_and_reused():
     np.testing.assert_array_equal(res2.time, res.time)
     np.testing.assert_array_equal(res2["J1.w"], res["J1.w"])
     assert res2.events == res.events
+
+
+# ---- many elements switching at one instant --------------------------------------------------
+def _clutch_chain(n, engage=0.05):
+    """Inertias J0..Jn (1 kg m2) at 10, 0, 10, 0, ... rad/s, joined by clutches c0..c(n-1)
+    (5 N m sliding) whose normal force steps on at ``engage``."""
+    m = Model("clutch_chain")
+    m.f = Step(start_time=engage)
+    for i in range(n + 1):
+        setattr(m, f"J{i}", Inertia(J=1.0, phi0=0.0, w0=10.0 if i % 2 == 0 else 0.0))
+    for i in range(n):
+        setattr(m, f"c{i}", Clutch(mu_k=0.5, cgeo=1.0, fn_max=10.0))
+        m.connect(getattr(m, f"J{i}").flange_b, getattr(m, f"c{i}").flange_a)
+        m.connect(getattr(m, f"c{i}").flange_b, getattr(m, f"J{i + 1}").flange_a)
+        m.connect(m.f.y, getattr(m, f"c{i}").f_normalized)
+    return m
+
+
+def test_twenty_clutches_engaging_at_one_instant():
+    """All 20 clutches of the chain engage at 0.05 s, each with 10 rad/s of slip: each slides
+    in its slip's direction (w_rel = w_(i+1) - w_i: backward, forward, ...), found by the mode
+    search's fixed-point iteration (gearlib.modesearch; one element changed at a time, the
+    search gave up at 5 clutches after 301 combinations). Nothing external acts: the momentum
+    sum J w stays 110 kg m2/s."""
+    res = gearlib.Simulator(_clutch_chain(20), rtol=1e-10, atol=1e-12).run(0.06)
+    switched = [(e.component, e.from_mode, e.to_mode) for e in res.events]
+    assert switched == [(f"c{i}", FREE, BACKWARD if i % 2 == 0 else FORWARD) for i in range(20)]
+    assert {e.time for e in res.events} == {0.05}
+    momentum = sum(res[f"J{i}.w"] for i in range(21))
+    np.testing.assert_allclose(momentum, 110.0, rtol=1e-9)
+
+
+def test_a_chain_of_clutches_locks_at_the_momentum_average():
+    """Five clutches engaging at once slide, then lock pairwise until all six inertias turn
+    together at the average of their start speeds, (3 x 10 rad/s) / 6 = 5 rad/s (momentum is
+    conserved, the slip energy dissipated)."""
+    res = gearlib.Simulator(_clutch_chain(5), rtol=1e-10, atol=1e-12).run(2.0)
+    assert all(res[f"c{i}.mode"][-1] == STUCK for i in range(5))
+    for i in range(6):
+        assert res.final(f"J{i}.w") == pytest.approx(5.0, rel=1e-8)
+
+
+def test_many_brakes_holding_their_inertias_start_stuck():
+    """Eight brakes, each holding an inertia at rest: every brake starts stuck (the start search
+    tries free first, as its start order says; it gave up with 5 such brakes)."""
+    m = Model("brakes")
+    m.f = Constant(k=1.0)
+    for i in range(8):
+        setattr(m, f"J{i}", Inertia(J=1.0, phi0=0.0, w0=0.0))
+        setattr(m, f"b{i}", Brake(mu_k=0.5, cgeo=1.0, fn_max=10.0))
+        m.connect(getattr(m, f"J{i}").flange_b, getattr(m, f"b{i}").flange_a)
+        m.connect(m.f.y, getattr(m, f"b{i}").f_normalized)
+    res = gearlib.simulate(m, 0.1)
+    assert not res.events
+    assert all(np.all(res[f"b{i}.mode"] == STUCK) and np.all(res[f"J{i}.w"] == 0.0) for i in range(8))
