@@ -347,8 +347,11 @@ def test_chariot_sensitivities_before_the_first_unlock(tmp_path):
     sweeps continue from their own transitions at their own crossings (Sensitivity.
     _forward_sweep); when they restarted from the recorded state at the recorded time instead,
     forward and adjoint agreed to 1e-9 but were both 5.8e-6 (current, t_shift) and 9.5e-6
-    (speed, t_shift) off the differences. Measured now: within 4.3e-9 of each other, and
-    within 3.1e-7 of the differences (h = 1e-4; 4e-8 against differences at rtol 1e-11).
+    (speed, t_shift) off the differences. Measured now: within 3.1e-7 of the differences
+    (h = 1e-4; 4e-8 against differences at rtol 1e-11), and within 4.3e-9 of each other; with
+    the tolerances one ulp larger (GEARLIB_ROUNDOFF=up) within 1.9e-8: the two sweeps' own
+    integration errors at rtol 1e-10, which change with the last bits. Their bound, 2e-7, is 10x
+    that spread and 10x below the bound against the differences.
 
     The differences use steps of 3e-4: their truncation error there is ~1.5e-7 (measured from
     steps of 1e-3 and 3e-3: 4e-6 and 1.5e-5, growing as h^2) and the re-simulations' error
@@ -367,7 +370,7 @@ def test_chariot_sensitivities_before_the_first_unlock(tmp_path):
     assert res.events[0].component == "clutch_high" and res.events[0].time < 3.5
     for o in outs:
         for w in wrt:
-            assert adj[o]["d"][w] == pytest.approx(fwd[o]["d"][w], rel=1e-8)
+            assert adj[o]["d"][w] == pytest.approx(fwd[o]["d"][w], rel=2e-7)
     p0 = {"h_eff": res.parameters["h_eff"], "t_shift": 3.0}
     for w, p in p0.items():
         h = 3e-4 * p
