@@ -116,10 +116,10 @@ class Results:
         header = [f"{c} [{self.unit(c)}]" if header_units and self.unit(c) else c for c in columns]
         os.makedirs(os.path.dirname(os.path.abspath(path)), exist_ok=True)
         with open(path, "w", newline="") as fh:
-            w = csv.writer(fh)
-            w.writerow(["time_s"] + header)
-            for row in zip(*data):
-                w.writerow([_fmt(v) for v in row])
+            csv.writer(fh).writerow(["time_s"] + header)
+            for k0 in range(0, len(self.time), _CSV_ROWS):
+                cols = [_strings(np.asarray(d)[k0:k0 + _CSV_ROWS]) for d in data]
+                fh.write("\n".join(map(",".join, zip(*cols))) + "\n")
         return path
 
     def events_to_csv(self, path):
@@ -161,13 +161,21 @@ class Results:
                 f"{len(self.names)} signals, {len(self.events)} events, {state}>")
 
 
-def _fmt(v):
-    if isinstance(v, (int, np.integer)):
-        return str(int(v))
-    v = float(v)
-    if v == int(v) and abs(v) < 1e15:
-        return str(int(v)) if abs(v) > 0 or str(v)[0] != "-" else "0"
-    return repr(v)
+#: rows formatted at a time by to_csv
+_CSV_ROWS = 20000
+
+
+def _strings(col):
+    """The CSV text of a column: integers and integral floats without a decimal point,
+    other floats as their shortest round-trip repr."""
+    if np.issubdtype(col.dtype, np.integer):
+        return list(map(str, col.tolist()))
+    out = list(map(repr, col.tolist()))
+    with np.errstate(invalid="ignore"):
+        integral = np.nonzero((col == np.floor(col)) & (np.abs(col) < 1e15))[0]
+    for i, v in zip(integral.tolist(), col[integral].tolist()):
+        out[i] = str(int(v))  # -0.0 too becomes "0"
+    return out
 
 
 def _close(name, names):
