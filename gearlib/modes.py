@@ -18,7 +18,6 @@ import casadi as ca
 import numpy as np
 
 from .component import Hold
-from .errors import SimulationError, StructureError
 from .flatten import FlatSystem, pretty
 from .reduce import AliasState
 from .symbolic import DerMarker, Var, lookup, segment_time, substitute, time as TIME
@@ -156,6 +155,14 @@ class ModeDAE:
             g = self.inv
             gdot = self.time_derivative(g)
             return ca.Function("inv", a, [d(g), d(gdot)], names, ["g", "gdot"])
+        if key == "inv_jac":
+            return ca.Function("inv_jac", a, [d(ca.jacobian(self.inv, ca.vertcat(self.x, self.z)))],
+                               names, ["g_xz"])
+        if key == "inv_marginal":  # only at switching instants where dg/dt is zero to round-off
+            gdot = self.time_derivative(self.inv)
+            return ca.Function("inv_marginal", a, [d(self.time_derivative(gdot)),
+                                                   d(ca.jacobian(gdot, ca.vertcat(self.x, self.z)))],
+                               names, ["gddot", "gdot_xz"])
         if key == "energy":
             return ca.Function("energy", a, [d(self.energy)], names, ["e"])
         if key == "zsolve":

@@ -2,12 +2,15 @@
 
 Each mode combination gets its own CasADi IDAS integrator (built on first use, then cached) over
 a normalised time ``tau in [0, 1]``, ``t = t0 + H tau``, so one integrator serves segments of any
-start and length. Each call integrates a chunk and returns the solution on a dense grid; the
-invariants of the active mode (``g >= 0``) and their time derivatives are evaluated on that grid,
-a sign change (or a dip between two samples, from the cubic Hermite interpolant of ``g`` and
-``dg/dt``) brackets the first event, and the event time is refined by re-integrating from the
-sample before it to Hermite/secant estimates of the root until ``g`` is zero within its
-tolerance. The loop then looks for the next consistent mode combination, maps the state and
+start and length. Each call integrates a span and returns the solution on ``grid`` samples; the
+invariants of the active mode (``g >= 0``) and their time derivatives are evaluated there, a sign
+change (or a dip between two samples, from the cubic Hermite interpolant of ``g`` and ``dg/dt``)
+brackets the first event, and the event time is refined by re-integrating from the sample before
+it to Hermite/secant estimates of the root until ``g`` is zero within its tolerance. A call that
+took more internal steps than it has samples is repeated over a shorter span, so no crossing that
+IDAS steps over lies unseen between two samples. Spans are chosen so that the samples fall on the
+output grid ``t0 + k dt``; the :class:`~gearlib.recorder.Recorder` keeps those, the events and the
+breakpoints. The loop then looks for the next consistent mode combination, maps the state and
 restarts. Breakpoints of inputs (``time_events``) end segments exactly.
 
 Why not CasADi's built-in event transitions: per-mode DAEs have different dimensions (a stuck
@@ -39,8 +42,9 @@ from .fastcall import FastFunction
 from .flatten import FlatSystem
 from . import modesearch
 from .modes import ModeManager
+from .recorder import Recorder
 from .results import Event, Results
-from .symbolic import DerMarker, Var, lookup, segment_time, time as TIME
+from .symbolic import DerMarker, lookup
 
 
 #: IDAS options of every integrator (the simulation's and the sensitivities'), under the user's
@@ -96,10 +100,17 @@ class Simulator:
     ----------
     model : Model or FlatSystem
     rtol, atol : IDAS tolerances (``atol`` is scaled by each state's nominal value)
-    dt : largest spacing of output samples [s]
-    grid : output samples per integrator call (a call spans at most ``grid * dt``)
+    dt : spacing of the output grid [s]: the results hold a sample at each ``t_start + k dt``,
+        both sides of every event and breakpoint, and the end
+    grid : guard samples per integrator call (a call spans at most ``grid * dt``; a call of a
+        mode with guards that takes more internal steps than this is repeated over a shorter
+        span, so the guards are sampled at least as often as IDAS steps)
+    dense : keep every guard sample in the results, not only the output grid
     event_tol : relative tolerance of invariants (scaled by their nominal values)
-    max_events : event budget of one run
+    max_event_rate, event_window : more than ``max_event_rate * event_window`` mode switches
+        within ``event_window`` seconds of simulated time is chatter and stops the run (the
+        budget grows with the horizon: a steady limit cycle runs as long as asked)
+    max_events : a fixed budget of mode switches for the whole run (default: none)
     zeno_window, zeno_count : more than ``zeno_count`` switches within ``zeno_window`` seconds
         is Zeno behaviour (switching at one instant)
     zeno_cycles : an element whose switching cycles (the time from a switch to the next-but-one
@@ -114,21 +125,27 @@ class Simulator:
     """
 
     def __init__(self, model, *, rtol=1e-8, atol=1e-10, dt=1e-3, grid=200, event_tol=1e-10,
-                 max_events=20000, energy=False, solver_options=None, jit=False,
+                 max_events=None, max_event_rate=20000.0, event_window=1.0, energy=False,
+                 solver_options=None, jit=False,
                  zeno_window=1e-9, zeno_count=200, zeno_cycles=12, zeno_ratio=0.9,
-                 max_steps=20000):
+                 max_steps=20000, dense=False):
         self.flat = model if isinstance(model, FlatSystem) else FlatSystem(model)
         self.modes = ModeManager(self.flat)
         self.modes.base()  # structural errors of the mode-independent equations surface here
         self.rtol, self.atol, self.dt, self.grid = rtol, atol, dt, int(grid)
         self.event_tol = event_tol
-        self.max_events = max_events
+        self.max_events = None if max_events is None else int(max_events)
+        self.max_event_rate, self.event_window = float(max_event_rate), float(event_window)
+        if not (self.max_event_rate > 0 and self.event_window > 0):
+            raise ModelError(f"max_event_rate = {max_event_rate} and event_window = {event_window}"
+                             f" must be positive")
         self.energy = energy
         self.solver_options = {**DEFAULT_SOLVER_OPTIONS, **(solver_options or {})}
         self.jit = jit
         self.zeno_window, self.zeno_count = zeno_window, zeno_count
         self.zeno_cycles, self.zeno_ratio = int(zeno_cycles), float(zeno_ratio)
         self.max_steps = int(max_steps)
+        self.dense = bool(dense)
         self._integrators = {}
         self._outmaps = {}
         self._start_info = None
@@ -238,10 +255,14 @@ class _Run:
         self.pv, self.given = self.flat.parameter_values(params)
         self.initial_mode = initial_mode or {}
         self.initial_state = initial_state or {}
-        self.blocks = []  # (combo, T, X, Z, c, ts): raw solution; outputs are evaluated at the end
+        self.rec = Recorder(self.t0, dt, sim.dense)
+        self.divisors = [d for d in range(1, sim.grid + 1) if sim.grid % d == 0]
+        self.nsteps = 0  # internal steps of the last integrator call
         self.events = []
         self.n_events = 0
         self.recent = deque()
+        self.window = deque()  # switch times within the last event_window seconds
+        self._why = {}  # combination -> its failing invariants at the last check
         self.switch_count = Counter()
         self.switch_times = {}  # element index -> its last switch times
         tol = sim.event_tol
@@ -386,10 +407,12 @@ class _Run:
     def evaluate(self, combo, t, ts, V, holds, x_given=None, entering=None):
         """Check a candidate combination at a switching instant.
 
-        ``entering = (old combination, rates of the held expressions in it)``: an element that
-        becomes rigid (stuck) must have its held quantity at rest (a clutch cannot lock while
-        it slips; projecting the state would drop the slip and its energy).
-        Returns (failing element indices, x, z, c)."""
+        ``entering = (old combination, rates of the held expressions in it, noise band of each
+        element's slip there)``: an element that becomes rigid (stuck) must have its held
+        quantity at rest, within the event tolerance or the integration noise of its slip (a
+        clutch cannot lock while it slips; projecting the state would drop the slip and its
+        energy). A strict invariant (a slip's sign) within its noise band is on its boundary:
+        its rate decides. Returns (failing element indices, x, z, c)."""
         dae = self.m.dae(combo)
         c = np.concatenate([self.pv, holds])
         self.check_parameters(dae, c)
@@ -397,30 +420,57 @@ class _Run:
         z = dae.consistent_z(x, c, t, ts, dae.z_guess_from_values(V))
         moving = set()
         if entering is not None:
-            old, rates = entering
+            old, rates, slip_band = entering
             for k, (a, b) in enumerate(zip(old, combo)):
                 if b in self.m.holding[k] and a not in self.m.holding[k]:
                     sl = self.m.hold_slices[k]
                     r = rates[sl.start - self.m.np:sl.stop - self.m.np]
-                    if not np.all(np.abs(r) <= _LOCK_SLIP * self.tol * self.m.rate_nominal[k]):
+                    rest = _LOCK_SLIP * self.tol * self.m.rate_nominal[k] + _ACCEPT * slip_band[k]
+                    if not np.all(np.abs(r) <= rest):
                         moving.add(k)
         if not dae.inv.numel():
+            self._why[combo] = [(k, "it slips, so it cannot lock") for k in moving]
             return moving, x, z, c
         g, gd = dae.fn("inv")(x, z, c, t, ts)
         g = np.array(g).ravel()
         gd = np.array(gd).ravel()
         tol = self.tol * dae.inv_nominal
-        bad = set()
+        band = _ACCEPT * self.noise_band(dae, x, z, c, t, ts)
+        failed = []
+        marginal = []
         for i in range(len(g)):
             if not np.isfinite(g[i]):
-                bad.add(dae.inv_owner[i])
-            elif g[i] > 4.0 * tol[i]:
-                continue  # clearly inside (events are located at g = -2 tol, so |g| <= 3 tol there)
-            elif g[i] >= -tol[i] and (gd[i] > tol[i] if dae.inv_strict[i] else gd[i] >= -tol[i]):
+                failed.append(i)
+            elif g[i] > 4.0 * tol[i] + band[i]:
+                continue  # clearly inside (events are located at g = -2 tol, so |g| <= 3 tol
+                # there, or within the noise band of a slip)
+            elif g[i] >= -tol[i] - band[i] and (gd[i] > tol[i] if dae.inv_strict[i]
+                                                 else gd[i] >= -tol[i]):
                 continue  # on the boundary and moving inside
+            elif g[i] >= -tol[i] - band[i] and dae.inv_strict[i]:
+                marginal.append(i)  # on the boundary, not clearly moving inside
             else:
-                bad.add(dae.inv_owner[i])
-        return bad | moving, x, z, c
+                failed.append(i)
+        if marginal:
+            failed += self.marginal_failures(dae, marginal, x, z, c, t, ts, gd)
+        self._why[combo] = [(dae.inv_owner[i], f"{dae.inv_labels[i]} (g = {g[i]:.3g}, dg/dt = "
+                             f"{gd[i]:.3g}, tolerance {tol[i]:.3g})") for i in sorted(failed)] + \
+            [(k, "it slips, so it cannot lock") for k in moving]
+        return {dae.inv_owner[i] for i in failed} | moving, x, z, c
+
+    def marginal_failures(self, dae, idx, x, z, c, t, ts, gd):
+        """Those of the strict invariants ``idx`` (on their boundary, with ``dg/dt`` not above
+        its tolerance) that do not move inside. A clutch breaking away on its capacity boundary
+        starts with a relative acceleration that is zero up to round-off (the torque demand
+        exceeds the capacity by the event tolerance): where ``dg/dt`` is zero within its
+        round-off (first order in a few ulps of each state and unknown), the sign of
+        ``d2g/dt2`` says where the motion goes, as the direction of MSL's startForward/
+        startBackward follows the torque that breaks the element away."""
+        gdd, J = (np.array(v) for v in dae.fn("inv_marginal")(x, z, c, t, ts))
+        gdd = gdd.ravel()
+        noise = np.abs(J) @ np.abs(np.concatenate([x, z])) * _ROUNDOFF_ULPS * np.finfo(float).eps
+        tol = self.tol * dae.inv_nominal
+        return [i for i in idx if not (gd[i] >= -(noise[i] + tol[i]) and gdd[i] > 0)]
 
     def holds_for(self, combo, old_combo, old_holds, V):
         """Held values: kept for elements whose mode is unchanged, captured for the others."""
@@ -435,11 +485,13 @@ class _Run:
                 h[off] = new[off]
         return h
 
-    def resolve(self, t, ts, V, combo, holds, phase, budget=300, hold_rate=None):
+    def resolve(self, t, ts, V, combo, holds, phase, budget=300, hold_rate=None,
+                slip_band=None):
         """A consistent mode combination near ``combo`` (:func:`gearlib.modesearch.search`;
         ``hold_rate``: rates of the held expressions before the switch, see :meth:`evaluate`)."""
         elements = self.m.elements
         start = tuple(combo)
+        self._why = {}
         structural = {}  # combination -> why it cannot be formed
         rejected = Counter()  # element -> how often its invariants failed
 
@@ -447,7 +499,7 @@ class _Run:
             h = self.holds_for(C, start if phase != "initial" else None, holds, V)
             try:
                 bad, x, z, c = self.evaluate(C, t, ts, V, h, entering=None if hold_rate is None
-                                             else (start, hold_rate))
+                                             else (start, hold_rate, slip_band))
             except StructureError as exc:
                 structural[C] = str(exc)
                 return {k for k in range(len(C)) if C[k] != start[k]} or set(range(len(C))), None
@@ -468,12 +520,24 @@ class _Run:
         if rejected:
             parts.append("invariants fail for " + ", ".join(
                 f"{elements[k].name} ({n}x)" for k, n in rejected.most_common()))
+            parts.append(self.why_rejected(start))
         for C, msg in list(structural.items())[:2]:
             parts.append(f"{self.m.describe(C)} cannot be formed: {msg}")
         raise SimulationError(
             f"no consistent mode at t = {t:.9g} s after trying {tried} combinations starting from "
             f"{self.m.describe(start)}; " + "; ".join(parts), time=t, mode=self.m.describe(start),
             state=self.state_dict(self.last_values()), result=self.results(complete=False, message="no consistent mode"))
+
+    def why_rejected(self, start, n=4):
+        """Which invariant failed in which of the combinations checked last (``start`` and up
+        to ``n - 1`` others), with its value, rate and tolerance."""
+        combos = [start] + [C for C in self._why if C != start][:n - 1]
+        out = []
+        for C in combos:
+            fails = [f"{self.m.elements[k].name}: {text}" for k, text in self._why.get(C, [])]
+            if fails:
+                out.append(f"in {self.m.describe(C)} " + ", ".join(fails))
+        return "; ".join(out)
 
     def initial(self, t, ts):
         V, fixed = self.start_values()
@@ -545,22 +609,26 @@ class _Run:
         return {n: float(v) for n, v in zip(self.m.var_names, V)}
 
     # ---- recording --------------------------------------------------------------------------
-    def record(self, combo, T, X, Z, c, ts):
-        """Keep solution samples: times ``T``, states (and energy integrals) ``X`` as columns."""
-        T = np.atleast_1d(np.asarray(T, dtype=float))
-        X = np.asarray(X, dtype=float).reshape(-1, len(T))
-        Z = np.asarray(Z, dtype=float).reshape(-1, len(T))
-        self.blocks.append((tuple(combo), T, X, Z, np.asarray(c, dtype=float), float(ts)))
+    def record(self, combo, T, X, Z, c, ts, keep=False):
+        """Offer solution samples (times ``T``, states and energy integrals ``X`` as columns) to
+        the recorder; ``keep``: an event, breakpoint or the start, always kept."""
+        self.rec.add(combo, T, X, Z, c, ts, keep=keep)
+
+    @property
+    def blocks(self):
+        return self.rec.blocks
 
     def last_values(self):
-        """All variable values at the last recorded sample."""
-        if not self.blocks:
+        """All variable values at the newest sample (recorded or not)."""
+        last = self.rec.last()
+        if last is None:
             return np.zeros(len(self.m.var_names))
-        combo, T, X, Z, c, ts = self.blocks[-1]
+        combo, t, x, z, c, ts = last
         dae = self.m.dae(combo)
-        return np.array(dae.fn("outputs")(X[:dae.nx, -1], Z[:, -1], c, T[-1], ts)).ravel()
+        return np.array(dae.fn("outputs")(x[:dae.nx], z, c, t, ts)).ravel()
 
     def results(self, complete=True, message=""):
+        self.rec.keep_last()  # the newest sample: the end of the run or the last good state
         flat = self.flat
         nv = len(flat.variables)
         N = sum(len(b[1]) for b in self.blocks)
@@ -618,17 +686,18 @@ class _Run:
         dae = m.dae(combo)
         E_int = np.zeros(2)
         ne = sim.n_energy()
-        self.record(combo, t, np.concatenate([x, E_int[:ne]]), z, c, ts)
+        self.record(combo, t, np.concatenate([x, E_int[:ne]]), z, c, ts, keep=True)
         self._seg = Segment(combo, t, None, np.array(x, float), np.array(z, float), np.array(c, float), ts)
         chunk_max = sim.grid * self.dt
         chunk = chunk_max
-        h_limit, failures = math.inf, 0
+        h_limit, failures, coarse = math.inf, 0, 0
         t_last_event = None
         while t < self.t1 - 1e-15 * max(1.0, abs(self.t1)):
             seg_end = pieces[piece + 1]
             # aim a little past the extrapolated next event: the chunk after it is wasted work
             t_pred = self.predicted_event(dae, t, x, z, c, ts)
-            H = min(seg_end - t, chunk, h_limit, max(2.0 * t_pred, 1e-6 * chunk_max))
+            H = self.aligned_span(t, min(seg_end - t, chunk, h_limit,
+                                         max(2.0 * t_pred, 1e-6 * chunk_max)))
             if seg_end - (t + H) < 1e-12 * max(1.0, abs(seg_end)):
                 H = seg_end - t
             X0 = np.concatenate([x, E_int[:ne], [0.0]])
@@ -645,10 +714,19 @@ class _Run:
                     raise self.integration_error(
                         exc, dae, combo, f"at t = {t:.9g} s (the last good state; no progress "
                         f"beyond t + {H:.3g} s)", t, x, z, c, ts) from None
-                h_limit = 0.5 * H
+                h_limit = 0.5 * float(H)
                 continue
             if h_limit < math.inf:
                 h_limit *= 2.0
+            guarded = dae.inv.numel() > 0
+            if guarded and self.nsteps > sim.grid and coarse < _COARSE_RETRIES:
+                # IDAS stepped more often than the guards were sampled: a crossing could lie
+                # unseen between two samples. Integrate a shorter span with denser samples.
+                coarse += 1
+                sim.stats["coarse_retries"] += 1
+                chunk = H * _GUARD_FILL * sim.grid / self.nsteps
+                continue
+            coarse = 0
             taus = np.linspace(0.0, 1.0, sim.grid + 1)[1:]
             T = t + H * taus
             # t + H * tau can round one unit past the end of the segment: samples never lie
@@ -664,7 +742,10 @@ class _Run:
                 E_int = Xf[dae.nx:dae.nx + ne, -1] if ne else E_int
                 t = T[-1]
                 chunk = min(chunk_max, 4.0 * chunk)
+                if guarded and self.nsteps > 0.25 * _GUARD_FILL * sim.grid:
+                    chunk = min(chunk, H * _GUARD_FILL * sim.grid / self.nsteps)
                 if seg_end < self.t1 and abs(t - seg_end) <= 1e-12 * max(1.0, abs(seg_end)):
+                    self.rec.keep_last()  # the inputs may jump here
                     t = seg_end
                     piece += 1
                     ts = 0.5 * (pieces[piece] + pieces[piece + 1])
@@ -687,6 +768,8 @@ class _Run:
                 raise self.integration_error(
                     exc, dae, combo, f"while locating an event between t = {ta:.9g} s (the last "
                     f"good state) and t = {T[k]:.9g} s", ta, Xa[:dae.nx], za, c, ts) from None
+            if found is not None and self.survives(dae, combo, found, c, ts, h):
+                found = None  # a slip's sign within its noise band, moving back: no event
             if found is None:
                 # a suspected dip that is not there: continue from the sample after it
                 self.record(combo, T[k], Xf[:dae.nx + ne, k], Zf[:, k], c, ts)
@@ -698,7 +781,7 @@ class _Run:
             t_e, Xe, z_e, i_inv = found
             x_e = Xe[:dae.nx]
             E_int = Xe[dae.nx:dae.nx + ne] if ne else E_int
-            self.record(combo, t_e, Xe[:dae.nx + ne], z_e, c, ts)
+            self.record(combo, t_e, Xe[:dae.nx + ne], z_e, c, ts, keep=True)
             if t_last_event is not None:
                 chunk = min(chunk_max, max(8.0 * (t_e - t_last_event), 1e-9 * max(1.0, t_e)))
             t_last_event = t = t_e
@@ -713,6 +796,22 @@ class _Run:
         seg.t1, seg.end, seg.next_combo, seg.next_ts = float(t), end, next_combo, next_ts
         seg.captured, seg.x1 = tuple(captured), np.array(x, float)
         self.tape.segments.append(seg)
+
+    def aligned_span(self, t, H):
+        """``H`` shortened so that the call's samples fall on every grid point ``t0 + k dt`` it
+        passes: from a grid point, a span of ``n dt`` with ``n`` a divisor of the samples per
+        call (or ``dt / m``); from between grid points, a span that ends on the next one."""
+        dt = self.dt
+        r = (t - self.t0) / dt
+        i = round(r)
+        if abs(r - i) <= _ALIGNED:
+            n = H / dt
+            if n >= 1.0 - _ALIGNED:
+                n = max(d for d in self.divisors if d <= n + _ALIGNED)
+                return self.t0 + (i + n) * dt - t
+            return dt / math.ceil(1.0 / n - _ALIGNED)
+        d = self.t0 + (math.floor(r) + 1) * dt - t
+        return d if H >= d else d / math.ceil(d / H - _ALIGNED)
 
     # ---- integration and event location -----------------------------------------------------
     def integration_error(self, exc, dae, combo, where, t, x, z, c, ts):
@@ -784,6 +883,8 @@ class _Run:
             exc.sundials = captured.text()
             raise
         sim.stats["integrator_calls"] += 1
+        self.nsteps = int(F.buf.stats()["nsteps"])
+        sim.stats["steps"] += self.nsteps
         Xf = out[0].copy()
         Zf = out[1].copy() if dae.nz else np.zeros((0, Xf.shape[1]))
         if not np.all(np.isfinite(Xf)):
@@ -800,8 +901,32 @@ class _Run:
         shift = (2.0 * self.tol * dae.inv_nominal)[:, None]
         return g + shift, gd.copy()
 
+    def noise_band(self, dae, x, z, c, t, ts):
+        """How far each strict invariant (a sliding element's slip sign) may stray below zero
+        by integration error alone: first order in IDAS's error tolerance of each state and
+        unknown, ``rtol |v| + atol nominal(v)`` (a slip is a difference of two speeds, each
+        integrated to that tolerance). Other invariants (torque capacities, normal forces) cross
+        at a definite rate and get no band; for them the bound would count the angles' errors,
+        which move together, as independent."""
+        band = np.zeros(len(dae.inv_strict))
+        if not np.any(dae.inv_strict):
+            return band
+        J = np.array(dae.fn("inv_jac")(x, z, c, t, ts))[dae.inv_strict]
+        nominal = np.array([float(v.spec.nominal) for v in dae.state_vars]
+                           + [_nominal_of(s) for s in ca.vertsplit(dae.z)])
+        v = np.concatenate([x, z])
+        err = self.sim.rtol * np.abs(v) + self.sim.atol * np.maximum(np.abs(nominal), 1e-12)
+        band[dae.inv_strict] = np.abs(J) @ err
+        return band
+
     def first_crossing(self, dae, t, x, z, c, ts, Xf, Zf, T):
-        """Index of the first sample interval in which an invariant fails (``None`` if none)."""
+        """Index of the sample interval in which the first failure of an invariant begins
+        (``None`` if none). A failure is a fall below zero by more than the noise band
+        (:meth:`noise_band`), or a dip there between two samples; it begins in the interval
+        after the last point at which the failing guards were still at or above zero. A guard
+        that dithers about zero within the integration error of the values it is made of (a
+        clutch that breaks away with a relative acceleration near zero) and comes back has no
+        resolvable crossing."""
         if not dae.inv.numel():
             return None, None
         G, Gd = self.inv_values(dae, Xf, Zf, c, T, ts)
@@ -809,12 +934,29 @@ class _Run:
         G = np.hstack([g0, G])
         Gd = np.hstack([gd0, Gd])
         tt = np.concatenate([[t], T])
-        neg = G[:, 1:] < 0
-        dip = _hermite_dips(G, Gd, np.diff(tt))
+        band = _DETECT * self.noise_band(dae, x, z, c, t, ts)[:, None]
+        neg = G[:, 1:] < -band
+        dip = _hermite_dips(G + band, Gd, np.diff(tt))
         bad = np.any(neg | dip, axis=0)
         if not np.any(bad):
             return None, None
-        return int(np.argmax(bad)), G
+        k = int(np.argmax(bad))
+        # the crossing itself lies after the last point before k at which the failing guards
+        # were still at or above zero (a guard in its noise band may have crossed earlier)
+        failing = neg[:, k] | dip[:, k]
+        above = np.all(G[failing, :k + 1] >= 0, axis=0)
+        return (int(np.nonzero(above)[0][-1]) if np.any(above) else k), G
+
+    def survives(self, dae, combo, found, c, ts, h):
+        """Whether the mode ``combo`` is still consistent at a located crossing ``found``: a
+        strict guard (a slip's sign) that left its noise band but moves back inside."""
+        t_e, Xe, z_e, i = found
+        if not dae.inv_strict[i]:
+            return False
+        x_e = Xe[:dae.nx]
+        V = np.array(dae.fn("outputs")(x_e, z_e, c, t_e, ts)).ravel()
+        bad, _, _, _ = self.evaluate(combo, t_e, ts, V, h, x_given=x_e)
+        return not bad
 
     def locate(self, dae, ta, Xa, za, tb, c, ts, max_iter=60):
         """Time and state where the first invariant reaches zero in ``[ta, tb]``.
@@ -824,14 +966,21 @@ class _Run:
         evaluations lie on one numerical trajectory. Converged when that invariant is within
         its tolerance of zero, or when the bracket is so short that it changes by less."""
         tol = self.tol * dae.inv_nominal
-        ha, hda = self._inv_at(dae, ta, Xa, za, c, ts)
+
+        def at(t, X, z):
+            return self._inv_at(dae, t, X, z, c, ts)
+
+        ha, hda = at(ta, Xa, za)
         Xb, zb = self._step(dae, ta, tb - ta, Xa, za, c, ts)
-        hb, hdb = self._inv_at(dae, tb, Xb, zb, c, ts)
+        hb, hdb = at(tb, Xb, zb)
+        early = np.nonzero((ha < 0) & (hb < 0))[0]
+        if len(early):  # already below zero at ta, within its noise band: the event is there
+            return ta, np.asarray(Xa, dtype=float), np.asarray(za, dtype=float), int(early[0])
         if not np.any(hb < 0):
             # a dip between two samples: look at the minimum of the Hermite interpolant
             tm = ta + (tb - ta) * _hermite_argmin(ha, hda * (tb - ta), hb, hdb * (tb - ta))
             Xm, zm = self._step(dae, ta, tm - ta, Xa, za, c, ts)
-            hm, hdm = self._inv_at(dae, tm, Xm, zm, c, ts)
+            hm, hdm = at(tm, Xm, zm)
             if not np.any(hm < 0):
                 return None  # no crossing after all
             tb, Xb, zb, hb, hdb = tm, Xm, zm, hm, hdm
@@ -847,7 +996,7 @@ class _Run:
             if not (ta < tstar < tb):
                 tstar = 0.5 * (ta + tb)
             Xs, zs = self._step(dae, ta, tstar - ta, Xa, za, c, ts)
-            hs, hds = self._inv_at(dae, tstar, Xs, zs, c, ts)
+            hs, hds = at(tstar, Xs, zs)
             if np.any(hs < -tol):
                 tb, hb, hdb, best = tstar, hs, hds, (tstar, Xs, zs, i)
                 fb = hs[i]
@@ -862,8 +1011,10 @@ class _Run:
                 if side == 1:
                     fb *= 0.5
                 side = 1
-            if (tb - ta) * abs(hdb[i]) <= tol[i] or tb - ta <= 1e-15 * max(1.0, abs(tb)):
-                return best  # the bracket is below the resolution of the invariant
+            # the invariant changes by less than its tolerance across the bracket (not the
+            # rate at its end, which is zero at the bottom of a dip), or time cannot resolve it
+            if abs(hb[i] - ha[i]) <= tol[i] or tb - ta <= 1e-15 * max(1.0, abs(tb)):
+                return best
         raise SimulationError(
             f"could not locate an event in mode {self.m.describe(dae.combo)} between t = {ta:.12g} "
             f"and {tb:.12g} s", time=ta, mode=self.m.describe(dae.combo),
@@ -897,14 +1048,19 @@ class _Run:
         Vnow = np.array(dae.fn("outputs")(x, z, c, t, ts)).ravel()
         bad, _, _, _ = self.evaluate(combo, t, ts, Vnow, h, x_given=x)
         if not bad and phase == "breakpoint":
-            self.record(combo, t, np.concatenate([x, E_int[:ne]]), z, c, ts)  # inputs may jump
+            self.record(combo, t, np.concatenate([x, E_int[:ne]]), z, c, ts, keep=True)  # inputs may jump
             self._close_segment(t, x, end, combo, ts, ())
             self._seg = Segment(combo, t, None, np.array(x, float), np.array(z, float),
                                 np.array(c, float), ts)
             return combo, x, z, c, h
         rate = np.array(dae.fn("hold_rate")(x, z, c, t, ts)).ravel() if m.nh else None
-        new, x2, z2, c2, h2 = self.resolve(t, ts, Vnow, combo, h, phase, hold_rate=rate)
-        self.record(new, t, np.concatenate([x2, E_int[:ne]]), z2, c2, ts)
+        band = np.zeros(len(m.elements))
+        if dae.inv.numel():
+            for i, b in enumerate(self.noise_band(dae, x, z, c, t, ts)):
+                band[dae.inv_owner[i]] = max(band[dae.inv_owner[i]], b)
+        new, x2, z2, c2, h2 = self.resolve(t, ts, Vnow, combo, h, phase, hold_rate=rate,
+                                           slip_band=band)
+        self.record(new, t, np.concatenate([x2, E_int[:ne]]), z2, c2, ts, keep=True)
         self._close_segment(t, x, end, new, ts, [k for k, (a, b) in enumerate(zip(combo, new)) if a != b])
         self._seg = Segment(new, t, None, np.array(x2, float), np.array(z2, float),
                             np.array(c2, float), ts)
@@ -951,17 +1107,29 @@ class _Run:
                 f"friction and normal-force parameters of {name}.",
                 time=t, mode=self.m.describe(self.current), state=self.state_dict(self.last_values()),
                 result=self.results(False, "Zeno"))
-        if self.n_events > self.sim.max_events:
-            top, _ = self.switch_count.most_common(1)[0]
-            top_name = self.m.elements[top].name
-            times = [e.time for e in self.events if e.component == top_name][-50:]
-            raise EventBudgetError(
-                f"event budget of {self.sim.max_events} mode switches exhausted at t = {t:.9g} s: "
-                f"{top_name} chatters ({self.switch_count[top]} switches, the last {len(times)} "
-                f"between {times[0]:.6g} and {times[-1]:.6g} s). Raise max_events or check the "
-                f"friction and normal-force parameters of {top_name}.", time=t,
-                mode=self.m.describe(self.current), state=self.state_dict(self.last_values()),
-                result=self.results(False, "event budget exhausted"))
+        sim = self.sim
+        window = self.window
+        window.append(t)
+        while t - window[0] > sim.event_window:
+            window.popleft()
+        if len(window) > sim.max_event_rate * sim.event_window:
+            self.chatter(t, f"{len(window)} mode switches within {sim.event_window:g} s of simulated "
+                            f"time (more than max_event_rate = {sim.max_event_rate:g} per s)",
+                         "max_event_rate")
+        if sim.max_events is not None and self.n_events > sim.max_events:
+            self.chatter(t, f"event budget of {sim.max_events} mode switches exhausted", "max_events")
+
+    def chatter(self, t, what, option):
+        """Stop the run: the switches of the element that switches most are chatter."""
+        top, _ = self.switch_count.most_common(1)[0]
+        top_name = self.m.elements[top].name
+        times = [e.time for e in self.events if e.component == top_name][-50:]
+        raise EventBudgetError(
+            f"{what} at t = {t:.9g} s: {top_name} chatters ({self.switch_count[top]} switches, "
+            f"the last {len(times)} between {times[0]:.6g} and {times[-1]:.6g} s). Raise {option} "
+            f"or check the friction and normal-force parameters of {top_name}.", time=t,
+            mode=self.m.describe(self.current), state=self.state_dict(self.last_values()),
+            result=self.results(False, "event budget exhausted"))
 
 
 
@@ -1012,6 +1180,21 @@ _BATCH = 256
 _LOCK_SLIP = 50.0
 #: internal step budget of an IDAS call while closing in on a failure
 _RETRY_STEPS = 1000
+#: the round-off of an invariant's rate is estimated from states moved by this many ulps
+_ROUNDOFF_ULPS = 8.0
+#: a slip's sign is a crossing when it falls below this many noise bands (Run.noise_band), and
+#: a slip within this many bands of zero is at zero for the choice of a mode (the band is a
+#: first-order estimate of the integration error; measured excursions of a slip that breaks
+#: away with no acceleration reach 2 bands)
+_DETECT = 3.0
+_ACCEPT = 10.0
+#: a time within this fraction of dt of a grid point is on it
+_ALIGNED = 1e-6
+#: a call of a mode with guards may take at most one internal step per output sample; the next
+#: span is sized for this fraction of that
+_GUARD_FILL = 0.8
+#: at most this many shorter retries in a row of a call that stepped more often than it sampled
+_COARSE_RETRIES = 30
 
 
 def _batched(f, B, *cols):
