@@ -162,7 +162,7 @@ class Results:
 
 
 #: rows formatted at a time by to_csv
-_CSV_ROWS = 20000
+_CSV_ROWS = 5000
 
 
 def _strings(col):

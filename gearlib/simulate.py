@@ -645,21 +645,9 @@ class _Run:
                 M[k:k + n] = combo
             groups.setdefault(combo, []).append((k, Tb, Xb, Zb, cb, tsb))
             k += n
-        B = _BATCH
         for combo, items in groups.items():
-            dae = self.m.dae(combo)
-            idx = np.concatenate([np.arange(k0, k0 + len(Tb)) for k0, Tb, *_ in items])
-            Xs = np.hstack([Xb[:dae.nx] for _, _, Xb, *_ in items])
-            Zs = np.hstack([Zb for _, _, _, Zb, _, _ in items])
-            Ts = np.concatenate([Tb for _, Tb, *_ in items])
-            Cs = np.hstack([np.repeat(cb[:, None], len(Tb), axis=1) for _, Tb, _, _, cb, _ in items])
-            TSs = np.concatenate([np.full(len(Tb), tsb) for _, Tb, _, _, _, tsb in items])
-            out = _batched(self.sim.fast(dae, "outputs", B), B, Xs, Zs, Cs, Ts, TSs)
-            Vals[idx] = out[0]
-            if E is not None:
-                e = _batched(self.sim.fast(dae, "energy", B), B, Xs, Zs, Cs, Ts, TSs)[0]
-                E[idx, 0] = e[:, 0]
-                E[idx, 1:] = np.hstack([Xb[dae.nx:dae.nx + 2] for _, _, Xb, *_ in items]).T
+            for k0 in range(0, len(items), _SLICE_BLOCKS):  # bounded temporaries
+                self._evaluate(combo, items[k0:k0 + _SLICE_BLOCKS], Vals, E)
         names = list(self.m.var_names)
         units = {v.full_name: v.spec.unit for v in flat.variables}
         desc = {v.full_name: v.spec.description for v in flat.variables}
@@ -671,6 +659,23 @@ class _Run:
             res.add_signal("energy.supplied", E[:, 1], "J", "energy supplied by sources since start")
             res.add_signal("energy.dissipated", E[:, 2], "J", "energy dissipated since start")
         return res
+
+    def _evaluate(self, combo, items, Vals, E):
+        """Every variable (and the energy audit) at the samples of ``items``, blocks of one
+        mode ``(row, T, X, Z, c, ts)``, written into the rows of ``Vals`` (and ``E``)."""
+        B = _BATCH
+        dae = self.m.dae(combo)
+        idx = np.concatenate([np.arange(k0, k0 + len(Tb)) for k0, Tb, *_ in items])
+        Xs = np.hstack([Xb[:dae.nx] for _, _, Xb, *_ in items])
+        Zs = np.hstack([Zb for _, _, _, Zb, _, _ in items])
+        Ts = np.concatenate([Tb for _, Tb, *_ in items])
+        Cs = np.hstack([np.repeat(cb[:, None], len(Tb), axis=1) for _, Tb, _, _, cb, _ in items])
+        TSs = np.concatenate([np.full(len(Tb), tsb) for _, Tb, _, _, _, tsb in items])
+        Vals[idx] = _batched(self.sim.fast(dae, "outputs", B), B, Xs, Zs, Cs, Ts, TSs)[0]
+        if E is not None:
+            e = _batched(self.sim.fast(dae, "energy", B), B, Xs, Zs, Cs, Ts, TSs)[0]
+            E[idx, 0] = e[:, 0]
+            E[idx, 1:] = np.hstack([Xb[dae.nx:dae.nx + 2] for _, _, Xb, *_ in items]).T
 
     # ---- main loop --------------------------------------------------------------------------
     def execute(self):
@@ -1175,6 +1180,9 @@ def quiet_stderr():
 
 
 _BATCH = 256
+#: blocks of samples evaluated together when the results are assembled (at most about 200
+#: samples each)
+_SLICE_BLOCKS = 256
 #: an element may become rigid when its held quantity moves at most this many event tolerances
 #: (times its slip-speed nominal): events are located within a few tolerances of the zero
 _LOCK_SLIP = 50.0
