@@ -875,13 +875,16 @@ def test_the_adjoint_is_checked_against_forward_mode(monkeypatch, fallback):
     derivatives (the reverse sweep's result for the first output, through the CoupledClutches'
     locks and unlocks) is caught: a warning naming the output and, with the fallback, forward
     mode's derivatives instead; without it, the adjoint's as computed. The right adjoint passes
-    the check, to the integrators' tolerance (rtol 1e-12) of the gradient's size."""
+    the check far inside its tolerance: forward and adjoint each carry their integration errors
+    through six locks and unlocks, measured 7.2e-10 of the gradient's size apart at rtol 1e-12
+    (1.06e-9 with the tolerances one ulp larger); the bound, 1e4 rtol, is 10x that and 1e5
+    below the check's tolerance."""
     from gearlib.sensitivity import ADJOINT_CHECK_TOL
 
     sim, res = _cc()
     right = Sensitivity(sim, res, CC_OUTPUTS, list(CC_PARAMS))
     ok = right.run("adjoint")
-    assert right.mode_used == "adjoint" and right.adjoint_check["error"] <= 1e3 * sim.rtol
+    assert right.mode_used == "adjoint" and right.adjoint_check["error"] <= 1e4 * sim.rtol
     fwd = Sensitivity(sim, res, CC_OUTPUTS, list(CC_PARAMS)).run("forward")
     orig = Sensitivity._reverse_sweep
 
