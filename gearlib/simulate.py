@@ -214,15 +214,25 @@ class Simulator:
                 "calc_ic": True, "disable_internal_warnings": True}
         # CasADi copies 'abstolv' into IDAS's tolerance vector of length nx + nz: it must cover
         # the algebraic unknowns too (a shorter one leaves their tolerances uninitialised)
-        nominal = ([float(v.spec.nominal) for v in dae.state_vars] + [1.0] * (ne + 1)
-                   + [_nominal_of(s) for s in ca.vertsplit(dae.z)])
-        opts["abstolv"] = [self.atol * max(abs(n), 1e-12) for n in nominal]
+        sx, sz = self.scales(dae)
+        opts["abstolv"] = list(self.atol * np.concatenate([sx, np.ones(ne + 1), sz]))
         if self.jit:
             opts.update(jit=True, compiler="shell", jit_options={"flags": ["-O2"], "verbose": False})
         opts.update(self.solver_options)
         with quiet_stderr():
             return ca.integrator(f"mode_{len(self._integrators)}_{grid}", "idas", d, 0.0,
                                  list(np.linspace(0.0, 1.0, grid + 1)[1:]), opts)
+
+    def scales(self, dae):
+        """Nominal sizes of a mode's states and algebraic unknowns (at least 1e-12), which
+        scale IDAS's absolute tolerance; cached per mode."""
+        k = (dae.combo, "scales")
+        out = self._outmaps.get(k)
+        if out is None:
+            sx = np.array([max(abs(float(v.spec.nominal)), 1e-12) for v in dae.state_vars])
+            sz = np.array([max(abs(_nominal_of(s)), 1e-12) for s in ca.vertsplit(dae.z)])
+            out = self._outmaps[k] = (sx.reshape(-1), sz.reshape(-1))
+        return out
 
     def fast(self, dae, key, columns=1):
         """:class:`FastFunction` of ``dae.fn(key)``, mapped over ``columns`` samples if > 1."""
@@ -916,11 +926,9 @@ class _Run:
         band = np.zeros(len(dae.inv_strict))
         if not np.any(dae.inv_strict):
             return band
-        J = np.array(dae.fn("inv_jac")(x, z, c, t, ts))[dae.inv_strict]
-        nominal = np.array([float(v.spec.nominal) for v in dae.state_vars]
-                           + [_nominal_of(s) for s in ca.vertsplit(dae.z)])
-        v = np.concatenate([x, z])
-        err = self.sim.rtol * np.abs(v) + self.sim.atol * np.maximum(np.abs(nominal), 1e-12)
+        sim = self.sim
+        J = sim.fast(dae, "inv_jac")(x, z, c, t, ts)[0][dae.inv_strict]
+        err = sim.rtol * np.abs(np.concatenate([x, z])) + sim.atol * np.concatenate(sim.scales(dae))
         band[dae.inv_strict] = np.abs(J) @ err
         return band
 
