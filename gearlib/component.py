@@ -29,11 +29,23 @@ class Hold:
 
     ``Hold(flange_b.phi - flange_a.phi)`` makes a stuck clutch a rigid constraint with an offset;
     the flattener eliminates it like a gear (one state fewer).
+
+    ``reaction`` (the torque the hold carries, conjugate to ``expr``: its power is ``reaction *
+    der(expr)``) and ``capacity`` (a positive expression, the most it can carry) let stuck
+    elements share a torque that rigid-body mechanics leaves open. Where holds close a kinematic
+    loop (``sum_j n_j expr_j`` constant, e.g. two clutches in parallel), each redundant hold is
+    replaced by the compatibility of torsional springs whose stiffnesses are proportional to the
+    capacities: ``sum_j n_j reaction_j / capacity_j = 0``. Elements in parallel then carry the same
+    fraction of their capacities. Without ``reaction`` and ``capacity`` such a loop is an error.
     """
 
-    def __init__(self, expr, label="hold"):
+    def __init__(self, expr, label="hold", reaction=None, capacity=None):
         self.expr = ca.SX(expr)
         self.label = label
+        if (reaction is None) != (capacity is None):
+            raise ModelError(f"Hold {label!r}: give both reaction and capacity, or neither")
+        self.reaction = None if reaction is None else ca.SX(reaction)
+        self.capacity = None if capacity is None else ca.SX(capacity)
 
 
 class Invariant:

@@ -26,6 +26,8 @@ class Equation:
     res: ca.SX  # residual, = 0
     origin: str  # component (or connection set) it comes from
     text: str = ""  # how it was written, for messages
+    # a Hold's equation: (held symbol, reaction, capacity), reaction and capacity may be None
+    hold: tuple | None = None
 
     def describe(self):
         return f"{self.origin}: {self.text}" if self.text else self.origin
@@ -132,7 +134,8 @@ class FlatSystem:
                         self.names[d.element_hash()] = f"{comp.full_name}.{eq.label}"
                     eqs.append(Equation(eq.expr - el.holds[eq.label],
                                         f"{comp.describe()} in mode {mode.name}",
-                                        f"{eq.label}: held constant"))
+                                        f"{eq.label}: held constant",
+                                        (el.holds[eq.label], eq.reaction, eq.capacity)))
                 else:
                     eqs.append(Equation(residual(eq), f"{comp.describe()} in mode {mode.name}",
                                         _eq_text(eq)))
@@ -288,6 +291,8 @@ class FlatSystem:
             for eqs in el.equations.values():
                 for eq in eqs:
                     eq.res = sub(eq.res)
+                    if eq.hold is not None and eq.hold[1] is not None:
+                        eq.hold = (eq.hold[0], sub(eq.hold[1]), sub(eq.hold[2]))
             for mode in el.modeset.modes.values():
                 for inv in mode.invariants:
                     inv.expr = sub(inv.expr)

@@ -110,6 +110,8 @@ class AliasState:
         # kinematic variables to constants is a jammed mechanism: an error; within a mode (two
         # stuck clutches across different ratios: a tie-up) it is physics, checked at run time
         self.jam_is_error = True
+        self.holds = {}  # hash of a held symbol -> its Hold's Equation
+        self.splits = []  # torque-split equations that replace redundant holds, to be reduced
         for v in variables:
             self._add_unknown(v.sym, v, v.spec.state)
 
@@ -118,7 +120,8 @@ class AliasState:
         c.__dict__.update(self.__dict__)
         for k in ("usym", "parent", "uvar", "uprio"):
             setattr(c, k, list(getattr(self, k)))
-        for k in ("uid", "der_id", "der_of", "verdict", "const_origin", "link_origin"):
+        c.splits = list(self.splits)
+        for k in ("uid", "der_id", "der_of", "verdict", "const_origin", "link_origin", "holds"):
             setattr(c, k, dict(getattr(self, k)))
         c.propagated = set(self.propagated)
         c.assumed_zero = list(self.assumed_zero)
@@ -129,8 +132,11 @@ class AliasState:
         return c
 
     def register(self, equations):
-        """Add the derivative symbols that ``equations`` use to the unknowns."""
+        """Add the derivative symbols that ``equations`` use to the unknowns, and note the
+        holds among them."""
         for eq in equations:
+            if eq.hold is not None:
+                self.holds[eq.hold[0].element_hash()] = eq
             for s in ca.symvar(eq.res):
                 h = s.element_hash()
                 if h not in self.uid and h not in self.const_hashes:
@@ -226,7 +232,8 @@ class AliasState:
                     changed = True
                 else:
                     rest.append(eq)
-            pending = rest
+            pending = rest + self.splits
+            self.splits = []
         return pending
 
     def try_alias(self, eq):
@@ -264,7 +271,8 @@ class AliasState:
             coef = []
         nz = [k for k in range(len(coef)) if abs(self.num(coef[k])) > 1e-300]
         if not nz:
-            self.redundant(eq, c0)
+            self.share(eq, c0) or self.redundant(eq, c0)
+            return True
         if len(nz) == 1:
             k = nz[0]
             others = [m for m in range(len(coef)) if m != k]
@@ -334,6 +342,32 @@ class AliasState:
             f"{', '.join(self.name(i) for i in members[:4])} would be held at {val} (the mechanism "
             f"cannot move). Check the gear ratios in the loop, or remove one of its branches "
             f"(or join it through a compliance such as a SpringDamper).")
+
+    def share(self, eq, c0):
+        """A hold implied by others closes a loop of stuck elements, ``sum_j n_j h_j = const``
+        with ``n_j = d c0 / d(held value j)``: the loop's torque is shared as by torsional
+        springs of stiffness proportional to the capacities, ``sum_j n_j reaction_j / capacity_j
+        = 0`` (see :class:`gearlib.component.Hold`). Queues that equation in place of ``eq``
+        and returns True; False if ``eq`` is no such hold."""
+        if eq.hold is None or eq.hold[1] is None:
+            return False
+        loop = []
+        for h, heq in self.holds.items():
+            n = ca.jacobian(c0, heq.hold[0])
+            if not self.only_constants(n) or abs(self.num(n)) <= 1e-300:
+                continue
+            if heq.hold[1] is None:
+                return False
+            loop.append((ca.simplify(n), heq))
+        if len(loop) < 2 or not any(heq is eq for _, heq in loop):
+            return False
+        res = ca.SX(0)
+        for n, heq in loop:
+            res = res + n * heq.hold[1] / heq.hold[2]
+        who = ", ".join(heq.origin.split(" in mode")[0] for _, heq in loop)
+        self.splits.append(Equation(res, f"stuck {who} (a loop: torque shared in proportion to "
+                                    f"capacity)", "sum n_j reaction_j / capacity_j = 0"))
+        return True
 
     def redundant(self, eq, c0):
         """An equation left with no unknown: redundant or contradictory."""

@@ -327,22 +327,106 @@ def test_two_stuck_clutches_in_a_geared_loop_brake_the_mechanism():
     np.testing.assert_allclose(res["cB.tau"], r * T / (r - 1), rtol=1e-12)
 
 
-def test_parallel_stuck_clutches_are_statically_indeterminate():
-    """Two clutches between the same inertias: when both stick, the split of the torque between
-    them is not determined by rigid-body mechanics (MSL: a structurally singular loop)."""
-    m = Model("parallel")
+def _parallel_pack(fn_b=30.0, ratio=None):
+    """J1 (1 kg m2, 5 rad/s, driven by a torque ramping at 20 N m/s) and J2 (1 kg m2, at rest)
+    joined by two clutches (mu_k 0.5, cgeo 1 m, fn_max 10 N and ``fn_b``) engaged from the start.
+    With ``ratio``, clutch B sits between two gears of that ratio (phi_B = phi_A / ratio)."""
+    m = Model("pack")
     m.J1 = Inertia(J=1.0, phi0=0.0, w0=5.0)
     m.J2 = Inertia(J=1.0, phi0=0.0, w0=0.0)
     m.cA = Clutch(mu_k=0.5, cgeo=1.0, fn_max=10.0)
-    m.cB = Clutch(mu_k=0.5, cgeo=1.0, fn_max=10.0)
+    m.cB = Clutch(mu_k=0.5, cgeo=1.0, fn_max=fn_b)
     m.f = Constant(k=1.0)
+    m.drive = Torque()
+    m.ramp = Ramp(height=200.0, duration=10.0)
+    m.connect(m.ramp.y, m.drive.tau)
+    m.connect(m.drive.flange, m.J1.flange_a)
+    m.connect(m.J1.flange_b, m.cA.flange_a)
+    m.connect(m.cA.flange_b, m.J2.flange_a)
+    if ratio is None:
+        m.connect(m.J1.flange_b, m.cB.flange_a)
+        m.connect(m.cB.flange_b, m.J2.flange_a)
+    else:
+        m.g1 = IdealGear(ratio=ratio)
+        m.g2 = IdealGear(ratio=ratio)
+        m.connect(m.J1.flange_b, m.g1.flange_a)
+        m.connect(m.g1.flange_b, m.cB.flange_a)
+        m.connect(m.cB.flange_b, m.g2.flange_b)
+        m.connect(m.g2.flange_a, m.J2.flange_b)
     for c in (m.cA, m.cB):
-        m.connect(m.J1.flange_b, c.flange_a)
-        m.connect(c.flange_b, m.J2.flange_a)
         m.connect(m.f.y, c.f_normalized)
-    with pytest.raises(SimulationError, match=r"no consistent mode at t = 0.25\d* s.*cA=stuck, cB=stuck.*over-determined.*rigid loop") as info:
-        gearlib.simulate(m, 1.0)
-    assert info.value.result.t_end == pytest.approx(0.25, abs=1e-8)  # results up to the lock kept
+    return m
+
+
+def test_parallel_clutches_share_the_torque_in_proportion_to_their_capacities():
+    """While both slide, the slip s = w1 - w2 obeys s' = 20 t - 40 (kinetic torques 5 + 15 N m on
+    each inertia): they lock together at 10 t^2 - 40 t + 5 = 0. Locked, J1 and J2 turn at (5 + 10
+    t^2) / 2 and the pack carries J2's torque, 10 t N m, which rigid-body mechanics does not split:
+    each clutch carries the same fraction of its capacity (5 and 15 N m), so both break away
+    together when 10 t reaches their sum, at t = 2 s."""
+    res = gearlib.Simulator(_parallel_pack(), rtol=1e-10, atol=1e-12, energy=True).run(3.0)
+    t_lock = (40 - math.sqrt(1400)) / 20
+    assert [(e.component, e.to_mode) for e in res.events] == [
+        ("cA", STUCK), ("cB", STUCK), ("cA", BACKWARD), ("cB", BACKWARD)]
+    assert res.events[0].time == pytest.approx(t_lock, abs=1e-8)
+    assert res.events[1].time == res.events[0].time
+    assert res.events[2].time == pytest.approx(2.0, abs=1e-6)
+    assert res.events[3].time == res.events[2].time
+    t = res.time
+    held = (t > t_lock + 1e-6) & (t < 2.0 - 1e-6)
+    assert held.sum() > 1000
+    tA, tB = res["cA.tau"][held], res["cB.tau"][held]
+    np.testing.assert_allclose(tA + tB, -10 * t[held], rtol=1e-8)
+    np.testing.assert_allclose(tB, 3 * tA, rtol=1e-9)
+    np.testing.assert_allclose(res["J1.w"][held], (5 + 10 * t[held] ** 2) / 2, rtol=1e-8)
+    assert np.all(res["cA.w_rel"][held] == 0) and np.all(res["cB.w_rel"][held] == 0)
+    after = t > 2.0 + 1e-6
+    np.testing.assert_allclose(res["cA.tau"][after], -5.0, rtol=1e-12)
+    np.testing.assert_allclose(res["cB.tau"][after], -15.0, rtol=1e-12)
+    E, S, D = res["energy.stored"], res["energy.supplied"], res["energy.dissipated"]
+    np.testing.assert_allclose(E - E[0], S - D, atol=1e-6 * S[-1])
+
+
+def test_a_loop_of_stuck_clutches_across_gears_shares_its_torque_as_springs_would():
+    """Clutch B between gears of ratio 2 turns at half clutch A's slip (h_B = h_A / 2): the loop's
+    torque splits as by springs of stiffness proportional to capacity, tau_A / (2 cap_A) = tau_B /
+    cap_B, and J2 receives tau_A + tau_B / 2 (closed forms with capacities 5 and 15 N m)."""
+    res = gearlib.Simulator(_parallel_pack(ratio=2.0), rtol=1e-10, atol=1e-12).run(0.85)
+    assert [(e.component, e.to_mode) for e in res.events] == [("cA", STUCK), ("cB", STUCK)]
+    t = res.time
+    held = t > res.events[0].time + 1e-6
+    tA, tB = res["cA.tau"][held], res["cB.tau"][held]
+    np.testing.assert_allclose(tB, tA * 15.0 / (2 * 5.0), rtol=1e-9)
+    np.testing.assert_allclose(tA + tB / 2, -10 * t[held], rtol=1e-8)  # J2 at half the drive
+
+
+@pytest.mark.xfail(strict=True, raises=SimulationError, reason=(
+    "an element of a loop of stuck clutches that reaches its capacity before the others cannot "
+    "slide while they hold the loop: it should carry its capacity at zero slip while the others "
+    "take the rest (elastic-plastic springs); measured: 'no consistent mode at t = 0.875 s', "
+    "where tau_A = -5.714 t reaches cap_A = 5 N m"))
+def test_a_saturated_element_of_a_stuck_loop_carries_its_capacity():
+    """In the loop across gears of ratio 2, clutch A (tau_A = -40 t / 7) reaches its 5 N m at
+    0.875 s; the loop stays locked, A carries -5 N m and B the rest, tau_B = 2 (5 - 10 t), until
+    B reaches its 15 N m at 1.25 s and both slide."""
+    res = gearlib.Simulator(_parallel_pack(ratio=2.0), rtol=1e-10, atol=1e-12).run(1.5)
+    t = res.time
+    pinned = (t > 0.875 + 1e-6) & (t < 1.25 - 1e-6)
+    np.testing.assert_allclose(res["cA.tau"][pinned], -5.0, rtol=1e-9)
+    np.testing.assert_allclose(res["cB.tau"][pinned], 2 * (5 - 10 * t[pinned]), rtol=1e-9)
+    slide = [e for e in res.events if e.to_mode == BACKWARD and e.component == "cB"]
+    assert slide and slide[0].time == pytest.approx(1.25, abs=1e-6)
+
+
+def test_parallel_clutches_share_in_the_derivatives_too():
+    """d cA.tau(1 s) / d cB.fn_max through the lock: tau_A = -10 t * 5 / (5 + fn_b / 2), so
+    -10 * 5 * (-1/2) / 20^2 = 0.0625 at fn_b = 30 N, forward and adjoint."""
+    from gearlib.sensitivity import Sensitivity, at
+    sim = gearlib.Simulator(_parallel_pack(), rtol=1e-10, atol=1e-12)
+    res = sim.run(1.5, tape=True)
+    for mode in ("forward", "adjoint"):
+        r = Sensitivity(sim, res, [at("cA.tau", 1.0)], ["cB.fn_max"]).run(mode)
+        assert r["cA.tau@1"]["d"]["cB.fn_max"] == pytest.approx(0.0625, rel=1e-7)
 
 
 # ---- MSL Rotational.Examples.Friction ----------------------------------------------------------

@@ -334,20 +334,19 @@ def test_inertia_with_its_two_flanges_joined():
         gearlib.Simulator(m)
 
 
-def test_parallel_clutches_stuck_from_the_start():
-    """Two engaged clutches between the same resting inertias: both must stick, and then the
-    loop is over-constrained (the torque split is statically indeterminate)."""
-    m = Model("parallel")
+def test_stuck_clutch_beside_a_rigid_shaft():
+    """A clutch bridging two inertias that are also joined rigidly: stuck, its hold repeats the
+    rigid joint, and no capacity-based rule can split a torque with a joint that has none."""
+    m = Model("bridged")
     m.J1 = Inertia(J=1.0, phi0=0.0, w0=0.0)
     m.J2 = Inertia(J=1.0, phi0=0.0, w0=0.0)
-    m.cA = Clutch(mu_k=0.5, cgeo=1.0, fn_max=10.0)
-    m.cB = Clutch(mu_k=0.5, cgeo=1.0, fn_max=10.0)
+    m.c = Clutch(mu_k=0.5, cgeo=1.0, fn_max=10.0)
     m.f = Constant(k=1.0)
-    for c in (m.cA, m.cB):
-        chain(m, m.J1, c, m.J2)
-        m.connect(m.f.y, c.f_normalized)
-    with fails(StructureError, r"in mode \[cA=stuck, cB=stuck\]", r"over-determined",
-               r"Clutch 'cB' in mode stuck", r"stuck clutches closing a kinematic loop"):
+    chain(m, m.J1, m.c, m.J2)
+    m.connect(m.J1.flange_b, m.J2.flange_a)
+    m.connect(m.f.y, m.c.f_normalized)
+    with fails(StructureError, r"in mode \[c=stuck\]", r"over-determined",
+               r"Clutch 'c' in mode stuck", r"stuck clutches closing a kinematic loop"):
         gearlib.simulate(m, 0.5)
 
 
