@@ -11,6 +11,8 @@ Cases (``--cases``, default all):
   multiples of a plain run, at rtol 1e-10 (the sensitivity CLI's) and 1e-7;
 - ``scaling``: synthetic drivetrains of N inertias (``benchmarks/synthetic.py``): build and
   simulation time against N with fitted exponents;
+- ``output``: output size, peak memory and CSV time of long and stiff runs, each in a fresh
+  process (``benchmarks/long_run.py``: 1000 s of two inertias, 1 s of a stiff undamped shaft);
 - ``optimise``: the Chariot upshift schedule optimisation (``benchmarks/optimise_case.py``:
   least clutch heat, lock-up by 6.5 s, 3 knots per clutch, at most 8 IPOPT iterations).
 
@@ -32,7 +34,7 @@ from .harness import Records
 
 HERE = os.path.dirname(os.path.abspath(__file__))
 ROOT = os.path.dirname(HERE)
-ALL = ("chariot", "ttfr", "sens", "scaling", "optimise")
+ALL = ("chariot", "ttfr", "sens", "scaling", "output", "optimise")
 
 
 def parse_args(argv=None):
@@ -98,6 +100,38 @@ def meta(rec, args, started):
     rec.add("meta", "started", time.strftime("%Y-%m-%d %H:%M:%S", time.localtime(started)), "")
 
 
+def output_case(rec, log, t_end):
+    """benchmarks/long_run.py's cases, each in a fresh interpreter (peak memory is per process)."""
+    import json
+    for case in ("two_inertias", "stiff_shaft"):
+        log(f"[output] {case}")
+        out = subprocess.run([sys.executable, os.path.join(HERE, "long_run.py"), case,
+                              "--t-end", str(t_end)], capture_output=True, text=True, cwd=ROOT)
+        if out.returncode:
+            raise RuntimeError(f"long_run.py {case} failed:\n{out.stderr[-2000:]}")
+        r = json.loads(out.stdout.strip().splitlines()[-1])
+        if case == "two_inertias":
+            tag = f"output_two_inertias_{r['t_end']:g}s"
+            rec.add(tag, "samples", r["samples"], "1")
+            rec.add(tag, "signals", r["signals"], "1")
+            rec.add(tag, "peak_rss_mb", r["rss_after_csv_mb"], "MB",
+                    note="process peak after the run and writing every signal to CSV",
+                    target="<= 100 MB", met=r["rss_after_csv_mb"] <= 100)
+            rec.add(tag, "peak_rss_after_run_mb", r["rss_after_run_mb"], "MB")
+            rec.add(tag, "rss_before_run_mb", r["rss_before_mb"], "MB",
+                    note="after imports, the model built and a 1-s warm-up run")
+            rec.add(tag, "sim_s", r["sim_s"], "s")
+            rec.add(tag, "csv_s", r["csv_s"], "s")
+            rec.add(tag, "csv_x_sim", r["csv_s"] / r["sim_s"], "1", target="<= 1",
+                    met=r["csv_s"] <= r["sim_s"])
+            rec.add(tag, "csv_mb", r["csv_mb"], "MB")
+        else:
+            rec.add("output_stiff_shaft_1s", "samples", r["samples"], "1",
+                    note="dt 1e-3: 1001 grid points plus events", target="<= 2000 + events",
+                    met=r["samples"] <= 2000 + 2 * r["events"])
+            rec.add("output_stiff_shaft_1s", "sim_s", r["sim_s"], "s")
+
+
 def optimise_case(rec, log, max_iter=None):
     """The upshift optimisation, when the library provides an entry point for it."""
     try:
@@ -130,6 +164,8 @@ def main(argv=None):
     if "scaling" in args.cases:
         from .scaling import scaling
         scaling(rec, sizes=args.sizes, reps=args.scaling_reps, log=log)
+    if "output" in args.cases:
+        output_case(rec, log, t_end=10.0 if args.quick else 1000.0)
     if "optimise" in args.cases:
         optimise_case(rec, log, args.opt_max_iter)
     rec.add("meta", "load_average_end", round(os.getloadavg()[0], 2), "1")

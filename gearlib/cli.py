@@ -17,6 +17,7 @@ import re
 import sys
 
 from .errors import GearlibError, ParameterError, SimulationError
+from .results import write_columns
 
 _SET = re.compile(r"^\s*([A-Za-z_][\w.\[\]]*)\s*=\s*([^\[\]]+?)\s*(?:\[([^\]]*)\])?\s*$")
 
@@ -168,7 +169,7 @@ def _write(res, scenario, out, name, spec):
     if cols is None:
         res.to_csv(csv_path)
     else:
-        _write_columns(csv_path, res.time, cols)
+        write_columns(csv_path, res.time, cols)
     paths["csv"] = csv_path
     paths["events"] = res.events_to_csv(os.path.join(out, f"{name}_events.csv"))
     png = os.path.join(out, f"{name}.png")
@@ -184,24 +185,6 @@ def _write(res, scenario, out, name, spec):
         plt.close(fig)
     paths["png"] = png
     return paths
-
-
-def _write_columns(path, time, cols):
-    import csv
-    import numpy as np
-    with open(path, "w", newline="") as fh:
-        w = csv.writer(fh)
-        w.writerow(["time_s"] + list(cols))
-        data = [np.asarray(time)] + [np.asarray(v) for v in cols.values()]
-        for row in zip(*data):
-            w.writerow([_num(v) for v in row])
-
-
-def _num(v):
-    f = float(v)
-    if f.is_integer() and abs(f) < 1e15:
-        return str(int(f))
-    return repr(f)
 
 
 def cmd_run(args):

@@ -151,6 +151,8 @@ class ModeDAE:
             return ca.Function("ode", a, [d(self.xdot), d(self.alg)], names, ["xdot", "alg"])
         if key == "outputs":
             return ca.Function("outputs", a, [d(self.V)], names, ["V"])
+        if isinstance(key, tuple) and key[0] == "outputs":  # a subset of the variables
+            return ca.Function("outputs_of", a, [d(self.V[list(key[1])])], names, ["V"])
         if key == "inv":
             g = self.inv
             gdot = self.time_derivative(g)

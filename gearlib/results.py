@@ -6,8 +6,15 @@ import os
 from dataclasses import dataclass
 
 import numpy as np
+import orjson
+
+from .samples import CHUNK_ROWS, Samples
 
 MODE_NAMES = {-1: "backward", 0: "stuck", 1: "forward", 2: "free"}
+
+#: results with at most this many values (samples x signals) are evaluated whole at the first
+#: access; larger ones a signal at a time, as they are asked for
+EAGER_VALUES = 1 << 22
 
 
 @dataclass(frozen=True)
@@ -25,17 +32,26 @@ class Results:
     ``res["J1.w"]`` is the signal of that variable at ``res.time``; ``res["clutch.mode"]`` the
     mode code (MSL: -1 backward, 0 stuck, 1 forward, 2 free). At an event the time appears twice,
     with the values just before and just after the switch.
+
+    ``values`` is a ``(samples, signals)`` array, or the run's :class:`~gearlib.samples.Samples`:
+    then a signal is evaluated when it is first asked for (all of them at once when the results
+    are small, see ``EAGER_VALUES``) and kept.
     """
 
     def __init__(self, time, values, names, units, modes, mode_names, events, descriptions=None,
                  parameters=None, stats=None, complete=True, message=""):
         self.time = np.asarray(time, dtype=float)
-        self._values = np.asarray(values, dtype=float).reshape(len(self.time), len(names))
         self.names = list(names)
         self._index = {n: k for k, n in enumerate(self.names)}
+        if isinstance(values, Samples):
+            self._source, self._matrix = values, None
+        else:
+            self._source = None
+            self._matrix = np.asarray(values, dtype=float).reshape(len(self.time), len(names))
+        self._columns = {}
         self.units = dict(units)
         self.descriptions = dict(descriptions or {})
-        self._modes = np.asarray(modes, dtype=int).reshape(len(self.time), len(mode_names))
+        self._modes = np.asarray(modes).reshape(len(self.time), len(mode_names))
         self.mode_names = list(mode_names)
         self._mode_index = {n: k for k, n in enumerate(self.mode_names)}
         self.events = list(events)
@@ -45,12 +61,33 @@ class Results:
         self.message = message
         self._derived = {}
 
+    def _column(self, j):
+        if self._matrix is None and j not in self._columns:
+            if len(self.time) * len(self.names) <= EAGER_VALUES:
+                self._matrix = self._source.rows(0, len(self.time), list(range(len(self.names))))
+                self._source, self._columns = None, {}
+            else:
+                self._columns[j] = self._source.rows(0, len(self.time), [j])[:, 0]
+        return self._matrix[:, j] if self._matrix is not None else self._columns[j]
+
+    def values(self, columns=None):
+        """The signals ``columns`` (default: every variable) as a ``(samples, columns)`` array."""
+        names = self.names if columns is None else list(columns)
+        return np.column_stack([self[n] for n in names]) if names else np.zeros((len(self.time), 0))
+
+    def __getstate__(self):  # a pickled copy carries values, not the functions that make them
+        state = dict(self.__dict__)
+        if self._matrix is None:
+            state["_matrix"] = self._source.rows(0, len(self.time), list(range(len(self.names))))
+            state["_source"], state["_columns"] = None, {}
+        return state
+
     # ---- access -----------------------------------------------------------------------------
     def __getitem__(self, name):
         if name in self._index:
-            return self._values[:, self._index[name]]
+            return self._column(self._index[name])
         if name.endswith(".mode") and name[:-5] in self._mode_index:
-            return self._modes[:, self._mode_index[name[:-5]]]
+            return self._modes[:, self._mode_index[name[:-5]]].astype(np.int64)
         if name in self._derived:
             return self._derived[name]
         if name in ("time", "time_s"):
@@ -58,11 +95,8 @@ class Results:
         raise KeyError(f"no signal {name!r} in the results" + _close(name, self.names))
 
     def __contains__(self, name):
-        try:
-            self[name]
-            return True
-        except KeyError:
-            return False
+        return (name in self._index or name in self._derived or name in ("time", "time_s")
+                or (name.endswith(".mode") and name[:-5] in self._mode_index))
 
     def add_signal(self, name, values, unit="", description=""):
         """Attach a derived signal (same time base)."""
@@ -107,20 +141,35 @@ class Results:
 
     # ---- output -----------------------------------------------------------------------------
     def to_csv(self, path, columns=None, header_units=False):
-        """Write ``time_s`` then the given columns (default: all signals).
+        """Write ``time_s`` then the given columns (default: all signals), floats as their
+        shortest round-trip decimal, mode codes as integers.
 
         ``header_units``: name each column with a unit as ``name [unit]`` (``J1.w [rad/s]``);
         columns without a unit (mode codes) keep their plain name."""
         columns = list(columns) if columns is not None else self.signals()
-        data = [self.time] + [self[c] for c in columns]
+        for c in columns:
+            if c not in self:
+                self[c]  # raises the KeyError that names it
         header = [f"{c} [{self.unit(c)}]" if header_units and self.unit(c) else c for c in columns]
-        os.makedirs(os.path.dirname(os.path.abspath(path)), exist_ok=True)
-        with open(path, "w", newline="") as fh:
-            csv.writer(fh).writerow(["time_s"] + header)
-            for k0 in range(0, len(self.time), _CSV_ROWS):
-                cols = [_strings(np.asarray(d)[k0:k0 + _CSV_ROWS]) for d in data]
-                fh.write("\n".join(map(",".join, zip(*cols))) + "\n")
-        return path
+        return _write(path, header, len(self.time),
+                      lambda k0, k1: [self.time[k0:k1]] + self._chunk(columns, k0, k1))
+
+    def _chunk(self, columns, k0, k1):
+        """Rows ``k0:k1`` of ``columns``, evaluating those not yet kept without keeping them."""
+        out, todo = [], []
+        for c in columns:
+            j = self._index.get(c)
+            if j is not None and self._matrix is None and j not in self._columns:
+                todo.append(j)
+                out.append(None)
+            elif c.endswith(".mode") and c[:-5] in self._mode_index and c not in self._derived:
+                out.append(self._modes[k0:k1, self._mode_index[c[:-5]]])
+            else:
+                out.append(self[c][k0:k1])
+        if todo:
+            fresh = iter(self._source.rows(k0, k1, todo).T)
+            out = [next(fresh) if o is None else o for o in out]
+        return out
 
     def events_to_csv(self, path):
         os.makedirs(os.path.dirname(os.path.abspath(path)), exist_ok=True)
@@ -162,20 +211,59 @@ class Results:
 
 
 #: rows formatted at a time by to_csv
-_CSV_ROWS = 5000
+_CSV_ROWS = CHUNK_ROWS // 16
+
+
+def write_columns(path, time, columns):
+    """Write ``time_s`` and the arrays of the dict ``columns`` (name -> array) as CSV, floats as
+    their shortest round-trip decimal, integer arrays as integers."""
+    cols = [np.asarray(time)] + [np.asarray(v) for v in columns.values()]
+    return _write(path, list(columns), len(cols[0]), lambda k0, k1: [c[k0:k1] for c in cols])
+
+
+def _write(path, header, n, rows):
+    """CSV of ``n`` rows, ``rows(k0, k1)`` giving the columns (time first) of rows k0:k1."""
+    os.makedirs(os.path.dirname(os.path.abspath(path)), exist_ok=True)
+    with open(path, "wb") as fh:
+        fh.write((",".join(_csv_quote(h) for h in ["time_s"] + list(header)) + "\n").encode())
+        for k0 in range(0, n, _CSV_ROWS):
+            fh.write(_csv_rows(rows(k0, min(n, k0 + _CSV_ROWS))))
+    return path
+
+
+def _csv_quote(text):
+    return f'"{text}"' if any(ch in text for ch in ',"\n') else text
+
+
+def _csv_rows(cols):
+    """CSV lines (bytes) of equally long columns: runs of float and of integer columns are
+    formatted a run at a time by orjson (shortest round-trip decimals)."""
+    runs = []  # (is_integer, [columns])
+    for c in cols:
+        c = np.asarray(c)
+        integer = np.issubdtype(c.dtype, np.integer)
+        if runs and runs[-1][0] == integer:
+            runs[-1][1].append(c)
+        else:
+            runs.append((integer, [c]))
+    parts = [_lines(np.column_stack(cs).astype(np.int64 if integer else float))
+             for integer, cs in runs]
+    if len(parts) == 1:
+        return b"\n".join(parts[0]) + b"\n"
+    return b"\n".join(map(b",".join, zip(*parts))) + b"\n"
+
+
+def _lines(block):
+    """The CSV lines of a 2-D array, one per row."""
+    if block.dtype.kind == "f" and not np.all(np.isfinite(block)):
+        return [",".join(row).encode() for row in zip(*(_strings(c) for c in block.T))]
+    text = orjson.dumps(np.ascontiguousarray(block), option=orjson.OPT_SERIALIZE_NUMPY)
+    return text[2:-2].split(b"],[")
 
 
 def _strings(col):
-    """The CSV text of a column: integers and integral floats without a decimal point,
-    other floats as their shortest round-trip repr."""
-    if np.issubdtype(col.dtype, np.integer):
-        return list(map(str, col.tolist()))
-    out = list(map(repr, col.tolist()))
-    with np.errstate(invalid="ignore"):
-        integral = np.nonzero((col == np.floor(col)) & (np.abs(col) < 1e15))[0]
-    for i, v in zip(integral.tolist(), col[integral].tolist()):
-        out[i] = str(int(v))  # -0.0 too becomes "0"
-    return out
+    """Text of a float column with non-finite values (``nan``, ``inf``): repr of each."""
+    return list(map(repr, col.tolist()))
 
 
 def _close(name, names):

@@ -43,6 +43,7 @@ from .flatten import FlatSystem
 from . import modesearch
 from .modes import ModeManager
 from .recorder import Recorder
+from .samples import Samples
 from .results import Event, Results
 from .symbolic import DerMarker, lookup
 
@@ -638,54 +639,46 @@ class _Run:
         return np.array(dae.fn("outputs")(x[:dae.nx], z, c, t, ts)).ravel()
 
     def results(self, complete=True, message=""):
+        """The run's :class:`Results`: the kept samples, their signals evaluated on request."""
         self.rec.keep_last()  # the newest sample: the end of the run or the last good state
         flat = self.flat
-        nv = len(flat.variables)
-        N = sum(len(b[1]) for b in self.blocks)
-        T = np.zeros(N)
-        Vals = np.zeros((N, nv))
-        M = np.zeros((N, len(self.m.elements)), dtype=int)
-        E = np.zeros((N, 3)) if self.sim.energy else None
-        groups = {}
-        k = 0
-        for combo, Tb, Xb, Zb, cb, tsb in self.blocks:
-            n = len(Tb)
-            T[k:k + n] = Tb
-            if combo:
-                M[k:k + n] = combo
-            groups.setdefault(combo, []).append((k, Tb, Xb, Zb, cb, tsb))
-            k += n
-        for combo, items in groups.items():
-            for k0 in range(0, len(items), _SLICE_BLOCKS):  # bounded temporaries
-                self._evaluate(combo, items[k0:k0 + _SLICE_BLOCKS], Vals, E)
         names = list(self.m.var_names)
         units = {v.full_name: v.spec.unit for v in flat.variables}
         desc = {v.full_name: v.spec.description for v in flat.variables}
-        res = Results(T, Vals, names, units, M, [el.name for el in self.m.elements], self.events,
-                      desc, parameters={n: float(v) for (n, _, _, _), v in zip(flat.free, self.pv)},
-                      stats=dict(self.sim.stats), complete=complete, message=message)
-        if E is not None:
-            res.add_signal("energy.stored", E[:, 0], "J", "stored energy (kinetic, potential, magnetic)")
-            res.add_signal("energy.supplied", E[:, 1], "J", "energy supplied by sources since start")
-            res.add_signal("energy.dissipated", E[:, 2], "J", "energy dissipated since start")
-        return res
+        if self.sim.energy:
+            for n, (u, d) in _ENERGY.items():
+                names.append(n)
+                units[n], desc[n] = u, d
+        samples = Samples(self.blocks, self._evaluate, len(self.m.elements))
+        return Results(samples.time, samples, names, units, samples.modes,
+                       [el.name for el in self.m.elements], self.events, desc,
+                       parameters={n: float(v) for (n, _, _, _), v in zip(flat.free, self.pv)},
+                       stats=dict(self.sim.stats), complete=complete, message=message)
 
-    def _evaluate(self, combo, items, Vals, E):
-        """Every variable (and the energy audit) at the samples of ``items``, blocks of one
-        mode ``(row, T, X, Z, c, ts)``, written into the rows of ``Vals`` (and ``E``)."""
+    def _evaluate(self, combo, cols, pieces):
+        """Signal columns ``cols`` (the variables in global order, then the energy audit: stored,
+        supplied, dissipated) at the samples of ``pieces`` ``(T, X, Z, c, ts)`` of one mode."""
         B = _BATCH
         dae = self.m.dae(combo)
-        idx = np.concatenate([np.arange(k0, k0 + len(Tb)) for k0, Tb, *_ in items])
-        Xs = np.hstack([Xb[:dae.nx] for _, _, Xb, *_ in items])
-        Zs = np.hstack([Zb for _, _, _, Zb, _, _ in items])
-        Ts = np.concatenate([Tb for _, Tb, *_ in items])
-        Cs = np.hstack([np.repeat(cb[:, None], len(Tb), axis=1) for _, Tb, _, _, cb, _ in items])
-        TSs = np.concatenate([np.full(len(Tb), tsb) for _, Tb, _, _, _, tsb in items])
-        Vals[idx] = _batched(self.sim.fast(dae, "outputs", B), B, Xs, Zs, Cs, Ts, TSs)[0]
-        if E is not None:
-            e = _batched(self.sim.fast(dae, "energy", B), B, Xs, Zs, Cs, Ts, TSs)[0]
-            E[idx, 0] = e[:, 0]
-            E[idx, 1:] = np.hstack([Xb[dae.nx:dae.nx + 2] for _, _, Xb, *_ in items]).T
+        nv = len(self.m.var_names)
+        Xs = np.hstack([X for _, X, *_ in pieces])
+        Ts = np.concatenate([T for T, *_ in pieces])
+        Zs = np.hstack([Z for _, _, Z, _, _ in pieces])
+        Cs = np.hstack([np.repeat(c[:, None], len(T), axis=1) for T, _, _, c, _ in pieces])
+        TSs = np.concatenate([np.full(len(T), ts) for T, _, _, _, ts in pieces])
+        args = (Xs[:dae.nx], Zs, Cs, Ts, TSs)
+        out = np.empty((len(Ts), len(cols)))
+        var = [k for k, j in enumerate(cols) if j < nv]
+        if var:
+            sel = tuple(cols[k] for k in var)
+            key = "outputs" if sel == tuple(range(nv)) else ("outputs", sel)
+            out[:, var] = _batched(self.sim.fast(dae, key, B), B, *args)[0]
+        for k, j in enumerate(cols):
+            if j == nv:
+                out[:, k] = _batched(self.sim.fast(dae, "energy", B), B, *args)[0][:, 0]
+            elif j > nv:
+                out[:, k] = Xs[dae.nx + j - nv - 1]
+        return out
 
     # ---- main loop --------------------------------------------------------------------------
     def execute(self):
@@ -1188,9 +1181,10 @@ def quiet_stderr():
 
 
 _BATCH = 256
-#: blocks of samples evaluated together when the results are assembled (at most about 200
-#: samples each)
-_SLICE_BLOCKS = 256
+#: the energy audit's signals, after the variables, with units and descriptions
+_ENERGY = {"energy.stored": ("J", "stored energy (kinetic, potential, magnetic)"),
+           "energy.supplied": ("J", "energy supplied by sources since start"),
+           "energy.dissipated": ("J", "energy dissipated since start")}
 #: an element may become rigid when its held quantity moves at most this many event tolerances
 #: (times its slip-speed nominal): events are located within a few tolerances of the zero
 _LOCK_SLIP = 50.0

@@ -55,6 +55,8 @@ def test_the_cases_are_there(quick):
                 ("sens_upshift_rtol1e-07", "adjoint20_x_plain"),
                 ("sens_upshift_rtol1e-07", "forward_vs_adjoint_scaled_diff"),
                 ("scaling_N10", "build_s"), ("scaling_N10", "sim_s"), ("scaling_N10", "idas_steps"),
+                ("output_two_inertias_10s", "peak_rss_mb"), ("output_two_inertias_10s", "csv_x_sim"),
+                ("output_stiff_shaft_1s", "samples"),
                 ("meta", "git_commit")]:
         assert key in got, key
     assert isinstance(got[("chariot_upshift", "gearlib_vs_scipy_radau_agree")]["value"], bool)

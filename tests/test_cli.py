@@ -186,6 +186,45 @@ def test_to_csv_selected_columns_and_header_units(clutch_result, tmp_path):
         res.to_csv(str(tmp_path / "bad.csv"), columns=["J2.ww"])
 
 
+def test_signals_evaluated_a_column_at_a_time_equal_those_evaluated_whole(monkeypatch, tmp_path):
+    """Large results evaluate each signal when it is asked for, a mode and a chunk of rows at a
+    time (the recorded samples stay the only full-length data): the values are the same to the
+    bit as the whole evaluation's, through a CSV written in chunks and through pickling."""
+    import pickle
+    import gearlib.results as results
+    import gearlib.samples as samples
+    sim = gearlib.Simulator(two_inertias(peak=1.0), energy=True)
+    whole = sim.run(2.0)
+    monkeypatch.setattr(results, "EAGER_VALUES", 10)
+    monkeypatch.setattr(samples, "CHUNK_ROWS", 97)  # chunks that split blocks and modes
+    monkeypatch.setattr(results, "_CSV_ROWS", 31)
+    lazy = sim.run(2.0)
+    assert lazy.signals() == whole.signals()
+    assert lazy["J1.w"] is lazy["J1.w"]  # evaluated once, kept
+    assert lazy._matrix is None and len(lazy._columns) == 1
+    for name in whole.signals():
+        np.testing.assert_array_equal(lazy[name], whole[name], err_msg=name)
+    header, data = _read_csv(lazy.to_csv(str(tmp_path / "lazy.csv")))
+    for k, name in enumerate(header[1:], start=1):
+        np.testing.assert_array_equal(data[:, k], whole[name], err_msg=name)
+    fresh = sim.run(2.0)
+    copy = pickle.loads(pickle.dumps(fresh))
+    np.testing.assert_array_equal(copy.values(), whole.values())
+
+
+def test_csv_writes_non_finite_values_as_python_does(tmp_path):
+    res = gearlib.simulate(two_inertias(peak=1.0), 2.0)
+    y = np.full(len(res.time), 1.5)
+    y[1], y[2], y[3] = np.nan, np.inf, -np.inf
+    res.add_signal("odd", y)
+    header, data = _read_csv(res.to_csv(str(tmp_path / "odd.csv"), columns=["odd", "c.mode"]))
+    np.testing.assert_array_equal(data[:, 1], y)
+    with open(tmp_path / "odd.csv") as fh:
+        lines = fh.read().splitlines()
+    assert lines[2].split(",")[1] == "nan" and lines[3].split(",")[1] == "inf"
+    assert lines[1].split(",")[2] in ("-1", "0")  # mode codes stay integers
+
+
 def test_unit_of_signals(clutch_result):
     res = clutch_result
     assert res.unit("J1.w") == "rad/s"

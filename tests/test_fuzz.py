@@ -196,7 +196,7 @@ def _partial(exc):
     if res is None:
         return None
     import numpy as np
-    return {"finite": bool(np.all(np.isfinite(res._values))), "t_end": float(res.t_end),
+    return {"finite": bool(np.all(np.isfinite(res.values()))), "t_end": float(res.t_end),
             "complete": bool(res.complete)}
 
 
@@ -205,7 +205,7 @@ def check_properties(sim, res, info, spec):
     import numpy as np
     from gearlib.components.friction import BACKWARD, FORWARD, FREE, STUCK
     out = {"status": "ok", "events": len(res.events), "samples": len(res.time)}
-    vals = [res._values] + [res[n] for n in ("energy.stored", "energy.supplied", "energy.dissipated")]
+    vals = [res.values()] + [res[n] for n in ("energy.stored", "energy.supplied", "energy.dissipated")]
     out["finite"] = bool(all(np.all(np.isfinite(v)) for v in vals)) and bool(np.all(np.isfinite(res.time)))
     dt = np.diff(res.time)
     out["time_reversal"] = float(max(0.0, -np.min(dt))) if len(dt) else 0.0
@@ -293,7 +293,7 @@ def _same(a, b):
     """Two results identical to the bit: samples, values, modes, events and energy integrals."""
     import numpy as np
     return bool(a.names == b.names and np.array_equal(a.time, b.time)
-                and np.array_equal(a._values, b._values, equal_nan=True)
+                and np.array_equal(a.values(), b.values(), equal_nan=True)
                 and np.array_equal(a._modes, b._modes) and a.events == b.events
                 and all(np.array_equal(a[n], b[n]) for n in ("energy.stored", "energy.supplied",
                                                                "energy.dissipated")))
@@ -1118,7 +1118,7 @@ def _dangling(shaft):
 
 def test_spring_on_a_free_end_carries_no_torque():
     res = gearlib.simulate(_dangling(Spring(c=100.0)), 0.5)
-    assert np.all(res["s0.tau"] == 0) and np.all(np.isfinite(res._values))
+    assert np.all(res["s0.tau"] == 0) and np.all(np.isfinite(res.values()))
 
 
 def test_undamped_spring_damper_on_a_free_end():
@@ -1129,7 +1129,7 @@ def test_undamped_spring_damper_on_a_free_end():
     except gearlib.StructureError as exc:
         assert "s0" in str(exc)
     else:
-        assert np.all(res["s0.tau"] == 0) and np.all(np.isfinite(res._values))
+        assert np.all(res["s0.tau"] == 0) and np.all(np.isfinite(res.values()))
 
 
 def test_lock_slip_tolerance_is_the_simulators():
@@ -1210,7 +1210,7 @@ def test_two_clutches_around_a_grounded_inertia_simulate(monkeypatch):
     except gearlib.SimulationError as exc:
         part = exc.result
         assert part is not None and not part.complete and 0 < part.t_end < t_end
-        assert np.all(np.isfinite(part._values))
+        assert np.all(np.isfinite(part.values()))
     else:
         assert res.complete and res.t_end == pytest.approx(t_end)
         expect_properties(check_properties(sim, res, info, _TWO_CLUTCHES), _TWO_CLUTCHES)

@@ -833,7 +833,7 @@ def test_event_budget_error_reports_time_mode_component_and_keeps_results():
     assert err.time == res.events[-1].time == pytest.approx(res.t_end)
     assert re.fullmatch(r"\[clutch1=\w+, clutch2=\w+, clutch3=\w+\]", err.mode)
     assert not res.complete and res.message == "event budget exhausted"
-    assert np.all(np.isfinite(res._values))
+    assert np.all(np.isfinite(res.values()))
 
 
 def test_event_budget_error_carries_the_last_good_state():
