@@ -145,6 +145,20 @@ def optimise_case(rec, log, max_iter=None):
 
 def main(argv=None):
     args = parse_args(argv)
+    # measured on CasADi's virtual machine unless a case says "jit" (compiled integrators from a
+    # cache would make a run's numbers depend on the runs before it)
+    os.environ.setdefault("GEARLIB_JIT", "off")
+    import shutil
+    import tempfile
+    cache = tempfile.mkdtemp(prefix="gearlib_bench_jit_")  # the JIT cases start from a cold cache
+    os.environ["GEARLIB_CACHE_DIR"] = cache
+    try:
+        return _main(args)
+    finally:
+        shutil.rmtree(cache, ignore_errors=True)
+
+
+def _main(args):
     log = (lambda *a: None) if args.quiet else (lambda msg: print(msg, file=sys.stderr, flush=True))
     started = time.time()
     rec = Records()

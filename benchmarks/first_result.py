@@ -21,7 +21,7 @@ import json  # noqa: E402
 def main():
     ap = argparse.ArgumentParser()
     ap.add_argument("scenario")
-    ap.add_argument("--jit", action="store_true")
+    ap.add_argument("--jit", action="store_true", help="jit=True (else jit=False)")
     ap.add_argument("--t-end", type=float, default=None)
     args = ap.parse_args()
     t_import = time.perf_counter()

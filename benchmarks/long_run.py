@@ -38,7 +38,7 @@ def two_inertias(t_end):
     m.connect(m.J1.flange_b, m.c.flange_a)
     m.connect(m.c.flange_b, m.J2.flange_a)
     m.connect(m.f.y, m.c.f_normalized)
-    sim = gearlib.Simulator(m, dt=1e-3)
+    sim = gearlib.Simulator(m, dt=1e-3, jit=False)
     sim.run(1.0)  # warm: modes and integrators built
     rss_before = _rss_mb()
     t0 = time.perf_counter()
@@ -69,7 +69,7 @@ def stiff_shaft():
     m.connect(m.disk.flange_b, m.shaft.flange_a)
     m.connect(m.shaft.flange_b, m.load.flange_a)
     t0 = time.perf_counter()
-    res = gearlib.Simulator(m, dt=1e-3).run(1.0)
+    res = gearlib.Simulator(m, dt=1e-3, jit=False).run(1.0)
     return {"samples": len(res.time), "events": len(res.events), "sim_s": time.perf_counter() - t0}
 
 

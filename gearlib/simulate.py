@@ -42,6 +42,7 @@ from .fastcall import FastFunction
 from .flatten import FlatSystem
 from . import modesearch
 from .modes import ModeManager
+from . import idas, jitcache
 from .recorder import Recorder
 from .samples import Samples
 from .results import Event, Results
@@ -122,12 +123,16 @@ class Simulator:
     energy : integrate supplied and dissipated energy (for the energy audit)
     solver_options : extra IDAS options (e.g. ``{"max_multistep_order": 2}``), over
         ``DEFAULT_SOLVER_OPTIONS``
-    jit : compile the DAE functions with gcc (CasADi JIT, ``compiler='shell'``)
+    jit : ``'auto'`` (the default, from ``GEARLIB_JIT``): integrators compiled with a C compiler
+        are taken from the on-disk cache, the others run on CasADi's virtual machine and are
+        compiled in the background for later runs; ``True``/``'on'``: compiled before the run;
+        ``False``/``'off'``: never compiled. Results are the same to the bit (see
+        :mod:`gearlib.jitcache`).
     """
 
     def __init__(self, model, *, rtol=1e-8, atol=1e-10, dt=1e-3, grid=200, event_tol=1e-10,
                  max_events=None, max_event_rate=20000.0, event_window=1.0, energy=False,
-                 solver_options=None, jit=False,
+                 solver_options=None, jit=None,
                  zeno_window=1e-9, zeno_count=200, zeno_cycles=12, zeno_ratio=0.9,
                  max_steps=20000, dense=False):
         self.flat = model if isinstance(model, FlatSystem) else FlatSystem(model)
@@ -142,7 +147,14 @@ class Simulator:
                              f" must be positive")
         self.energy = energy
         self.solver_options = {**DEFAULT_SOLVER_OPTIONS, **(solver_options or {})}
-        self.jit = jit
+        self.jit = jitcache.mode(jit)
+        self._jit_dir = jitcache.directory() if self.jit != "off" else None
+        if self.jit == "on" and jitcache.compiler() is None:
+            raise ModelError("jit='on' compiles with a C compiler, and none was found (gcc or cc "
+                             "on PATH, or the CC environment variable); use jit='auto' (compiled "
+                             "where a compiler is found) or jit=False")
+        if self.jit == "auto" and jitcache.compiler() is None:
+            self.jit = "off"
         self.zeno_window, self.zeno_count = zeno_window, zeno_count
         self.zeno_cycles, self.zeno_ratio = int(zeno_cycles), float(zeno_ratio)
         self.max_steps = int(max_steps)
@@ -188,41 +200,46 @@ class Simulator:
         return 2 if self.energy else 0
 
     def _build_integrator(self, dae, grid, max_steps=None):
-        """IDAS over ``tau in [0, 1]`` with ``t = t0 + H tau``; p = [c; t0; H; ts]."""
-        m = self.modes
-        nx, nz, nc = dae.nx, dae.nz, m.c.numel()
+        """IDAS over ``tau in [0, 1]`` with ``t = t0 + H tau``; p = [c; t0; H; ts]
+        (:mod:`gearlib.idas`), compiled or from the cache as ``jit`` says
+        (:mod:`gearlib.jitcache`)."""
         ne = self.n_energy()
-        # one extra constant state, so that a mode without states (all stuck) still integrates
-        X = ca.SX.sym("X", nx + ne + 1)
-        Z = ca.SX.sym("Z", nz)
-        P = ca.SX.sym("P", nc + 3)
-        tau = ca.SX.sym("tau")
-        c, t0, H, ts = P[:nc], P[nc], P[nc + 1], P[nc + 2]
-        t = t0 + H * tau
-        x = X[:nx]
-        xdot, alg = dae.fn("ode")(x, Z, c, t, ts)
-        rhs = [H * xdot]
-        if ne:
-            e = dae.fn("energy")(x, Z, c, t, ts)
-            rhs.append(H * e[1:3])
-        rhs.append(ca.SX(1, 1))
-        d = {"x": X, "p": P, "t": tau, "ode": ca.densify(ca.vertcat(*rhs))}
-        if nz:
-            d["z"] = Z
-            d["alg"] = alg
+        dae_fn = idas.dae_function(dae, ne, self.modes.c.numel())
         opts = {"reltol": self.rtol, "abstol": self.atol,
                 "max_num_steps": self.max_steps if max_steps is None else int(max_steps),
                 "calc_ic": True, "disable_internal_warnings": True}
         # CasADi copies 'abstolv' into IDAS's tolerance vector of length nx + nz: it must cover
         # the algebraic unknowns too (a shorter one leaves their tolerances uninitialised)
         sx, sz = self.scales(dae)
-        opts["abstolv"] = list(self.atol * np.concatenate([sx, np.ones(ne + 1), sz]))
-        if self.jit:
-            opts.update(jit=True, compiler="shell", jit_options={"flags": ["-O2"], "verbose": False})
+        opts["abstolv"] = [float(v) for v in self.atol * np.concatenate([sx, np.ones(ne + 1), sz])]
         opts.update(self.solver_options)
+        name = f"mode_{len(self._integrators)}_{grid}"
         with quiet_stderr():
-            return ca.integrator(f"mode_{len(self._integrators)}_{grid}", "idas", d, 0.0,
-                                 list(np.linspace(0.0, 1.0, grid + 1)[1:]), opts)
+            if self.jit != "off":
+                F = self._compiled(name, dae_fn, grid, opts)
+                if F is not None:
+                    return F
+            return idas.build(name, dae_fn, grid, opts)
+
+    def _compiled(self, name, dae_fn, grid, opts):
+        """The compiled integrator from the cache, or compiled now (``jit='on'``); None where
+        it is queued for the background worker (``auto``) or cannot be compiled here."""
+        cc, d = jitcache.compiler(), self._jit_dir
+        try:
+            k = jitcache.key(dae_fn, grid, opts, cc)
+        except TypeError:  # options that do not serialize (a user's object): not cached
+            k, d = None, None
+        F = jitcache.load(d, k) if d is not None else None
+        if F is not None:
+            self.stats["integrators_jit_cached"] += 1
+            return F
+        if self.jit == "on":
+            self.stats["integrators_jit_compiled"] += 1
+            return jitcache.compile_now(d, k, name, dae_fn, grid, opts, cc)
+        if d is not None and cc is not None:
+            jitcache.submit(d, k, name, dae_fn, grid, opts, cc)
+            self.stats["integrators_jit_queued"] += 1
+        return None
 
     def scales(self, dae):
         """Nominal sizes of a mode's states and algebraic unknowns (at least 1e-12), which

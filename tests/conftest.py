@@ -5,6 +5,13 @@ import pytest
 warnings.filterwarnings("ignore", message=".*Event support is experimental.*")
 
 
+# The suite integrates on CasADi's virtual machine: the default 'auto' would compile every
+# model's integrators in a background process competing with the tests for the cores.
+# tests/test_jitcache.py tests compiled integrators and their cache in directories of its own.
+_os_env = __import__("os").environ
+_os_env.setdefault("GEARLIB_JIT", "off")
+
+
 @pytest.fixture
 def tmp_out(tmp_path):
     return str(tmp_path / "out")
