@@ -4,7 +4,9 @@ CasADi's JIT compiles a mode's integrator functions with a C compiler: 1.5x fast
 at about half a second of gcc per integrator. The cache keeps each compiled integrator, with its
 machine code embedded (``jit_serialize='embed'``), under a key that covers everything it is
 built from: the mode's DAE Function (:mod:`gearlib.idas`), the number of samples, the IDAS
-options, the compiler and the versions of gearlib and CasADi.
+options, the compiler and the versions of gearlib and CasADi. The engine's other functions of
+a mode (its invariants, outputs, energy audit: SX Functions evaluated over many samples at a
+time) are compiled and cached alike, keyed by the Function itself.
 
 The simulator's ``jit`` setting (default: the environment's ``GEARLIB_JIT``, else ``auto``):
 
@@ -85,12 +87,21 @@ def jit_options(cc):
 
 def key(dae_fn, grid, opts, cc):
     """The cache key of an integrator: a hash of everything it is built from."""
+    return _hash(dae_fn, {"kind": "integrator", "grid": int(grid), "opts": opts, "cc": cc})
+
+
+def function_key(fn, cc):
+    """The cache key of a compiled copy of the SX Function ``fn``."""
+    return _hash(fn, {"kind": "function", "cc": cc})
+
+
+def _hash(fn, what):
     from . import __version__
     h = hashlib.sha256()
-    h.update(dae_fn.serialize().encode())
-    h.update(json.dumps({"grid": int(grid), "opts": opts, "cc": cc, "flags": FLAGS,
-                         "casadi": ca.__version__, "gearlib": __version__, "format": FORMAT,
-                         "machine": platform.machine()}, sort_keys=True, default=str).encode())
+    h.update(fn.serialize().encode())
+    h.update(json.dumps({**what, "flags": FLAGS, "casadi": ca.__version__, "gearlib": __version__,
+                         "format": FORMAT, "machine": platform.machine()},
+                        sort_keys=True, default=str).encode())
     return h.hexdigest()[:32]
 
 
@@ -115,12 +126,30 @@ def compile_now(d, k, name, dae_fn, grid, opts, cc):
     return F
 
 
+def compile_function(d, k, fn, cc):
+    """A compiled copy of the SX Function ``fn`` (stored in ``d`` if given)."""
+    ins = fn.sx_in()
+    F = ca.Function(fn.name(), ins, fn.call(ins), fn.name_in(), fn.name_out(), jit_options(cc))
+    if d is not None:
+        _write(os.path.join(d, k + ".casadi"), F.serialize())
+    return F
+
+
 def submit(d, k, name, dae_fn, grid, opts, cc):
     """Queue the integrator for the background worker (started if none is running)."""
-    spec = os.path.join(d, "pending", k + ".json")
-    if not os.path.exists(spec) and not os.path.exists(os.path.join(d, k + ".failed")):
-        _write(spec, json.dumps({"name": name, "dae": dae_fn.serialize(), "grid": int(grid),
-                                 "opts": opts, "cc": cc, "pid": os.getpid()}))
+    _queue(d, k, {"kind": "integrator", "name": name, "dae": dae_fn.serialize(),
+                  "grid": int(grid), "opts": opts, "cc": cc})
+
+
+def submit_function(d, k, fn, cc):
+    """Queue a compiled copy of the SX Function ``fn`` for the background worker."""
+    _queue(d, k, {"kind": "function", "fn": fn.serialize(), "cc": cc})
+
+
+def _queue(d, k, spec):
+    path = os.path.join(d, "pending", k + ".json")
+    if not os.path.exists(path) and not os.path.exists(os.path.join(d, k + ".failed")):
+        _write(path, json.dumps({**spec, "pid": os.getpid()}))
     _ensure_worker(d)
 
 
@@ -176,7 +205,11 @@ def _compile_spec(d, k, spec):
     try:
         if spec is None:
             raise ValueError("unreadable queue entry")
-        if not os.path.exists(os.path.join(d, k + ".casadi")):
+        if os.path.exists(os.path.join(d, k + ".casadi")):
+            return
+        if spec.get("kind") == "function":
+            compile_function(d, k, ca.Function.deserialize(spec["fn"]), spec["cc"])
+        else:
             compile_now(d, k, spec["name"], ca.Function.deserialize(spec["dae"]), spec["grid"],
                         spec["opts"], spec["cc"])
     except Exception as exc:  # noqa: BLE001 - recorded, never retried in a loop

@@ -149,6 +149,7 @@ class Simulator:
         self.solver_options = {**DEFAULT_SOLVER_OPTIONS, **(solver_options or {})}
         self.jit = jitcache.mode(jit)
         self._jit_dir = jitcache.directory() if self.jit != "off" else None
+        self._functions_jit = {}
         if self.jit == "on" and jitcache.compiler() is None:
             raise ModelError("jit='on' compiles with a C compiler, and none was found (gcc or cc "
                              "on PATH, or the CC environment variable); use jit='auto' (compiled "
@@ -258,9 +259,31 @@ class Simulator:
         f = self._outmaps.get(k)
         if f is None:
             fn = dae.fn(key)
+            if self.jit != "off" and fn.is_a("SXFunction"):
+                fn = self._compiled_function(fn)
             f = FastFunction(fn.map(columns) if columns > 1 else fn)
             self._outmaps[k] = f
         return f
+
+    def _compiled_function(self, fn):
+        """``fn`` compiled (from the cache, or now with ``jit='on'``), or ``fn`` itself where
+        it is queued for the background worker."""
+        cache = self._functions_jit
+        h = id(fn)
+        if h not in cache:
+            cc, d = jitcache.compiler(), self._jit_dir
+            k = jitcache.function_key(fn, cc)
+            F = jitcache.load(d, k) if d is not None else None
+            if F is not None:
+                self.stats["functions_jit_cached"] += 1
+            elif self.jit == "on":
+                F = jitcache.compile_function(d, k, fn, cc)
+                self.stats["functions_jit_compiled"] += 1
+            elif d is not None:
+                jitcache.submit_function(d, k, fn, cc)
+                self.stats["functions_jit_queued"] += 1
+            cache[h] = (fn, F or fn)  # fn kept: its id stays unique while cached
+        return cache[h][1]
 
     def fast_integrator(self, dae, grid=None, max_steps=None):
         grid = self.grid if grid is None else grid

@@ -70,13 +70,15 @@ def test_auto_runs_at_once_and_the_next_process_loads_the_compiled_integrators(c
     stats = json.loads(p.stdout.strip().splitlines()[-1])
     queued = stats["integrators_jit_queued"]
     assert queued == stats["integrators_built"] >= 2  # sliding, then stuck
-    assert stats.get("integrators_jit_cached", 0) == 0
-    _wait_for_worker(cache, queued)
+    assert stats["functions_jit_queued"] >= 2  # invariants, outputs ... of each mode
+    assert stats.get("integrators_jit_cached", 0) == stats.get("functions_jit_cached", 0) == 0
+    _wait_for_worker(cache, queued + stats["functions_jit_queued"])
     vm = gearlib.Simulator(two_inertias(), jit="off", energy=True).run(3.0)
     again = gearlib.Simulator(two_inertias(), jit="auto", energy=True)
     compiled = again.run(3.0)
     assert again.stats["integrators_jit_cached"] == again.stats["integrators_built"] == queued
-    assert again.stats["integrators_jit_queued"] == 0
+    assert again.stats["functions_jit_cached"] == stats["functions_jit_queued"]
+    assert again.stats["integrators_jit_queued"] == again.stats["functions_jit_queued"] == 0
     _same(vm, compiled)
     # another model structure (a different inertia is a parameter, not structure: same key)
     other = gearlib.Simulator(two_inertias(J2=3.0), jit="auto", energy=True)
@@ -89,12 +91,14 @@ def test_on_compiles_before_the_run_and_stores_it(cache):
     a = sim.run(3.0)
     n = sim.stats["integrators_jit_compiled"]
     assert n == sim.stats["integrators_built"] >= 2
-    assert len([f for f in os.listdir(cache) if f.endswith(".casadi")]) == n
+    nf = sim.stats["functions_jit_compiled"]
+    assert len([f for f in os.listdir(cache) if f.endswith(".casadi")]) == n + nf
     b = gearlib.Simulator(two_inertias(), jit="off").run(3.0)
     _same(a, b)
     again = gearlib.Simulator(two_inertias(), jit="on")
     again.run(3.0)
     assert again.stats["integrators_jit_cached"] == n and again.stats["integrators_jit_compiled"] == 0
+    assert again.stats["functions_jit_cached"] == nf and again.stats["functions_jit_compiled"] == 0
 
 
 def test_a_damaged_cache_entry_is_compiled_again(cache):
@@ -104,8 +108,9 @@ def test_a_damaged_cache_entry_is_compiled_again(cache):
         fh.write("not a serialized function")
     sim = gearlib.Simulator(two_inertias(), jit=True)
     sim.run(3.0)
-    assert sim.stats["integrators_jit_compiled"] == 1
-    assert sim.stats["integrators_jit_cached"] == len(files) - 1
+    compiled = sim.stats["integrators_jit_compiled"] + sim.stats["functions_jit_compiled"]
+    cached = sim.stats["integrators_jit_cached"] + sim.stats["functions_jit_cached"]
+    assert compiled == 1 and cached == len(files) - 1
 
 
 def test_jit_settings_are_checked(monkeypatch):
