@@ -161,8 +161,8 @@ def test_no_consistent_mode_says_which_invariant_failed_in_which_mode(stiff_brea
     """Without the rule above the same instant has no consistent mode; the error names each
     mode tried with the invariant that failed there, its value, rate and tolerance."""
     import importlib
-    simulate = importlib.import_module("gearlib.simulate")
-    monkeypatch.setattr(simulate._Run, "marginal_failures",
+    transition = importlib.import_module("gearlib.transition")
+    monkeypatch.setattr(transition.ModeChoice, "marginal_failures",
                         lambda self, dae, idx, *a: list(idx))
     with pytest.raises(SimulationError) as err:
         gearlib.Simulator(stiff_breakaway, rtol=1e-8).run(0.2)

@@ -497,7 +497,7 @@ def expect_properties(out, spec, accept=RUN_ERRORS):
     assert out["finite"], "NaN/inf in the results"
     # a clutch or brake may lock only when its slip is at rest: lock events are located within
     # ~3 event tolerances of w_rel = 0, and gearlib accepts a switch into STUCK at most
-    # LOCK_SLIP tolerances away (gearlib.simulate._LOCK_SLIP); more is a lock while slipping,
+    # LOCK_SLIP tolerances away (gearlib.transition.LOCK_SLIP); more is a lock while slipping,
     # which drops the slip and its energy (test_clutch_engaging_with_slip_slides_...)
     assert out.get("lock_with_slip", 0.0) <= LOCK_SLIP, (
         f"an element locked while slipping at {out['lock_with_slip']:.3g} event tolerances of "
@@ -1134,7 +1134,7 @@ def test_undamped_spring_damper_on_a_free_end():
 
 def test_lock_slip_tolerance_is_the_simulators():
     """expect_properties allows the slip at a lock that gearlib's mode search accepts."""
-    from gearlib.simulate import _LOCK_SLIP
+    from gearlib.transition import LOCK_SLIP as _LOCK_SLIP
     assert LOCK_SLIP == _LOCK_SLIP
 
 
