@@ -4,6 +4,15 @@ Every error names the component, port, parameter or variable concerned and says 
 """
 from __future__ import annotations
 
+import difflib
+
+
+def did_you_mean(name, candidates) -> str:
+    """``"; did you mean a, b?"`` with up to three names of ``candidates`` close to ``name``
+    (an empty string where none is close): the end of a message about a misspelt name."""
+    close = difflib.get_close_matches(str(name), [str(c) for c in candidates], n=3)
+    return f"; did you mean {', '.join(close)}?" if close else ""
+
 
 class GearlibError(Exception):
     """Base class of all gearlib errors."""

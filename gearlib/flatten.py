@@ -17,7 +17,7 @@ import casadi as ca
 from .checks import check_massless_friction, check_references
 from .component import Component, Hold, ModeSet
 from .connectors import Connector
-from .errors import ConnectorError, ModelError, ParameterError
+from .errors import ConnectorError, ModelError, ParameterError, did_you_mean
 from .symbolic import (Param, Var, residual, segment_time, substitute, time as TIME)
 
 
@@ -324,7 +324,7 @@ class FlatSystem:
                 if any(b[0] == name for b in self.bound):
                     raise ParameterError(f"parameter {name!r} is computed from other parameters "
                                          f"and cannot be set; set the ones it depends on")
-                raise ParameterError(f"unknown parameter {name!r}" + _suggest(name, self.param_index))
+                raise ParameterError(f"unknown parameter {name!r}" + did_you_mean(name, self.param_index))
             i = self.param_index[name]
             pname, _, _, par = self.free[i]
             par.spec.validate(f"parameter {pname} ({par.owner.describe()})", value)
@@ -370,12 +370,6 @@ def _required_hint(comp, port):
     if isinstance(cond, str):
         hint += f", or build {comp.describe()} with {cond}=False"
     return hint
-
-
-def _suggest(name, candidates):
-    import difflib
-    close = difflib.get_close_matches(name, list(candidates), n=3)
-    return f"; did you mean {', '.join(close)}?" if close else ""
 
 
 def _is_under(owner, comp):

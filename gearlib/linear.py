@@ -34,13 +34,12 @@ named take their first start mode) or the full combination tuple.
 """
 from __future__ import annotations
 
-import difflib
 from dataclasses import dataclass, field
 
 import casadi as ca
 import numpy as np
 
-from .errors import GearlibError
+from .errors import GearlibError, did_you_mean
 from .symbolic import segment_time, time as TIME
 
 __all__ = ["LinearisationError", "MechanicalMatrices", "StateSpace", "mechanical_matrices",
@@ -87,7 +86,7 @@ def _point(flat, m, dae, params, at, t):
         unknown = [n for n in at if n not in index]
         if unknown:
             raise LinearisationError(f"operating point names unknown variables {unknown[:5]}"
-                                     + _close(unknown[0], m.var_names))
+                                     + did_you_mean(unknown[0], m.var_names))
         if len(at) == len(index):
             V = np.array([at[n] for n in m.var_names], dtype=float)
             holds = m.hold_values(V, pv) if m.nh else holds
@@ -105,17 +104,12 @@ def _point(flat, m, dae, params, at, t):
     return x, c
 
 
-def _close(name, names):
-    c = difflib.get_close_matches(name, list(names), n=3)
-    return f"; did you mean {', '.join(c)}?" if c else ""
-
-
 def _variable(flat, name):
     for v in flat.variables:
         if v.full_name == name:
             return v
     raise LinearisationError(f"no variable {name!r} in the model"
-                             + _close(name, [v.full_name for v in flat.variables]))
+                             + did_you_mean(name, [v.full_name for v in flat.variables]))
 
 
 def _numeric(expr, syms, vals):
@@ -167,7 +161,7 @@ def _terms(flat, dae, kind):
         e = comp.stored_energy() if kind == "stored" else comp.dissipated_power()
         if isinstance(e, (int, float)) and e == 0:
             continue
-        expr = dae._to_mode(flat.substitute_bound(e))
+        expr = dae.to_mode(flat.substitute_bound(e))
         if expr.is_zero():
             continue
         out.append((comp.describe(), expr))
@@ -338,7 +332,7 @@ def state_space(sim, mode, *, at=None, inputs=(), outputs=(), params=None, t=0.0
     for n in inputs:
         if n not in flat.param_index:
             raise LinearisationError(f"input {n!r} is not a free parameter of the model"
-                                     + _close(n, flat.param_index))
+                                     + did_you_mean(n, flat.param_index))
         iu.append(flat.param_index[n])
     u = ca.vertcat(*[m.c[i] for i in iu]) if iu else ca.SX(0, 1)
     yexpr = ca.vertcat(*[dae.red.value[_variable(flat, n)] for n in outputs]) if outputs \

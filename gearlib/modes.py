@@ -54,7 +54,7 @@ class ModeDAE:
         inv, nominal, owner, labels, strict = [], [], [], [], []
         for k, (el, code) in enumerate(zip(flat.mode_elements, combo)):
             for iv in el.modeset.modes[code].invariants:
-                inv.append(self._to_mode(iv.expr))
+                inv.append(self.to_mode(iv.expr))
                 nominal.append(float(iv.nominal))
                 owner.append(k)
                 labels.append(iv.label)
@@ -64,9 +64,9 @@ class ModeDAE:
         self.inv_nominal = np.array(nominal)
         self.inv_owner = owner
         self.inv_labels = labels
-        self.energy = ca.vertcat(self._to_mode(flat.stored_energy),
-                                 self._to_mode(flat.supplied_power),
-                                 self._to_mode(flat.dissipated_power))
+        self.energy = ca.vertcat(self.to_mode(flat.stored_energy),
+                                 self.to_mode(flat.supplied_power),
+                                 self.to_mode(flat.dissipated_power))
         self._fns = {}
         self._checked = {}  # parameter values (bytes) -> error message or None
 
@@ -107,7 +107,7 @@ class ModeDAE:
         self._checked[key] = msg
         return msg
 
-    def _to_mode(self, expr):
+    def to_mode(self, expr):
         """Express a model expression (variables, their derivatives, parameters) in this mode."""
         expr = ca.SX(expr)
         syms = ca.symvar(expr)
@@ -170,7 +170,7 @@ class ModeDAE:
         if key == "zsolve":
             return self._zsolver()
         if key == "hold_rate":
-            ex = [self._to_mode(el.hold_exprs[label]) for el in self.manager.elements
+            ex = [self.to_mode(el.hold_exprs[label]) for el in self.manager.elements
                   for label in el.holds]
             rate = self.time_derivative(ca.vertcat(*ex)) if ex else ca.SX(0, 1)
             return ca.Function("hold_rate", a, [d(rate)], names, ["rate"])

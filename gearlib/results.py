@@ -8,6 +8,7 @@ from dataclasses import dataclass
 import numpy as np
 import orjson
 
+from .errors import did_you_mean
 from .samples import CHUNK_ROWS, Samples
 
 MODE_NAMES = {-1: "backward", 0: "stuck", 1: "forward", 2: "free"}
@@ -59,6 +60,8 @@ class Results:
         self.stats = dict(stats or {})
         self.complete = complete
         self.message = message
+        #: what the run recorded for sensitivities (a :class:`gearlib.simulate.Tape`), or None
+        self.tape = None
         self._derived = {}
 
     def _column(self, j):
@@ -92,7 +95,7 @@ class Results:
             return self._derived[name]
         if name in ("time", "time_s"):
             return self.time
-        raise KeyError(f"no signal {name!r} in the results" + _close(name, self.names))
+        raise KeyError(f"no signal {name!r} in the results" + did_you_mean(name, self.names))
 
     def __contains__(self, name):
         return (name in self._index or name in self._derived or name in ("time", "time_s")
@@ -266,7 +269,3 @@ def _strings(col):
     return list(map(repr, col.tolist()))
 
 
-def _close(name, names):
-    import difflib
-    c = difflib.get_close_matches(name, names, n=3)
-    return f"; did you mean {', '.join(c)}?" if c else ""

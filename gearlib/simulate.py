@@ -66,15 +66,17 @@ DEFAULT_SOLVER_OPTIONS = {"linear_solver": "csparse"}
 COINCIDENT = 1e-12
 
 
-@dataclass
+@dataclass(frozen=True)
 class Segment:
-    """One smooth piece of a hybrid trajectory (for the sensitivity analysis).
+    """One smooth piece of a recorded hybrid trajectory (what the sensitivities differentiate).
 
-    The mode ``combo`` holds on ``[t0, t1]``, starting from the state ``x0`` (after the
-    transition into it) with constants ``c`` (parameters and held values) and segment time
-    ``ts``. ``end`` says what ends it: ``("event", invariant index)``, ``("breakpoint", index into
-    the model's time events)`` or ``("final", None)``; ``captured`` lists the mode elements whose
-    held values are captured at the transition after it.
+    The mode ``combo`` holds on ``[t0, t1]``, starting from the state ``x0`` and unknowns ``z0``
+    (after the transition into it) with constants ``c`` (parameters and held values) and
+    segment time ``ts``. ``end`` says what ends it: ``("event", invariant index)``,
+    ``("breakpoint", index into the run's breakpoints)`` or ``("final", None)``;
+    ``next_combo`` and ``next_ts`` are the mode and segment time after it, ``captured`` the mode
+    elements whose held values are captured at the transition after it, ``x1`` the state at
+    ``t1`` before that transition. Its arrays are read-only.
     """
     combo: tuple
     t0: float
@@ -87,7 +89,28 @@ class Segment:
     next_combo: tuple = None
     next_ts: float = None
     captured: tuple = ()
-    x1: np.ndarray = None  # state at t1, before the transition
+    x1: np.ndarray = None
+
+    def __post_init__(self):
+        for a in (self.x0, self.z0, self.c, self.x1):
+            if a is not None:
+                a.flags.writeable = False
+
+
+@dataclass(frozen=True)
+class _SegmentStart:
+    """Where the open segment of a run began (see :class:`Segment`)."""
+    combo: tuple
+    t0: float
+    x0: np.ndarray
+    z0: np.ndarray
+    c: np.ndarray
+    ts: float
+
+    @staticmethod
+    def at(combo, t, x, z, c, ts):
+        return _SegmentStart(combo, float(t), np.array(x, float), np.array(z, float),
+                             np.array(c, float), ts)
 
 
 @dataclass
@@ -124,12 +147,13 @@ class _StepControl:
             self.chunk = self.chunk_max
 
 
-@dataclass
+@dataclass(frozen=True)
 class Tape:
-    """The segments of one run, with its parameter values and start."""
+    """What a run recorded for its sensitivities: the parameter values ``pv``, the segments and,
+    for each breakpoint of the run, the index of the time-event expression that gives it."""
     pv: np.ndarray
-    segments: list = field(default_factory=list)
-    breakpoint_exprs: list = field(default_factory=list)  # index -> time-event expression index
+    segments: tuple
+    breakpoint_exprs: tuple
 
 
 class Simulator:
@@ -216,7 +240,7 @@ class Simulator:
         run = _Run(self, t_start, t_end, params, initial_mode, initial_state, dt or self.dt)
         res = run.execute()
         if tape:
-            res.tape = run.tape
+            res.tape = Tape(run.pv, tuple(run.segments), tuple(run.breakpoint_exprs))
         return res
 
     # ---- integrators ------------------------------------------------------------------------
@@ -242,7 +266,8 @@ class Simulator:
         (:mod:`gearlib.idas`), compiled or from the cache as ``jit`` says
         (:mod:`gearlib.jitcache`)."""
         ne = self.n_energy()
-        dae_fn = idas.dae_function(dae, ne, self.modes.c.numel())
+        rates = (lambda x, z, c, t, ts: dae.fn("energy")(x, z, c, t, ts)[1:3]) if ne else None
+        dae_fn = idas.dae_function(dae, self.modes.c.numel(), rates)
         opts = {"reltol": self.rtol, "abstol": self.atol,
                 "max_num_steps": self.max_steps if max_steps is None else int(max_steps),
                 "calc_ic": True, "disable_internal_warnings": True}
@@ -377,8 +402,9 @@ class _Run:
         self.tol = sim.event_tol
         self.guards = Guards(sim, self.tol)
         self.choice = ModeChoice(self.m, self.pv, self.tol, self.guards)
-        self.tape = Tape(self.pv)
-        self._seg = None
+        self.segments = []  # closed Segments
+        self.breakpoint_exprs = []
+        self._seg = None  # the open segment's _SegmentStart
 
     # ---- breakpoints ------------------------------------------------------------------------
     def breakpoints(self):
@@ -397,7 +423,7 @@ class _Run:
                 continue
             out.append(v)
             exprs.append(i)  # the first time-event expression giving it (its parameter derivative)
-        self.tape.breakpoint_exprs = exprs
+        self.breakpoint_exprs = exprs
         return out
 
     # ---- initial state ----------------------------------------------------------------------
@@ -474,8 +500,7 @@ class _Run:
         self.current = combo
         cur = _Cursor(t, combo, self.m.dae(combo), x, z, c, h, np.zeros(2), ts, pieces, 0)
         self.record(combo, t, np.concatenate([x, cur.E[:self.sim.n_energy()]]), z, c, ts, keep=True)
-        self._seg = Segment(combo, t, None, np.array(x, float), np.array(z, float),
-                            np.array(c, float), ts)
+        self._seg = _SegmentStart.at(combo, t, x, z, c, ts)
         return cur
 
     def _integrate_span(self, cur, ctl):
@@ -586,10 +611,9 @@ class _Run:
         cur.dae = self.m.dae(cur.combo)
 
     def _close_segment(self, t, x, end, next_combo, next_ts, captured):
-        seg = self._seg
-        seg.t1, seg.end, seg.next_combo, seg.next_ts = float(t), end, next_combo, next_ts
-        seg.captured, seg.x1 = tuple(captured), np.array(x, float)
-        self.tape.segments.append(seg)
+        o = self._seg
+        self.segments.append(Segment(o.combo, o.t0, float(t), o.x0, o.z0, o.c, o.ts, end,
+                                     next_combo, next_ts, tuple(captured), np.array(x, float)))
 
     def aligned_span(self, t, H):
         """``H`` shortened so that the call's samples fall on every grid point ``t0 + k dt`` it
@@ -670,8 +694,7 @@ class _Run:
         if not bad and phase == "breakpoint":
             self.record(combo, t, np.concatenate([x, E_int[:ne]]), z, c, ts, keep=True)  # inputs may jump
             self._close_segment(t, x, end, combo, ts, ())
-            self._seg = Segment(combo, t, None, np.array(x, float), np.array(z, float),
-                                np.array(c, float), ts)
+            self._seg = _SegmentStart.at(combo, t, x, z, c, ts)
             return combo, x, z, c, h
         rate = np.array(dae.fn("hold_rate")(x, z, c, t, ts)).ravel() if m.nh else None
         band = np.zeros(len(m.elements))
@@ -682,8 +705,7 @@ class _Run:
                                            slip_band=band)
         self.record(new, t, np.concatenate([x2, E_int[:ne]]), z2, c2, ts, keep=True)
         self._close_segment(t, x, end, new, ts, [k for k, (a, b) in enumerate(zip(combo, new)) if a != b])
-        self._seg = Segment(new, t, None, np.array(x2, float), np.array(z2, float),
-                            np.array(c2, float), ts)
+        self._seg = _SegmentStart.at(new, t, x2, z2, c2, ts)
         self.current = new
         for k, (a, b) in enumerate(zip(combo, new)):
             if a != b:

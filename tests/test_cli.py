@@ -84,7 +84,7 @@ def test_params_json_lists_parameters_with_units(capsys):
 
 def test_params_names_are_what_set_accepts(capsys, tmp_path):
     """Every name ``params`` lists is accepted by ``--set`` with its listed unit."""
-    from gearlib.cli import parse_sets
+    from gearlib.settings import parse_sets
     from gearlib.flatten import FlatSystem
     assert cli_main(["params", "two_stage", "--json"]) == 0
     rows = json.loads(capsys.readouterr().out)

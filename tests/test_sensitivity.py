@@ -209,23 +209,23 @@ def test_forward_and_adjoint_agree_through_locks_and_unlocks(cc_derivatives):
 
 def test_slip_coordinates_are_a_change_of_coordinates_only(monkeypatch):
     """The sensitivity integrators of a slipping mode take its slip speeds as coordinates
-    (``y = T x``, sensitivity._slip_coordinates): in the CoupledClutches with clutch1 sliding
+    (``y = T x``, gearlib.sensitivity.maps.slip_coordinates): in the CoupledClutches with clutch1 sliding
     forward and the others free, T's rows reproduce the slip speed of the mode's invariant,
     and the derivatives through all locks and unlocks are the same with and without them, to
     the integrators' tolerance (rtol 1e-12; measured: 2.1e-11 of each output's largest)."""
     import casadi as ca
-    import gearlib.sensitivity as gs
+    import gearlib.sensitivity.maps as maps
 
     sim, res = _cc()
     combo = tuple(1 if el.name == "clutch1" else 2 for el in sim.modes.flat.mode_elements)
     dae = sim.modes.dae(combo)
-    T = gs._slip_coordinates(dae)
+    T = maps.slip_coordinates(dae)
     k = dae.inv_labels.index("w_rel >= 0")
     x = np.random.default_rng(1).normal(size=dae.nx)
     w_rel = float(ca.Function("g", [dae.x], [dae.inv[k]])(x))
     assert T is not None and w_rel in [pytest.approx(v, rel=1e-14) for v in T @ x]
     with_t = Sensitivity(sim, res, CC_OUTPUTS, list(CC_PARAMS)).run("forward")
-    monkeypatch.setattr(gs, "SLIP_COORDINATES", False)
+    monkeypatch.setattr(maps, "SLIP_COORDINATES", False)
     sim0, res0 = _cc()
     without = Sensitivity(sim0, res0, CC_OUTPUTS, list(CC_PARAMS)).run("forward")
     for name in with_t:
@@ -239,8 +239,8 @@ def test_lockup_behind_a_gear_matches_the_closed_form():
     slips against J2 at rest. Sliding, J2 gains T / J2 and J1 loses T / (r J1), so the lock is
     at t_l = w0 r J1 J2 / (T (J2 + r^2 J1)) and after it w2 = r J1 w0 / (r^2 J1 + J2); their
     derivatives w.r.t. r, forward and adjoint. The slip speed w2 - w1 / r has the ratio in its
-    coefficients, so it stays a difference of states (sensitivity._slip_coordinates)."""
-    import gearlib.sensitivity as gs
+    coefficients, so it stays a difference of states (sensitivity.maps.slip_coordinates)."""
+    from gearlib.sensitivity.maps import slip_coordinates
     from gearlib import Model
     from gearlib.components.blocks import Constant
     from gearlib.components.friction import BACKWARD, STUCK, Clutch
@@ -260,7 +260,7 @@ def test_lockup_behind_a_gear_matches_the_closed_form():
     m.connect(m.f.y, m.c.f_normalized)
     sim = gearlib.Simulator(m, rtol=1e-11, atol=1e-13)
     res = sim.run(3.0, tape=True)
-    assert gs._slip_coordinates(sim.modes.dae((BACKWARD,))) is None
+    assert slip_coordinates(sim.modes.dae((BACKWARD,))) is None
     t_l = w0 * r * J1 * J2 / (T * (J2 + r ** 2 * J1))
     dt_l = (w0 * J1 * J2 / T) * (J2 - r ** 2 * J1) / (J2 + r ** 2 * J1) ** 2
     dw = J1 * w0 * (J2 - r ** 2 * J1) / (r ** 2 * J1 + J2) ** 2
@@ -344,8 +344,8 @@ def test_chariot_sensitivities_before_the_first_unlock(tmp_path):
 
     The engagement is flat (the clutch force rises as t^4 through its threshold, dg/dt =
     -1.5e-8 of the nominal per s): the simulator locates it up to 8 us past the crossing. The
-    sweeps continue from their own transitions at their own crossings (Sensitivity.
-    _forward_sweep); when they restarted from the recorded state at the recorded time instead,
+    sweeps continue from their own transitions at their own crossings (gearlib.sensitivity.
+    sweep); when they restarted from the recorded state at the recorded time instead,
     forward and adjoint agreed to 1e-9 but were both 5.8e-6 (current, t_shift) and 9.5e-6
     (speed, t_shift) off the differences. Measured now: within 3.1e-7 of the differences
     (h = 1e-4; 4e-8 against differences at rtol 1e-11), and within 4.3e-9 of each other; with
@@ -467,7 +467,7 @@ def test_chariot_downshift_derivatives_through_the_chatter():
     """Through the downshift's stick-slip chatter (clutch_high switches 56 times in 0.22 s): each
     Stribeck breakaway and lock-up is a transient with growth rates of 1e5-1e7 /s, so a segment
     re-integrated for its tangents parts from the recorded one; the tangents are only right when
-    the event is located on the re-integrated trajectory itself (Sensitivity._to_event: before,
+    the event is located on the re-integrated trajectory itself (gearlib.sensitivity.locate.to_event: before,
     d speed/d mu_s was 8 % off, and -41 instead of 0.70 with the integral in the same sweep).
 
     The 2 % bound is what the differences support here: the slip onsets of the chatter are
@@ -547,7 +547,7 @@ def test_chariot_upshift_adjoint_through_the_breakaway():
     zero slip, zero slip acceleration) and the high clutch's lock at 5.45 s, at the sensitivity
     CLI's rtol 1e-10, the adjoint against forward mode. The breakaway's transition and the first
     piece after it are transposed together, and so is the last piece before the lock (their
-    Jacobians computed forward, ``Sensitivity._composite_seeds``), unless their checks send
+    Jacobians computed forward, ``gearlib.sensitivity.composite``), unless their checks send
     the adjoint to forward tangents through that stretch.
 
     Compared in relative parameter changes, ``p dy/dp``: at 8 s, ``mu_s`` moves the speed by
@@ -577,7 +577,7 @@ def test_chariot_upshift_adjoint_gradient_of_twenty_parameters():
     """The benchmark's 20-parameter gradient of the upshift's speed at 8 s (41 composite columns
     in one solve, at the breakaway and at the lock), against forward mode, in relative
     parameter changes. The state columns are scaled by ``1 / max(|dte|, 1 s)``
-    (``Sensitivity._composite_seeds``). Measured on 2026-12-22: 5.4e-7 of the largest
+    (``gearlib.sensitivity.composite``). Measured on 2026-12-22: 5.4e-7 of the largest
     component, where forward mode moves by 6.7e-8 between rtol 1e-10 and 1e-9 (the 41 columns'
     joint solve is the adjoint's error). The bound, 1e-5, leaves a margin of 18 and still
     catches the errors of the composites' other scalings (columns scaled by the states'
@@ -661,12 +661,12 @@ def test_chariot_downshift_forward_through_the_first_breakaway():
 # ---- the sweeps' checks, reached through the integrations they check ----------------------------
 def _inject(monkeypatch, rule):
     """Fault injection at the integrator, with the checks' thresholds left as they are: each
-    ``_ModeMaps.tangent_flow`` call is given to ``rule(mp, fine, t0, H, max_steps, tol_factor)``,
+    ``ModeMaps.tangent_flow`` call is given to ``rule(mp, fine, t0, H, max_steps, tol_factor)``,
     which returns a factor for its tangents (an inaccurate integration of a Stribeck escape, as
-    IDAS once gave the downshift's first breakaway: 8 %, see ``Sensitivity._step_check``), an
+    IDAS once gave the downshift's first breakaway: 8 %, see ``gearlib.sensitivity.checks``), an
     exception to raise (IDAS running out of steps), or None (the call is left alone)."""
-    from gearlib.sensitivity import _ModeMaps
-    orig = _ModeMaps.tangent_flow
+    from gearlib.sensitivity.maps import ModeMaps
+    orig = ModeMaps.tangent_flow
 
     def flow(mp, fine, X0, P, dX0, dP, pbar=None, max_steps=None, tol_factor=1.0):
         what = rule(mp, fine, float(P[mp.nc]), float(P[mp.nc + 1]), max_steps, tol_factor)
@@ -675,7 +675,7 @@ def _inject(monkeypatch, rule):
         xe, A = orig(mp, fine, X0, P, dX0, dP, pbar, max_steps, tol_factor)
         return (xe, A) if what is None else (xe, A * what)
 
-    monkeypatch.setattr(_ModeMaps, "tangent_flow", flow)
+    monkeypatch.setattr(ModeMaps, "tangent_flow", flow)
 
 
 def _first_piece(t_event, factors):
@@ -702,7 +702,7 @@ def _downshift_at(rtol, outputs, wrt):
 
 def test_step_check_replaces_an_integration_that_two_others_contradict(monkeypatch):
     """The step check integrates the first piece after each breakaway again with other steps
-    (``Sensitivity._consensus``: at 0.1, 10 and 0.3 times the tolerances, as far as needed);
+    (``gearlib.sensitivity.checks.consensus``: at 0.1, 10 and 0.3 times the tolerances, as far as needed);
     where two of those agree with each other and the sweep's own integration does not, theirs
     replace it (state and tangents). Here the sweep's own integration of the downshift's first
     breakaway (3.338 s) carries the 8 % tangent error that IDAS once gave it: unchecked, the
@@ -836,7 +836,7 @@ def _first_composite(t_from, what):
 @pytest.mark.parametrize("cause", ["steps", "contradicted", "unchecked"])
 def test_adjoint_takes_forward_tangents_through_a_transient_it_cannot_transpose(monkeypatch, cause):
     """The adjoint transposes the first piece after the upshift's breakaway (4.0 s) from a
-    forward Jacobian (a composite piece, ``Sensitivity._composite_seeds``). Where it cannot be
+    forward Jacobian (a composite piece, ``gearlib.sensitivity.composite``). Where it cannot be
     integrated (``steps``: IDAS runs out of steps, jointly and column by column), where the
     check's integrations with other steps agree with each other and not with it
     (``contradicted``: the composite off by 8 %), or where the check cannot be integrated at
@@ -886,16 +886,17 @@ def test_the_adjoint_is_checked_against_forward_mode(monkeypatch, fallback):
     ok = right.run("adjoint")
     assert right.mode_used == "adjoint" and right.adjoint_check["error"] <= 1e4 * sim.rtol
     fwd = Sensitivity(sim, res, CC_OUTPUTS, list(CC_PARAMS)).run("forward")
-    orig = Sensitivity._reverse_sweep
+    import gearlib.sensitivity.reverse as reverse
+    orig = reverse.gradient
 
-    def wrong(self, nodes, k):
-        g = orig(self, nodes, k)
+    def wrong(pb, sweep, k, flow_idx):
+        g = orig(pb, sweep, k, flow_idx)
         if k == 0:
             g = g.copy()
             g[1] *= 1.01  # d J4.w@1.45 / d J3.J
         return g
 
-    monkeypatch.setattr(Sensitivity, "_reverse_sweep", wrong)
+    monkeypatch.setattr(reverse, "gradient", wrong)
     S = Sensitivity(sim, res, CC_OUTPUTS, list(CC_PARAMS))
     what = "computed in forward mode instead" if fallback else r"returned as computed"
     with pytest.warns(UserWarning, match=r"the adjoint's derivatives of J4\.w@1\.45 disagree with "
@@ -926,14 +927,14 @@ def test_a_failed_sensitivity_integration_names_segment_mode_and_reason(monkeypa
     """An IDAS failure inside a sensitivity sweep is a SimulationError with the segment, the
     mode, IDAS's flag and the number of parameters, not a CasADi stack trace."""
     from gearlib.errors import SimulationError
-    from gearlib.sensitivity import _ModeMaps
+    from gearlib.sensitivity.maps import ModeMaps
 
     sim, res = _cc()
 
     def fail(*args, **kwargs):
         raise RuntimeError('.../idas_interface.cpp:620: IDASolve returned "IDA_TOO_MUCH_WORK".')
 
-    monkeypatch.setattr(_ModeMaps, "tangent_flow", fail)
+    monkeypatch.setattr(ModeMaps, "tangent_flow", fail)
     with pytest.raises(SimulationError, match=r"forward sensitivity integration failed in the "
                        r"segment \[0, [0-9.e-]+\] s, mode \[.*\]: IDAS returned "
                        r"IDA_TOO_MUCH_WORK.*fewer than the 2 parameters") as e:

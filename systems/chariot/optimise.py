@@ -175,7 +175,7 @@ def optimise(name, objective, deadline=None, knots=3, max_iter=30, sets=None, ou
              schedule=None, log=print, rtol=1e-8):
     """Optimise the clutch schedule of scenario ``name``; writes ``optimal_profile.json`` and a
     before/after figure to ``out`` when given. Returns a summary dict."""
-    from gearlib.cli import parse_sets
+    from gearlib.settings import parse_sets
     if isinstance(sets, list):
         sets = parse_sets(sets, None) if sets else {}
     base = schedule or initial_schedule(name, knots)
