@@ -8,7 +8,7 @@ from .errors import (ConnectorError, EventBudgetError, GearlibError, ModelError,
                      SimulationError, StructureError)
 from .symbolic import (Option, Parameter, Variable, der, piecewise, segment_time, time)
 from .connectors import Flange, Pin, RealInput, RealOutput, Support
-from .component import Component, Hold, Invariant, Mode, ModeSet, Model
+from .component import Component, Hold, Invariant, Mode, ModeSet, Model, Pinned
 from .units import Q, Quantity, convert
 from .flatten import FlatSystem
 from .simulate import Simulator, simulate
@@ -19,7 +19,7 @@ __version__ = "0.1.0"
 __all__ = [
     "Component", "Model", "Parameter", "Variable", "Option", "der", "time", "segment_time",
     "piecewise", "Flange", "Support", "Pin", "RealInput", "RealOutput", "Hold", "Invariant",
-    "Mode", "ModeSet", "Q", "Quantity", "convert", "FlatSystem", "Simulator", "simulate",
+    "Mode", "ModeSet", "Pinned", "Q", "Quantity", "convert", "FlatSystem", "Simulator", "simulate",
     "Results", "Event", "GearlibError", "ModelError", "ParameterError", "ConnectorError",
     "StructureError", "SimulationError", "EventBudgetError",
 ]

@@ -64,15 +64,40 @@ class Invariant:
         self.strict = strict
 
 
+class Pinned:
+    """What a sliding mode does where the other constraints of a combination pin its slip.
+
+    In a combination whose reduced equations make every strict invariant of the mode (a slip's
+    sign, ``w_rel >= 0``) identically 0, with its rate (a clutch in a loop that another stuck
+    element holds rigid), the element cannot slip however hard it is driven: it keeps the mode's
+    equations (its friction torque at zero slip) and its other invariants, its strict invariants
+    are waived, and ``invariant`` holds in their place. ``invariant.expr`` is evaluated as in the
+    combination with this element in mode ``rigid`` (a mode with a :class:`Hold`), in which the
+    element's kinematics are the same: e.g. ``tau - tau0_max >= 0``, the torque that the stuck
+    element would carry beyond its capacity in the sliding direction. When it fails the element
+    sticks back; when the element that pins it releases, the strict invariants apply again.
+    """
+
+    def __init__(self, rigid, invariant):
+        if not isinstance(invariant, Invariant):
+            raise ModelError(f"Pinned: invariant must be an Invariant, got {invariant!r}")
+        self.rigid = rigid
+        self.invariant = invariant
+
+
 class Mode:
     """One discrete mode: its equations (``==`` equations or :class:`Hold`), its invariants, and
-    the modes to try, in order, when one of its invariants fails."""
+    the modes to try, in order, when one of its invariants fails; ``pinned`` (a
+    :class:`Pinned`): what a sliding mode does where other constraints pin its slip at zero."""
 
-    def __init__(self, name, equations, invariants=(), successors=()):
+    def __init__(self, name, equations, invariants=(), successors=(), pinned=None):
+        if pinned is not None and not isinstance(pinned, Pinned):
+            raise ModelError(f"mode {name!r}: pinned must be a Pinned, got {pinned!r}")
         self.name = name
         self.equations = list(equations)
         self.invariants = list(invariants)
         self.successors = list(successors)
+        self.pinned = pinned
 
 
 class ModeSet:

@@ -140,7 +140,21 @@ class FlatSystem:
                     eqs.append(Equation(residual(eq), f"{comp.describe()} in mode {mode.name}",
                                         _eq_text(eq)))
             el.equations[code] = eqs
+            self._check_pinned(comp, ms, mode)
         self.mode_elements.append(el)
+
+    @staticmethod
+    def _check_pinned(comp, ms: ModeSet, mode):
+        """A mode's :class:`Pinned` names a rigid mode of the same element (one with a Hold)."""
+        pin = mode.pinned
+        if pin is None:
+            return
+        rigid = ms.modes.get(pin.rigid)
+        if rigid is None or not any(isinstance(e, Hold) for e in rigid.equations):
+            what = "is not one of its modes" if rigid is None else f"({rigid.name}) holds nothing"
+            raise ModelError(f"{comp.describe()}: mode {mode.name!r} is pinned to mode "
+                             f"{pin.rigid!r}, which {what}; Pinned(rigid=) names the mode with "
+                             f"the Hold (modes: {list(ms.modes)})")
 
     # ------------------------------------------------------------------------------------------
     def _connections(self):
@@ -294,7 +308,7 @@ class FlatSystem:
                     if eq.hold is not None and eq.hold[1] is not None:
                         eq.hold = (eq.hold[0], sub(eq.hold[1]), sub(eq.hold[2]))
             for mode in el.modeset.modes.values():
-                for inv in mode.invariants:
+                for inv in mode.invariants + ([mode.pinned.invariant] if mode.pinned else []):
                     inv.expr = sub(inv.expr)
             el.hold_exprs = {k: sub(v) for k, v in el.hold_exprs.items()}
         self.time_events = [(sub(te), who) for te, who in self.time_events]

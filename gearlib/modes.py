@@ -5,6 +5,11 @@ derived on first use by adding the elements' mode equations to the flat equation
 same reduction (:mod:`gearlib.reduce`); a stuck element's ``Hold`` becomes a rigid constraint and
 removes a state. Results are cached per combination.
 
+A sliding element whose slip sign (its strict invariants) reduces to 0 identically in a
+combination, with its rate, is pinned by the other constraints: with a
+:class:`gearlib.component.Pinned`, its strict invariants are replaced by the Pinned invariant,
+evaluated as in the combination with the element rigid (same kinematics, its hold redundant).
+
 Every mode DAE is written in the same symbols:
 
 - ``x``: its own states (a subset of the model's variables),
@@ -18,6 +23,7 @@ import casadi as ca
 import numpy as np
 
 from .component import Hold
+from .errors import StructureError
 from .flatten import FlatSystem, pretty
 from .reduce import AliasState
 from .symbolic import DerMarker, Var, lookup, segment_time, substitute, time as TIME
@@ -52,9 +58,10 @@ class ModeDAE:
         self._var_values = {v.sym.element_hash(): red.value[v] for v in flat.variables}
         # invariants of each element in its current code
         inv, nominal, owner, labels, strict = [], [], [], [], []
+        self.pinned = []  # elements whose slip the other constraints pin at zero (Pinned)
         for k, (el, code) in enumerate(zip(flat.mode_elements, combo)):
-            for iv in el.modeset.modes[code].invariants:
-                inv.append(self._to_mode(iv.expr))
+            for expr, iv in self._invariants(k, el.modeset.modes[code]):
+                inv.append(expr)
                 nominal.append(float(iv.nominal))
                 owner.append(k)
                 labels.append(iv.label)
@@ -69,6 +76,58 @@ class ModeDAE:
                                  self._to_mode(flat.dissipated_power))
         self._fns = {}
         self._checked = {}  # parameter values (bytes) -> error message or None
+
+    def _invariants(self, k, mode):
+        """``(expression in this combination, Invariant)`` of element ``k`` in ``mode``: its
+        invariants; where the mode has a :class:`gearlib.component.Pinned` and each of its strict
+        invariants (a slip's sign) is identically 0 here, with its rate, the element's slip is
+        pinned: those are replaced by the Pinned invariant, evaluated as in the combination with
+        the element rigid (:meth:`_as_rigid`)."""
+        own = [(self._to_mode(iv.expr), iv) for iv in mode.invariants]
+        pin = mode.pinned
+        strict = [e for e, iv in own if iv.strict]
+        if pin is None or not strict or not all(self._identically_zero(e) for e in strict):
+            return own
+        self.pinned.append(k)
+        return [(e, iv) for e, iv in own if not iv.strict] + \
+            [(self._as_rigid(k, pin.rigid, pin.invariant.expr), pin.invariant)]
+
+    def _identically_zero(self, e):
+        """Whether ``e`` is 0 whatever the state, the unknowns and the time (so is its rate)."""
+        moving = ca.vertcat(self.x, self.z, TIME, segment_time)
+        return not ca.depends_on(e, moving) and ca.simplify(e).is_zero()
+
+    def _as_rigid(self, k, code, expr):
+        """``expr`` (a model expression) as in the combination with element ``k`` in its rigid
+        mode ``code``, written in this combination's symbols, where ``k``'s slip is pinned.
+
+        The two combinations have the same kinematics: that one's states take their values
+        here, and ``k``'s held value is its held expression here (a constant); the rigid
+        element's hold is redundant there, so its reaction is a torque internal to the loop that
+        pins it, and the accelerations are the same too. A value that needs that combination's
+        implicit unknowns, or a combination with other states, is an error
+        (:class:`StructureError`)."""
+        m = self.manager
+        el = m.elements[k]
+        other = m.dae(self.combo[:k] + (code,) + self.combo[k + 1:])
+        e = other._to_mode(expr)
+        why = None
+        if other.nx != self.nx:
+            why = f"that combination has {other.nx} states and this one {self.nx}"
+        elif other.nz and ca.depends_on(e, other.z):
+            why = (f"what it would carry there depends on that combination's implicit unknowns "
+                   f"{', '.join(other.z_names[:4])}")
+        if why:
+            raise StructureError(
+                f"{el.component.describe()}: its slip is pinned at zero in {m.describe(self.combo)}, "
+                f"and its pinned invariant is evaluated as in its {el.modeset.modes[code].name} "
+                f"mode, but {why}: that needs the same states there and an explicit value")
+        src = [v.sym for v in other.state_vars] + list(el.holds.values())
+        dst = [self._to_mode(v) for v in src[:other.nx]] + \
+            [self._to_mode(el.hold_exprs[label]) for label in el.holds]
+        self.red.assumed_zero = self.red.assumed_zero + other.red.assumed_zero
+        self.red.divisors = self.red.divisors + other.red.divisors
+        return substitute(e, ca.vertcat(*src), ca.vertcat(*dst))
 
     def check_parameters(self, c):
         """The parameter values ``c`` (with held values) against the decisions the reduction
