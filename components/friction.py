@@ -6,7 +6,12 @@ flattener merges both sides into one state and computes the transmitted torque f
 equations. Invariants (conditions that must stay true in a mode):
 
 - forward: ``w_rel >= 0``, ``fn >= 0``; backward: ``w_rel <= 0``, ``fn >= 0``;
-- stuck: ``|tau| <= tau0_max = peak mu(0) cgeo fn``, ``fn >= 0``; free: ``fn <= 0``.
+- stuck: ``|tau| <= tau0_max = peak mu(0) cgeo fn``, ``fn >= 0``; free: ``fn <= 0``;
+- pinned (forward or backward in a combination whose other constraints hold the slip at zero,
+  e.g. a clutch of a loop across gears that another stuck clutch holds): the slip sign is waived
+  (``gearlib.component.Pinned``) and ``tau_s >= tau0_max`` (forward) or ``tau_s <= -tau0_max``
+  (backward) holds instead, ``tau_s`` the torque the element would carry stuck; it slides at
+  ``tau = +-cgeo fn mu(0)`` with zero slip.
 
 Sliding torque ``tau = cgeo fn mu(|w_rel|) sign(w_rel)`` with, for ``w >= 0``:
 
@@ -26,7 +31,7 @@ import warnings
 import casadi as ca
 
 from gearlib import (Component, Flange, Hold, Invariant, Mode, ModeSet, Option, Parameter,
-                     RealInput, Support, Variable, der)
+                     Pinned, RealInput, Support, Variable, der)
 from gearlib.errors import ParameterError
 
 __all__ = ["BACKWARD", "STUCK", "FORWARD", "FREE", "multidisk_cgeo", "FrictionElement", "Clutch",
@@ -159,11 +164,18 @@ class FrictionElement(Component):
         tnom = max(fnom * self._nominal("mu_k") * (self._nominal("cgeo") if self._params["cgeo"].given
                                                    else self._nominal("r_outer", "n_disks")), 1e-9)
         fn_ok = Invariant(fn, "fn >= 0", fnom)
+        # pinned (slip held at zero by the other constraints): slides while the torque it would
+        # carry stuck is beyond its capacity in the sliding direction
+        over = Pinned(STUCK, Invariant(tau - self.tau0_max, "pinned: stuck tau >= tau0_max", tnom))
+        under = Pinned(STUCK, Invariant(-self.tau0_max - tau, "pinned: stuck tau <= -tau0_max",
+                                        tnom))
         return ModeSet({
             FORWARD: Mode("forward", [tau == g * fn * self.mu(w)],
-                          [Invariant(w, "w_rel >= 0", wn, strict=True), fn_ok], [STUCK, BACKWARD, FREE]),
+                          [Invariant(w, "w_rel >= 0", wn, strict=True), fn_ok], [STUCK, BACKWARD, FREE],
+                          pinned=over),
             BACKWARD: Mode("backward", [tau == -g * fn * self.mu(-w)],
-                           [Invariant(-w, "w_rel <= 0", wn, strict=True), fn_ok], [STUCK, FORWARD, FREE]),
+                           [Invariant(-w, "w_rel <= 0", wn, strict=True), fn_ok], [STUCK, FORWARD, FREE],
+                           pinned=under),
             STUCK: Mode("stuck", [Hold(self.slip_angle(), "phi_lock", reaction=tau,
                                        capacity=ca.fmax(self.tau0_max, 1e-12 * tnom))],
                         [Invariant(self.tau0_max - tau, "tau <= tau0_max", tnom),

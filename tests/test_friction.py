@@ -14,7 +14,7 @@ from gearlib import Model
 from gearlib.components.blocks import Constant, Ramp, Step
 from gearlib.components.friction import BACKWARD, FORWARD, FREE, STUCK, Brake, Clutch
 from gearlib.components.rotational import (ConstantTorque, Fixed, IdealGear, Inertia, Torque)
-from gearlib.errors import EventBudgetError, ParameterError, SimulationError
+from gearlib.errors import EventBudgetError, ParameterError
 from gearlib.systems.msl import coupled_clutches
 
 sys.path.insert(0, os.path.dirname(__file__))  # tests/reference.py
@@ -327,18 +327,19 @@ def test_two_stuck_clutches_in_a_geared_loop_brake_the_mechanism():
     np.testing.assert_allclose(res["cB.tau"], r * T / (r - 1), rtol=1e-12)
 
 
-def _parallel_pack(fn_b=30.0, ratio=None):
-    """J1 (1 kg m2, 5 rad/s, driven by a torque ramping at 20 N m/s) and J2 (1 kg m2, at rest)
-    joined by two clutches (mu_k 0.5, cgeo 1 m, fn_max 10 N and ``fn_b``) engaged from the start.
-    With ``ratio``, clutch B sits between two gears of that ratio (phi_B = phi_A / ratio)."""
+def _parallel_pack(fn_b=30.0, ratio=None, drive=200.0, w1=5.0, peak=1.0, source=None):
+    """J1 (1 kg m2, ``w1`` = 5 rad/s, driven by a torque ramping at ``drive`` / 10 s = 20 N m/s,
+    or by the signal ``source``) and J2 (1 kg m2, at rest) joined by two clutches (mu_k 0.5,
+    cgeo 1 m, fn_max 10 N and ``fn_b``, ``peak``) engaged from the start. With ``ratio``, clutch
+    B sits between two gears of that ratio (phi_B = phi_A / ratio)."""
     m = Model("pack")
-    m.J1 = Inertia(J=1.0, phi0=0.0, w0=5.0)
+    m.J1 = Inertia(J=1.0, phi0=0.0, w0=w1)
     m.J2 = Inertia(J=1.0, phi0=0.0, w0=0.0)
-    m.cA = Clutch(mu_k=0.5, cgeo=1.0, fn_max=10.0)
-    m.cB = Clutch(mu_k=0.5, cgeo=1.0, fn_max=fn_b)
+    m.cA = Clutch(mu_k=0.5, cgeo=1.0, fn_max=10.0, peak=peak)
+    m.cB = Clutch(mu_k=0.5, cgeo=1.0, fn_max=fn_b, peak=peak)
     m.f = Constant(k=1.0)
     m.drive = Torque()
-    m.ramp = Ramp(height=200.0, duration=10.0)
+    m.ramp = source if source is not None else Ramp(height=drive, duration=10.0)
     m.connect(m.ramp.y, m.drive.tau)
     m.connect(m.drive.flange, m.J1.flange_a)
     m.connect(m.J1.flange_b, m.cA.flange_a)
@@ -400,22 +401,118 @@ def test_a_loop_of_stuck_clutches_across_gears_shares_its_torque_as_springs_woul
     np.testing.assert_allclose(tA + tB / 2, -10 * t[held], rtol=1e-8)  # J2 at half the drive
 
 
-@pytest.mark.xfail(strict=True, raises=SimulationError, reason=(
-    "an element of a loop of stuck clutches that reaches its capacity before the others cannot "
-    "slide while they hold the loop: it should carry its capacity at zero slip while the others "
-    "take the rest (elastic-plastic springs); measured: 'no consistent mode at t = 0.875 s', "
-    "where tau_A = -5.714 t reaches cap_A = 5 N m"))
-def test_a_saturated_element_of_a_stuck_loop_carries_its_capacity():
-    """In the loop across gears of ratio 2, clutch A (tau_A = -40 t / 7) reaches its 5 N m at
-    0.875 s; the loop stays locked, A carries -5 N m and B the rest, tau_B = 2 (5 - 10 t), until
-    B reaches its 15 N m at 1.25 s and both slide."""
-    res = gearlib.Simulator(_parallel_pack(ratio=2.0), rtol=1e-10, atol=1e-12).run(1.5)
+@pytest.mark.parametrize("sign", [1.0, -1.0], ids=["drive_up", "drive_down"])
+def test_a_saturated_element_of_a_stuck_loop_carries_its_capacity(sign):
+    """The loop across gears of ratio 2 with the drive ``sign`` 20 t N m. Both clutches slide
+    (kinetic 5 and 15 N m, B's reaching J1 and J2 halved by the gears): the slip s = w1 - w2
+    obeys s' = sign 20 t - 25, so they lock at 5 + sign 10 t^2 - 25 t = 0, and J1, J2 turn
+    together at w = (5 + sign 10 t^2) / 2 (the gears pass B's torque to both sides alike), the
+    loop carrying J2's torque: -tau_A - tau_B / 2 = sign 10 t. Shared as by springs,
+    tau_A = -sign 40 t / 7 reaches clutch A's 5 N m at 0.875 s. Then B alone holds the loop and
+    pins A's slip at zero: A slides at its kinetic torque at zero slip, tau_A = -sign 5 N m (the
+    sign it carried), dissipating nothing, and B carries the rest, tau_B = sign 2 (5 - 10 t),
+    until that reaches B's 15 N m at 1.25 s and both slide, J1 driven ahead of J2.
+
+    Bounds: an event is located where its guard is 1.5 to 3 event_tol nominal beyond its
+    boundary (the guard is shifted by 2 event_tol nominal and located to event_tol nominal), so
+    within 3 event_tol nominal / rate of the closed-form time (nominal 5 N m for A, rate 40/7
+    N m/s; 15 N m and 20 N m/s for B); speeds, torques and the energies of the pinned phase to
+    the integration's rtol (1e-10) with margin (1e-8)."""
+    tol = 1e-10  # the Simulator's default event_tol
+    res = gearlib.Simulator(_parallel_pack(ratio=2.0, drive=sign * 200.0), rtol=1e-10, atol=1e-12,
+                            energy=True).run(1.5)
+    slide = BACKWARD if sign > 0 else FORWARD  # w_rel = w2 - w1, J2 dragged by the loop
+    assert [(e.component, e.from_mode, e.to_mode) for e in res.events] == [
+        ("cA", BACKWARD, STUCK), ("cB", BACKWARD, STUCK), ("cA", STUCK, slide), ("cB", STUCK, slide)]
+    t_lock = (25 - math.sqrt(625 - sign * 200)) / (sign * 20)
+    assert abs(res.events[0].time - t_lock) < 1e-8 and res.events[1].time == res.events[0].time
+    assert abs(res.events[2].time - 0.875) <= 3 * tol * 5.0 / (40 / 7)
+    assert abs(res.events[3].time - 1.25) <= 3 * tol * 15.0 / 20.0
     t = res.time
     pinned = (t > 0.875 + 1e-6) & (t < 1.25 - 1e-6)
-    np.testing.assert_allclose(res["cA.tau"][pinned], -5.0, rtol=1e-9)
-    np.testing.assert_allclose(res["cB.tau"][pinned], 2 * (5 - 10 * t[pinned]), rtol=1e-9)
-    slide = [e for e in res.events if e.to_mode == BACKWARD and e.component == "cB"]
-    assert slide and slide[0].time == pytest.approx(1.25, abs=1e-6)
+    assert pinned.sum() > 300
+    tp = t[pinned]
+    np.testing.assert_allclose(res["cA.tau"][pinned], -sign * 5.0, rtol=1e-12)
+    np.testing.assert_allclose(res["cB.tau"][pinned], sign * 2 * (5 - 10 * tp), rtol=1e-9)
+    assert np.all(res["cA.w_rel"][pinned] == 0) and np.all(res["cB.w_rel"][pinned] == 0)
+    assert np.all(res["cA.mode"][pinned] == slide) and np.all(res["cB.mode"][pinned] == STUCK)
+    w = (5 + sign * 10 * tp ** 2) / 2
+    for name in ("J1.w", "J2.w"):
+        np.testing.assert_allclose(res[name][pinned], w, rtol=1e-8)
+    # energy: nothing dissipated at zero slip; the stored energy w^2 grows by what the drive
+    # supplies, E - E_a = S - S_a = w^2 - w_a^2
+    E, S, D = (res[f"energy.{k}"][pinned] for k in ("stored", "supplied", "dissipated"))
+    assert np.all(D == D[0]) and D[0] > 0
+    np.testing.assert_allclose(E - E[0], w ** 2 - w[0] ** 2, rtol=1e-8, atol=1e-8 * E[-1])
+    np.testing.assert_allclose(S - S[0], E - E[0], rtol=1e-8, atol=1e-8 * E[-1])
+    Ea, Sa, Da = (res[f"energy.{k}"] for k in ("stored", "supplied", "dissipated"))
+    np.testing.assert_allclose(Ea - Ea[0], Sa - Da, atol=1e-6 * Sa[-1])
+    # after 1.25 s both slide at their kinetic torques, in the drive's direction
+    after = t > 1.25 + 1e-6
+    np.testing.assert_allclose(res["cA.tau"][after], -sign * 5.0, rtol=1e-12)
+    np.testing.assert_allclose(res["cB.tau"][after], -sign * 15.0, rtol=1e-12)
+    assert np.all(sign * res["cA.w_rel"][after] < 0)
+
+
+@pytest.mark.parametrize("peak", [1.0, 1.25])
+def test_a_pinned_element_sticks_back_when_the_loop_asks_less_than_its_capacity(peak):
+    """The loop across gears of ratio 2 at rest, stuck, driven by tau = 24 sin(pi t) N m: J1 and
+    J2 turn together at w = 12 (1 - cos(pi t)) / pi and the loop carries J2's half of the
+    drive, -tau_A - tau_B / 2 = tau / 2, split tau_A = -2 tau / 7, tau_B = -3 tau / 7 while both
+    hold. A's share reaches its capacity 5 peak N m where sin(pi t1) = 17.5 peak / 24; A is
+    pinned (B holds the loop) and carries its kinetic torque at zero slip, -5 sign(tau) N m
+    (below the capacity with peak > 1), B the rest, tau_B = -tau - 2 tau_A (at most 14 N m, within
+    its 15 peak), until A's share falls back to its capacity at 1 - t1 and A sticks again; the
+    same in the other direction at 1 + t1 and 2 - t1. Nothing slips, so nothing is dissipated:
+    the stored energy w^2 is what the drive supplied. Event times within 3 event_tol nominal /
+    rate of the closed form, as above (nominal 5 N m, rate (2/7) 24 pi |cos(pi t1)|)."""
+    from gearlib.components.blocks import Sine
+    a, tol = 24.0, 1e-10
+    m = _parallel_pack(ratio=2.0, w1=0.0, peak=peak, source=Sine(amplitude=a, f=0.5))
+    res = gearlib.Simulator(m, rtol=1e-10, atol=1e-12, energy=True).run(2.0)
+    t1 = math.asin(17.5 * peak / a) / math.pi
+    ref = [(STUCK, BACKWARD, t1), (BACKWARD, STUCK, 1 - t1), (STUCK, FORWARD, 1 + t1),
+           (FORWARD, STUCK, 2 - t1)]
+    assert [(e.component, e.from_mode, e.to_mode) for e in res.events] == \
+        [("cA", a_, b_) for a_, b_, _ in ref]
+    bound = 3 * tol * 5.0 / (2 / 7 * a * math.pi * math.cos(math.pi * t1))
+    for e, (_, _, t_ref) in zip(res.events, ref):
+        assert abs(e.time - t_ref) <= bound, (e, t_ref, bound)
+    t = res.time
+    tau = a * np.sin(math.pi * t)
+    pinned = np.zeros_like(t, dtype=bool)
+    for lo, hi in ((t1, 1 - t1), (1 + t1, 2 - t1)):
+        pinned |= (t > lo + 1e-6) & (t < hi - 1e-6)
+    held = ~pinned & np.all([np.abs(t - r) > 1e-6 for _, _, r in ref], axis=0)
+    assert pinned.sum() > 300 and held.sum() > 300
+    np.testing.assert_allclose(res["cA.tau"][pinned], -5.0 * np.sign(tau[pinned]), rtol=1e-12)
+    np.testing.assert_allclose(res["cB.tau"][pinned], -tau[pinned] + 10.0 * np.sign(tau[pinned]),
+                               rtol=1e-9, atol=1e-9 * a)
+    np.testing.assert_allclose(res["cA.tau"][held], -2 * tau[held] / 7, rtol=1e-9, atol=1e-9 * a)
+    np.testing.assert_allclose(res["cB.tau"][held], -3 * tau[held] / 7, rtol=1e-9, atol=1e-9 * a)
+    assert np.all(res["cA.w_rel"] == 0) and np.all(res["cB.w_rel"] == 0)
+    w = a / 2 * (1 - np.cos(math.pi * t)) / math.pi
+    np.testing.assert_allclose(res["J1.w"], w, rtol=1e-8, atol=1e-8 * a)
+    E, S, D = res["energy.stored"], res["energy.supplied"], res["energy.dissipated"]
+    assert np.all(D == 0)
+    np.testing.assert_allclose(E, w ** 2, rtol=1e-8, atol=1e-8 * np.max(E))
+    np.testing.assert_allclose(S, E, rtol=1e-8, atol=1e-8 * np.max(E))
+
+
+def test_a_pinned_element_in_the_derivatives():
+    """At 1 s clutch A is pinned in the loop across gears: tau_A = -mu_k cgeo fn_A and
+    tau_B = 2 (mu_k cgeo fn_A - 10 t), so d tau_A / d cA.fn_max = -0.5, d tau_B / d cA.fn_max =
+    1.0 and neither depends on cB.fn_max (B only holds), forward and adjoint."""
+    from gearlib.sensitivity import Sensitivity, at
+    sim = gearlib.Simulator(_parallel_pack(ratio=2.0), rtol=1e-10, atol=1e-12)
+    res = sim.run(1.2, tape=True)
+    for mode in ("forward", "adjoint"):
+        r = Sensitivity(sim, res, [at("cA.tau", 1.0), at("cB.tau", 1.0)],
+                        ["cA.fn_max", "cB.fn_max"]).run(mode)
+        assert r["cA.tau@1"]["d"]["cA.fn_max"] == pytest.approx(-0.5, rel=1e-9)
+        assert r["cB.tau@1"]["d"]["cA.fn_max"] == pytest.approx(1.0, rel=1e-9)
+        assert abs(r["cA.tau@1"]["d"]["cB.fn_max"]) < 1e-12
+        assert abs(r["cB.tau@1"]["d"]["cB.fn_max"]) < 1e-12
 
 
 def test_parallel_clutches_share_in_the_derivatives_too():

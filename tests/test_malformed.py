@@ -350,6 +350,38 @@ def test_stuck_clutch_beside_a_rigid_shaft():
         gearlib.simulate(m, 0.5)
 
 
+def test_pinned_sliding_mode_that_names_no_rigid_mode():
+    """A sliding mode's ``Pinned`` names the element's rigid mode (the one with the ``Hold``),
+    in which the torque it would carry stuck is evaluated: a mode without a hold or a code the
+    element does not have is an error naming both, when the model is built; so are a ``Pinned``
+    without an ``Invariant`` and a ``pinned=`` that is no ``Pinned``."""
+    def model(rigid):
+        class OddClutch(Clutch):
+            def modes(self):
+                ms = super().modes()
+                ms.modes[FORWARD].pinned = gearlib.Pinned(rigid, ms.modes[FORWARD].pinned.invariant)
+                return ms
+
+        m = Model("odd")
+        m.J1 = Inertia(J=1.0, phi0=0.0, w0=1.0)
+        m.J2 = Inertia(J=1.0, phi0=0.0, w0=0.0)
+        m.c = OddClutch(mu_k=0.5, cgeo=1.0, fn_max=10.0)
+        m.f = Constant(k=1.0)
+        chain(m, m.J1, m.c, m.J2)
+        m.connect(m.f.y, m.c.f_normalized)
+        return m
+
+    with fails(ModelError, r"Clutch 'c'", r"mode 'forward' is pinned to mode 2, which \(free\) "
+                           r"holds nothing", r"Pinned\(rigid=\) names the mode with the Hold"):
+        gearlib.Simulator(model(FREE))
+    with fails(ModelError, r"Clutch 'c'", r"pinned to mode 7, which is not one of its modes"):
+        gearlib.Simulator(model(7))
+    with fails(ModelError, r"Pinned: invariant must be an Invariant"):
+        gearlib.Pinned(STUCK, "tau >= tau0_max")
+    with fails(ModelError, r"mode 'slide': pinned must be a Pinned"):
+        gearlib.Mode("slide", [], pinned=STUCK)
+
+
 def test_clutch_with_an_open_driven_flange_stays_stuck():
     """Valid: with nothing on its driven side a clutch transmits nothing and cannot slip."""
     m = Model("m")
