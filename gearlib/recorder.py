@@ -13,17 +13,23 @@ from them at the end of the run.
 """
 from __future__ import annotations
 
+import math
+
 import numpy as np
 
 #: a sample this fraction of ``dt`` before a grid point counts as on it (round-off of t + H tau)
 _ON_GRID = 1e-6
+#: a time this fraction of ``dt`` off a grid point, or a span this close to a whole number of
+#: ``dt``, counts as on it (aligned_span)
+_ALIGNED = 1e-6
 
 
 class Recorder:
     """Solution samples of one run on the output grid ``t0 + k dt`` (``dense``: all of them)."""
 
-    def __init__(self, t0: float, dt: float, dense: bool = False):
+    def __init__(self, t0: float, dt: float, dense: bool = False, grid: int = 1):
         self.t0, self.dt, self.dense = float(t0), float(dt), bool(dense)
+        self.divisors = [d for d in range(1, grid + 1) if grid % d == 0]
         self.blocks = []
         self._next = 0  # index of the next grid point that has no sample yet
         self._tail = None       # the newest sample offered and not kept
@@ -44,6 +50,23 @@ class Recorder:
             self._advance(T[sel[-1]])
         kept_last = len(sel) and sel[-1] == len(T) - 1
         self._tail = None if kept_last else (tuple(combo), T[-1:], X[:, -1:], Z[:, -1:], c, float(ts))
+
+    def aligned_span(self, t, H):
+        """``H`` shortened so that a call's ``grid`` samples fall on every grid point ``t0 + k
+        dt`` it passes: from a grid point, a span of ``n dt`` with ``n`` a divisor of the
+        samples per call (or ``dt / m``); from between grid points, a span that ends on the next
+        one."""
+        dt = self.dt
+        r = (t - self.t0) / dt
+        i = round(r)
+        if abs(r - i) <= _ALIGNED:
+            n = H / dt
+            if n >= 1.0 - _ALIGNED:
+                n = max(d for d in self.divisors if d <= n + _ALIGNED)
+                return self.t0 + (i + n) * dt - t
+            return dt / math.ceil(1.0 / n - _ALIGNED)
+        d = self.t0 + (math.floor(r) + 1) * dt - t
+        return d if H >= d else d / math.ceil(d / H - _ALIGNED)
 
     def keep_last(self):
         """Keep the newest sample offered (before an input jump, at the end of the run)."""

@@ -147,6 +147,27 @@ class _StepControl:
             self.chunk = self.chunk_max
 
 
+def breakpoints(flat, pv, t0, t1):
+    """The run's breakpoints in ``(t0, t1)``, its time events at the parameter values ``pv``,
+    sorted: ``(times, exprs)``, ``exprs[k]`` the index of the first time-event expression that
+    gives ``times[k]`` (its parameter derivative). Time events closer than ``COINCIDENT``
+    (relative) to each other or to the ends of the run are one (a Ramp ending at 0.2 + 0.4 =
+    0.6000000000000001 and a table point at 0.6): the segment between them would be
+    round-off, its samples duplicates."""
+    if not flat.time_events:
+        return [], []
+    f = ca.Function("tev", [flat.p], [ca.vertcat(*[te for te, _ in flat.time_events])])
+    vals = np.array(f(pv)).ravel()
+    out, exprs = [], []
+    for v, i in sorted((float(v), i) for i, v in enumerate(vals) if math.isfinite(v)):
+        near = COINCIDENT * max(1.0, abs(v))
+        if v - t0 <= near or t1 - v <= near or (out and v - out[-1] <= near):
+            continue
+        out.append(v)
+        exprs.append(i)
+    return out, exprs
+
+
 @dataclass(frozen=True)
 class Tape:
     """What a run recorded for its sensitivities: the parameter values ``pv``, the segments and,
@@ -394,8 +415,7 @@ class _Run:
         self.pv, self.given = self.flat.parameter_values(params)
         self.initial_mode = initial_mode or {}
         self.start = StartValues(self.flat, self.m, self.pv, self.given, initial_state)
-        self.rec = Recorder(self.t0, dt, sim.dense)
-        self.divisors = [d for d in range(1, sim.grid + 1) if sim.grid % d == 0]
+        self.rec = Recorder(self.t0, dt, sim.dense, sim.grid)
         self.nsteps = 0  # internal steps of the last integrator call
         self.events = []
         self.budget = SwitchBudget(sim, [el.name for el in self.m.elements])
@@ -405,26 +425,6 @@ class _Run:
         self.segments = []  # closed Segments
         self.breakpoint_exprs = []
         self._seg = None  # the open segment's _SegmentStart
-
-    # ---- breakpoints ------------------------------------------------------------------------
-    def breakpoints(self):
-        flat = self.flat
-        if not flat.time_events:
-            return []
-        f = ca.Function("tev", [flat.p], [ca.vertcat(*[te for te, _ in flat.time_events])])
-        vals = np.array(f(self.pv)).ravel()
-        # time events closer than COINCIDENT (relative) to each other or to the ends of the run
-        # are one (a Ramp ending at 0.2 + 0.4 = 0.6000000000000001 and a table point at 0.6):
-        # the segment between them would be round-off, its samples duplicates
-        out, exprs = [], []
-        for v, i in sorted((float(v), i) for i, v in enumerate(vals) if math.isfinite(v)):
-            near = COINCIDENT * max(1.0, abs(v))
-            if v - self.t0 <= near or self.t1 - v <= near or (out and v - out[-1] <= near):
-                continue
-            out.append(v)
-            exprs.append(i)  # the first time-event expression giving it (its parameter derivative)
-        self.breakpoint_exprs = exprs
-        return out
 
     # ---- initial state ----------------------------------------------------------------------
     def resolve(self, t, ts, V, combo, holds, phase, **kw):
@@ -494,7 +494,8 @@ class _Run:
         return self.results()
 
     def _start(self):
-        pieces = [self.t0] + self.breakpoints() + [self.t1]
+        times, self.breakpoint_exprs = breakpoints(self.flat, self.pv, self.t0, self.t1)
+        pieces = [self.t0] + times + [self.t1]
         t, ts = self.t0, 0.5 * (pieces[0] + pieces[1])
         combo, x, z, c, h = self.choice.initial(t, ts, self.start, self.initial_mode)
         self.current = combo
@@ -511,7 +512,7 @@ class _Run:
         seg_end = cur.pieces[cur.piece + 1]
         # aim a little past the extrapolated next event: the chunk after it is wasted work
         t_pred = self.guards.predicted_event(dae, t, cur.x, cur.z, cur.c, cur.ts)
-        H = self.aligned_span(t, min(seg_end - t, ctl.chunk, ctl.h_limit,
+        H = self.rec.aligned_span(t, min(seg_end - t, ctl.chunk, ctl.h_limit,
                                      max(2.0 * t_pred, 1e-6 * ctl.chunk_max)))
         if seg_end - (t + H) < 1e-12 * max(1.0, abs(seg_end)):
             H = seg_end - t
@@ -614,22 +615,6 @@ class _Run:
         o = self._seg
         self.segments.append(Segment(o.combo, o.t0, float(t), o.x0, o.z0, o.c, o.ts, end,
                                      next_combo, next_ts, tuple(captured), np.array(x, float)))
-
-    def aligned_span(self, t, H):
-        """``H`` shortened so that the call's samples fall on every grid point ``t0 + k dt`` it
-        passes: from a grid point, a span of ``n dt`` with ``n`` a divisor of the samples per
-        call (or ``dt / m``); from between grid points, a span that ends on the next one."""
-        dt = self.dt
-        r = (t - self.t0) / dt
-        i = round(r)
-        if abs(r - i) <= _ALIGNED:
-            n = H / dt
-            if n >= 1.0 - _ALIGNED:
-                n = max(d for d in self.divisors if d <= n + _ALIGNED)
-                return self.t0 + (i + n) * dt - t
-            return dt / math.ceil(1.0 / n - _ALIGNED)
-        d = self.t0 + (math.floor(r) + 1) * dt - t
-        return d if H >= d else d / math.ceil(d / H - _ALIGNED)
 
     # ---- integration and event location -----------------------------------------------------
     def integration_error(self, exc, dae, combo, where, t, x, z, c, ts):
@@ -773,7 +758,6 @@ _ENERGY = {"energy.stored": ("J", "stored energy (kinetic, potential, magnetic)"
 #: internal step budget of an IDAS call while closing in on a failure
 _RETRY_STEPS = 1000
 #: a time within this fraction of dt of a grid point is on it
-_ALIGNED = 1e-6
 #: a call of a mode with guards may take at most one internal step per output sample; the next
 #: span is sized for this fraction of that
 _GUARD_FILL = 0.8
