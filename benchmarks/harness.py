@@ -165,7 +165,7 @@ def idas_counters(sim):
             except RuntimeError:
                 continue
             for k in TIME_KEYS:
-                last[(key[0], key[2], k)] = st.get(k, 0.0)
+                last[(key[0], key[2], key[3], k)] = st.get(k, 0.0)
     orig = S._Run.integrate
 
     def integrate(run, dae, t, H, X0, z, c, ts, grid=None, **kw):
@@ -178,7 +178,8 @@ def idas_counters(sim):
         finally:
             acc["integrate_s"] += time.perf_counter() - t0
             acc["calls"] += 1
-            ff = run.sim._outmaps.get((dae.combo, "integrator", g))
+            ms = kw.get("max_steps")
+            ff = run.sim._outmaps.get((dae.combo, "integrator", g, ms))
             if ff is not None:
                 try:
                     st = ff.buf.stats()
@@ -189,7 +190,7 @@ def idas_counters(sim):
                         acc[k] += st.get(k, 0)
                     acc[f"nsteps_grid{g}"] += st.get("nsteps", 0)
                     for k in TIME_KEYS:
-                        key = (dae.combo, g, k)
+                        key = (dae.combo, g, ms, k)
                         v = st.get(k, 0.0)
                         acc[k] += v - last.get(key, 0.0)
                         last[key] = v

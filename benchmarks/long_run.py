@@ -8,7 +8,7 @@ Run as ``python benchmarks/long_run.py CASE [--t-end T]``; prints one JSON line.
 - ``stiff_shaft``: one second of an undamped shaft of 1e8 N m/rad between a 1e-4 kg m2 disk
   and a 1 kg m2 load, driven by 2 N m (dt 1e-3): the number of output samples.
 
-Peak memory is the process's ``ru_maxrss``, so each case runs in its own interpreter.
+Peak memory is the process's high-water mark (``VmHWM``), so each case runs in its own interpreter.
 """
 from __future__ import annotations
 
@@ -21,6 +21,16 @@ import time
 
 
 def _rss_mb():
+    """The process's peak resident memory [MB]: ``VmHWM`` of this address space (Linux), else
+    ``ru_maxrss``, which Linux carries over from the parent through fork and exec (a benchmark
+    parent that has grown would show its own peak here)."""
+    try:
+        with open("/proc/self/status") as fh:
+            for line in fh:
+                if line.startswith("VmHWM:"):
+                    return float(line.split()[1]) / 1024.0
+    except OSError:
+        pass
     return resource.getrusage(resource.RUSAGE_SELF).ru_maxrss / 1024.0
 
 

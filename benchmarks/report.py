@@ -1,4 +1,4 @@
-"""The targets of issue 7 against a recorded run: ``python -m benchmarks.report [results.json]``.
+"""The targets against a recorded run: ``python -m benchmarks.report [results.json]``.
 
 Prints two markdown tables from ``benchmarks/results.json`` (or the file given): every record
 that carries a target (median, spread over the repetitions, met or missed), and the context

@@ -24,6 +24,9 @@ from .harness import fit_exponent, idas_counters, median, timed
 from .synthetic import T_END, drivetrain
 
 RTOL, ATOL = 1e-7, 1e-9
+#: build and simulation time grow at most as N to this power (issue 21), fitted over the sizes
+#: and between the two largest
+MAX_EXPONENT = 1.2
 PHASES = ("model_s", "flatten_s", "simulator_s", "modes_s", "build_s", "first_run_s", "sim_s")
 
 
@@ -106,7 +109,8 @@ def scaling(rec, sizes=(10, 50, 100, 500), reps=3, log=print):
             e2, _ = fit_exponent(ns[-2:], ts[-2:])
             target = {}
             if key in ("build_s", "sim_s"):
-                target = {"target": "<= 1.3", "met": bool(e <= 1.3 and e2 <= 1.3)}
+                target = {"target": f"<= {MAX_EXPONENT:g}",
+                          "met": bool(e <= MAX_EXPONENT and e2 <= MAX_EXPONENT)}
             rec.add("scaling", f"exponent_{key}", e, "1",
                     note=f"log-log least squares over N = {', '.join(map(str, ns))} (rms residual "
                          f"{resid:.2f}); {ns[-2]} -> {ns[-1]}: {e2:.2f}", **target)

@@ -27,6 +27,8 @@ assert set(WRT5) <= set(WRT20) and len(WRT20) == 20
 #: output time of a fallback gradient when the adjoint of the end value fails (upshift: before
 #: the high clutch locks at 5.45 s)
 EARLY = {"upshift": 5.0}
+#: the 20-parameter adjoint gradient's target, as a multiple of a plain run (issue 21)
+ADJOINT_TARGET = {"upshift": 5.0, "downshift": 8.0}
 
 
 def _simulator(rtol):
@@ -64,6 +66,7 @@ def sensitivities(rec, reps=3, scenarios=("upshift", "downshift"), tolerances=(1
     for name in scenarios:
         for rtol in tolerances:
             case = f"sens_{name}_rtol{rtol:.0e}"
+            goal = ADJOINT_TARGET.get(name, 5.0)
             sim = _simulator(rtol)
             _plain(sim, name, t_end)  # builds the modes
             kinds = {"forward5": (WRT5, "forward", output), "adjoint20": (WRT20, "adjoint", output),
@@ -120,13 +123,13 @@ def sensitivities(rec, reps=3, scenarios=("upshift", "downshift"), tolerances=(1
                 if k in failed:
                     rec.add(case, f"{k}_s", None, "s", note=f"FAILED: {failed[k]} ({what})")
                     rec.add(case, f"{k}_x_plain", None, "1", note="failed",
-                            **({"target": "<= 5", "met": False} if k == "adjoint20" else {}))
+                            **({"target": f"<= {goal:g}", "met": False} if k == "adjoint20" else {}))
                     continue
                 rec.add(case, f"{k}_s", None, "s", samples=T[k], note=what)
                 ratios = [a / b for a, b in zip(T[k], P)]
                 extra = {}
                 if k.startswith("adjoint20") and _verify(k):  # the target: what users get
-                    extra = {"target": "<= 5", "met": median(ratios) <= 5}
+                    extra = {"target": f"<= {goal:g}", "met": median(ratios) <= goal}
                 rec.add(case, f"{k}_x_plain", None, "1", samples=ratios,
                         note="sensitivity wall / plain-run wall, per repetition", **extra)
             if "forward5" in vals and "adjoint20" in vals:
