@@ -24,6 +24,7 @@ import numpy as np
 
 from .component import Hold
 from .errors import StructureError
+from .fastcall import FastFunction
 from .flatten import FlatSystem, pretty
 from .reduce import AliasState
 from .symbolic import DerMarker, Var, lookup, segment_time, substitute, time as TIME
@@ -341,6 +342,7 @@ class ModeManager:
         # held expressions as functions of all variable values (and parameters)
         self.hold_fn = ca.Function("holds", [self.var_syms, flat.p],
                                    [ca.vertcat(*hold_exprs) if hold_exprs else ca.SX(0, 1)])
+        self._hold_fast = None  # hold_fn's FastFunction (hold_values)
         self.hold_slices = []
         k = 0
         for el in self.elements:
@@ -471,4 +473,8 @@ class ModeManager:
         return np.array(out)
 
     def hold_values(self, V, p):
-        return np.array(self.hold_fn(V, p)).ravel()
+        """The held expressions at the variable values ``V`` and parameter values ``p``."""
+        if self._hold_fast is None:
+            self._hold_fast = FastFunction(ca.Function(
+                "holds", [self.var_syms, self.flat.p], [ca.densify(self.hold_fn(self.var_syms, self.flat.p))]))
+        return np.array(self._hold_fast(V, p)[0]).ravel()

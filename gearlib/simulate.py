@@ -336,6 +336,11 @@ class Simulator:
             out = self._outmaps[k] = (sx.reshape(-1), sz.reshape(-1))
         return out
 
+    def call(self, dae, key, *args):
+        """``dae.fn(key)(*args)`` as numpy arrays (copies, shaped as the outputs), evaluated
+        through the mode's :class:`FastFunction` (compiled where ``jit`` says)."""
+        return [np.array(o) for o in self.fast(dae, key)(*args)]
+
     def fast(self, dae, key, columns=1):
         """:class:`FastFunction` of ``dae.fn(key)``, mapped over ``columns`` samples if > 1."""
         k = (dae.combo, key, columns)
@@ -456,7 +461,7 @@ class _Run:
             return np.zeros(len(self.m.var_names))
         combo, t, x, z, c, ts = last
         dae = self.m.dae(combo)
-        return np.array(dae.fn("outputs")(x[:dae.nx], z, c, t, ts)).ravel()
+        return self.sim.call(dae, "outputs", x[:dae.nx], z, c, t, ts)[0].ravel()
 
     def results(self, complete=True, message=""):
         """The run's :class:`Results`: the kept samples, their signals evaluated on request."""
@@ -674,14 +679,14 @@ class _Run:
         m = self.m
         ne = self.sim.n_energy()
         # values at the switching instant with the (possibly new) segment time
-        Vnow = np.array(dae.fn("outputs")(x, z, c, t, ts)).ravel()
+        Vnow = self.sim.call(dae, "outputs", x, z, c, t, ts)[0].ravel()
         bad, _, _, _ = self.choice.evaluate(combo, t, ts, Vnow, h, x_given=x)
         if not bad and phase == "breakpoint":
             self.record(combo, t, np.concatenate([x, E_int[:ne]]), z, c, ts, keep=True)  # inputs may jump
             self._close_segment(t, x, end, combo, ts, ())
             self._seg = _SegmentStart.at(combo, t, x, z, c, ts)
             return combo, x, z, c, h
-        rate = np.array(dae.fn("hold_rate")(x, z, c, t, ts)).ravel() if m.nh else None
+        rate = self.sim.call(dae, "hold_rate", x, z, c, t, ts)[0].ravel() if m.nh else None
         band = np.zeros(len(m.elements))
         if dae.inv.numel():
             for i, b in enumerate(self.guards.noise_band(dae, x, z, c, t, ts)):

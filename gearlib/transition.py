@@ -70,7 +70,7 @@ class ModeChoice:
         if not dae.inv.numel():
             self._why[combo] = [(k, "it slips, so it cannot lock") for k in moving]
             return moving, x, z, c
-        g, gd = dae.fn("inv")(x, z, c, t, ts)
+        g, gd = self.guards.sim.call(dae, "inv", x, z, c, t, ts)
         g = np.array(g).ravel()
         gd = np.array(gd).ravel()
         tol = self.tol * dae.inv_nominal
@@ -105,7 +105,7 @@ class ModeChoice:
         round-off (first order in a few ulps of each state and unknown), the sign of
         ``d2g/dt2`` says where the motion goes, as the direction of MSL's startForward/
         startBackward follows the torque that breaks the element away."""
-        gdd, J = (np.array(v) for v in dae.fn("inv_marginal")(x, z, c, t, ts))
+        gdd, J = self.guards.sim.call(dae, "inv_marginal", x, z, c, t, ts)
         gdd = gdd.ravel()
         noise = np.abs(J) @ np.abs(np.concatenate([x, z])) * ROUNDOFF_ULPS * np.finfo(float).eps
         tol = self.tol * dae.inv_nominal
@@ -243,7 +243,7 @@ class ModeChoice:
         if z is None or len(z) != dae.nz:
             z = dae.consistent_z(x, c, t, ts, dae.z_guess_from_values(V_guess) if V_guess is not None
                                  else np.zeros(dae.nz))
-        return np.array(dae.fn("outputs")(x, z, c, t, ts)).ravel()
+        return self.guards.sim.call(dae, "outputs", x, z, c, t, ts)[0].ravel()
 
     def survives(self, dae, combo, found, c, ts, h):
         """Whether the mode ``combo`` is still consistent at a located crossing ``found``: a
@@ -252,6 +252,6 @@ class ModeChoice:
         if not dae.inv_strict[i]:
             return False
         x_e = Xe[:dae.nx]
-        V = np.array(dae.fn("outputs")(x_e, z_e, c, t_e, ts)).ravel()
+        V = self.guards.sim.call(dae, "outputs", x_e, z_e, c, t_e, ts)[0].ravel()
         bad, _, _, _ = self.evaluate(combo, t_e, ts, V, h, x_given=x_e)
         return not bad
