@@ -31,7 +31,7 @@ import tempfile
 import time as _time
 from collections import Counter
 
-from dataclasses import dataclass, field
+from dataclasses import dataclass
 
 import casadi as ca
 import numpy as np
