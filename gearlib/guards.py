@@ -168,9 +168,25 @@ class Guards:
 def hermite_dips(G, Gd, dt):
     """For each invariant and sample interval: does the cubic Hermite interpolant of ``g`` (values
     ``G``, derivatives ``Gd`` at the samples, spacing ``dt``) dip below zero although both ends
-    are positive? Catches a crossing and return between two samples."""
+    are positive? Catches a crossing and return between two samples.
+
+    In Hermite form ``p = h00 g0 + h01 g1 + h10 d0 + h11 d1`` with ``h00 + h01 = 1`` (both in
+    [0, 1]) and ``|h10|, |h11| <= 4/27``, so ``p >= min(g0, g1) - 4/27 (|d0| + |d1|)``: only the
+    intervals where that bound (with a margin for round-off) does not exclude a dip are
+    examined."""
     g0, g1 = G[:, :-1], G[:, 1:]
     d0, d1 = Gd[:, :-1] * dt, Gd[:, 1:] * dt
+    lo = np.minimum(g0, g1)
+    spread = np.abs(d0) + np.abs(d1)
+    cand = (lo > 0) & (lo <= 4.0 / 27.0 * spread + 1e-12 * (np.abs(g0) + np.abs(g1) + spread))
+    out = np.zeros(lo.shape, dtype=bool)
+    if np.any(cand):
+        out[cand] = _dips(g0[cand], g1[cand], d0[cand], d1[cand])
+    return out
+
+
+def _dips(g0, g1, d0, d1):
+    """:func:`hermite_dips` on flat arrays of intervals."""
     # p(s) = g0 + d0 s + a s^2 + b s^3 on s in [0, 1]
     a = 3 * (g1 - g0) - 2 * d0 - d1
     b = 2 * (g0 - g1) + d0 + d1
