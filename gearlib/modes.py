@@ -341,7 +341,7 @@ class ModeManager:
                 hold_exprs.append(el.hold_exprs[label])
         # held expressions as functions of all variable values (and parameters)
         self.hold_fn = ca.Function("holds", [self.var_syms, flat.p],
-                                   [ca.vertcat(*hold_exprs) if hold_exprs else ca.SX(0, 1)])
+                                   [ca.densify(ca.vertcat(*hold_exprs)) if hold_exprs else ca.SX(0, 1)])
         self._hold_fast = None  # hold_fn's FastFunction (hold_values)
         self.hold_slices = []
         k = 0
@@ -475,6 +475,5 @@ class ModeManager:
     def hold_values(self, V, p):
         """The held expressions at the variable values ``V`` and parameter values ``p``."""
         if self._hold_fast is None:
-            self._hold_fast = FastFunction(ca.Function(
-                "holds", [self.var_syms, self.flat.p], [ca.densify(self.hold_fn(self.var_syms, self.flat.p))]))
+            self._hold_fast = FastFunction(self.hold_fn)
         return np.array(self._hold_fast(V, p)[0]).ravel()

@@ -30,7 +30,6 @@ import sys
 import tempfile
 import time as _time
 from collections import Counter
-
 from dataclasses import dataclass
 
 import casadi as ca
@@ -398,8 +397,8 @@ class Simulator:
                 out[:, k] = Xs[dae.nx + j - nv - 1]
         return out
 
-    # ---- main loop --------------------------------------------------------------------------
     def fast_integrator(self, dae, grid=None, max_steps=None):
+        """:class:`FastFunction` of :meth:`integrator`."""
         grid = self.grid if grid is None else grid
         k = (dae.combo, "integrator", grid, max_steps)
         f = self._outmaps.get(k)
@@ -407,6 +406,7 @@ class Simulator:
             f = FastFunction(self.integrator(dae, grid, max_steps))
             self._outmaps[k] = f
         return f
+
 
 class _Run:
     """State of one simulation run."""

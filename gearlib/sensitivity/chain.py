@@ -23,8 +23,9 @@ class Node:
     ``ginfo``: for an event ``(g_x, g_c, dg/dt)``, for a breakpoint ``dt_b/dc``; ``trans``:
     ``(V_x, V_c, V_t, f-, f+, V, selection)`` of the transition after it; ``probes``: the outputs
     read in it, ``(functional, sign, t, X0, P, out, x_t)``; ``comp``: for a composite piece
-    of the adjoint, ``(d [x; q; tau](end) / d columns, d c / d columns)``; ``g_end``: an
-    event's guard at the located end; ``dte``: d (end time) / d tangent columns."""
+    of the adjoint, ``(d [x; q; tau](end) / d columns, d c / d columns)``; ``f_end``: the
+    state and quadrature rates at the end; ``g_end``: an event's guard at the located end;
+    ``dte``: d (end time) / d tangent columns."""
     seg: object
     maps: object
     c: np.ndarray
@@ -37,6 +38,7 @@ class Node:
     trans: tuple = None
     probes: list = field(default_factory=list)
     comp: tuple = None
+    f_end: np.ndarray = None
     g_end: float = None
     dte: np.ndarray = None
 

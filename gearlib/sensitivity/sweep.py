@@ -231,10 +231,11 @@ class ForwardSweep:
         pb, mp, c = self.pb, node.maps, cur.c
         nq = mp.nq
         x_end, t_end = node.x_end[:mp.nx], cur.t + node.P[pb.nc + 1]
+        fe, qe = (np.array(v).ravel() for v in mp.f(x_end, c, t_end, s.ts))
+        node.f_end = np.concatenate([fe, qe])
         if s.end[0] == "event":
             g, gx, gc, gt = (np.array(v) for v in mp.inv(x_end, c, t_end, s.ts))
             i = s.end[1]
-            fe = np.array(mp.f(x_end, c, t_end, s.ts)[0]).ravel()
             gdot = float(gx[i] @ fe + gt[i, 0])
             if gdot == 0.0:
                 raise SimulationError(f"the event at t = {s.t1:.9g} s is tangential (dg/dt = "
@@ -275,9 +276,8 @@ class ForwardSweep:
                 sl = pb.sim.modes.hold_slices[kk]
                 c_new[sl] = hv[sl.start - pb.np:sl.stop - pb.np]
         x_new = Vv[sel]
-        fe, qe = (np.array(v).ravel() for v in mp.f(x_end, c, t_end, s.ts))
         fp, qp = (np.array(v).ravel() for v in nmp.f(x_new, c_new, t_end, s.next_ts))
-        f_minus, f_plus = np.concatenate([fe, qe]), np.concatenate([fp, qp])
+        f_minus, f_plus = node.f_end, np.concatenate([fp, qp])
         if tangents and s.into_transient:
             # into a fast unstable transient: f- and f+ at the crossing itself, g / (dg/dt)
             # before the located point: at a Stribeck breakaway the new slip's initial
