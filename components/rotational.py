@@ -10,7 +10,7 @@ from gearlib import (Component, Flange, Option, Parameter, RealInput, RealOutput
                      Variable, der)
 
 __all__ = ["PartialTwoFlanges", "PartialCompliant", "PartialOneFlangeAndSupport", "Fixed",
-           "Inertia", "Spring", "Damper", "SpringDamper", "IdealGear", "Torque", "ConstantTorque",
+           "Inertia", "Spring", "Damper", "SpringDamper", "IdealGear", "IdealPlanetary", "Torque", "ConstantTorque",
            "AngleSensor", "SpeedSensor", "RelSpeedSensor", "RelAngleSensor", "TorqueSensor"]
 
 
@@ -155,6 +155,35 @@ class IdealGear(PartialTwoFlanges):
         if self.use_support:
             eqs.append(self.support.tau == -self.flange_a.tau - self.flange_b.tau)
         return eqs
+
+
+class IdealPlanetary(Component):
+    """Ideal planetary gear set (no inertia, elasticity or loss): a sun wheel, a ring wheel and
+    planet wheels whose bearings sit in the carrier. ``ratio = z_ring / z_sun`` (e.g. 100/50).
+
+    Kinematics (Willis): ``(1 + ratio) carrier.phi = sun.phi + ratio ring.phi``.
+    Torque balance: ``ring.tau = ratio sun.tau``, ``carrier.tau = -(1 + ratio) sun.tau``.
+    With the carrier held the set is a gear ``w_sun / w_ring = -ratio``; with the ring held,
+    ``w_sun / w_carrier = 1 + ratio``. Inertias of the wheels are added by connecting
+    :class:`Inertia` to the flanges; any member may be held by a brake or locked to another by
+    a clutch.
+    """
+
+    ratio = Parameter(description="number of ring teeth / number of sun teeth", unit="1",
+                      positive=True)
+    sun = Flange("sun wheel")
+    carrier = Flange("planet carrier")
+    ring = Flange("ring wheel")
+
+    def equations(self):
+        r = self.ratio
+        return [
+            # kinematics
+            (1 + r) * self.carrier.phi == self.sun.phi + r * self.ring.phi,
+            # torque balance
+            self.ring.tau == r * self.sun.tau,
+            self.carrier.tau == -(1 + r) * self.sun.tau,
+        ]
 
 
 class Torque(PartialOneFlangeAndSupport):

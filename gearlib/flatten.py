@@ -12,6 +12,8 @@ from __future__ import annotations
 
 from dataclasses import dataclass, field
 
+import math
+
 import casadi as ca
 
 from .checks import check_massless_friction, check_references
@@ -48,6 +50,22 @@ class ModeElement:
     @property
     def codes(self):
         return list(self.modeset.modes)
+
+
+def _check_nominal(comp, mode, inv):
+    """An invariant's ``nominal`` (its size, for the event tolerances) must be a finite
+    positive number, fixed when the model is built."""
+    try:
+        v = float(inv.nominal)
+    except (TypeError, ValueError, RuntimeError):  # a symbolic expression (casadi raises)
+        v = None
+    if v is None or not math.isfinite(v) or v <= 0:
+        raise ModelError(
+            f"{comp.describe()}: the invariant {inv.label!r} of mode {mode.name!r} has nominal "
+            f"{inv.nominal!r}; it must be a finite positive number (the size of the invariant's "
+            f"expression in normal operation, for the event tolerances). Give a number, e.g. "
+            f"a parameter's numeric value rather than its symbol")
+    inv.nominal = v
 
 
 def pretty(expr, names):
@@ -124,6 +142,8 @@ class FlatSystem:
             raise ModelError(f"{comp.describe()}: modes() must return a ModeSet")
         el = ModeElement(len(self.mode_elements), comp.full_name, comp, ms)
         for code, mode in ms.modes.items():
+            for inv in mode.invariants + ([mode.pinned.invariant] if mode.pinned else []):
+                _check_nominal(comp, mode, inv)
             eqs = []
             for k, eq in enumerate(mode.equations):
                 if isinstance(eq, Hold):

@@ -26,7 +26,7 @@ from .component import Hold
 from .errors import StructureError
 from .fastcall import FastFunction
 from .flatten import FlatSystem, pretty
-from .reduce import AliasState
+from .reduce import COMBO, AliasState
 from .symbolic import DerMarker, Var, lookup, segment_time, substitute, time as TIME
 
 
@@ -378,7 +378,10 @@ class ModeManager:
             roots, A, B = [], [], []
             for v in self.flat.variables:
                 r, a, b = st.find(st.uid[v.sym.element_hash()])
-                if r == -1:
+                if r == COMBO:  # tied to several roots: left as it is (the mode's start solves)
+                    roots.append(-2)
+                    a, b = 0.0, 0.0
+                elif r == -1:
                     roots.append(-1)
                 elif isinstance(st.uvar[r], Var):
                     roots.append(self.var_index[st.usym[r].element_hash()])

@@ -4,15 +4,18 @@
    linear in at most two unknowns with time-constant coefficients (expressions of parameters and
    held mode values) is consumed: one unknown is expressed as ``u = a * root + b``. Gears
    (``phi_a = ratio * phi_b``), connections, sign flips and stuck clutches (``phi_b = phi_a +
-   offset``) are all the same case. Derivatives follow: if ``u = a * r + b`` with constant
-   ``a, b`` then ``der(u) = a * der(r)``, which may merge further classes; the pass repeats to a
-   fixed point.
+   offset``) are all the same case. A rigid constraint in three or more differentiated unknowns
+   (a planetary set, ``(1 + ratio) phi_c = phi_s + ratio phi_r``; a gear on a moving support)
+   eliminates one of them as an affine combination ``u = sum_k a_k root_k + b``; an equation in
+   three or more unknowns that is no such constraint (a torque balance) is left to step 4.
+   Derivatives follow: if ``u = sum_k a_k r_k + b`` with constant ``a_k, b`` then ``der(u) =
+   sum_k a_k der(r_k)``, which may merge further classes; the pass repeats to a fixed point.
 2. **State selection.** A root variable whose derivative appears is a state.
 3. **Structure.** The remaining equations must match the remaining unknowns one to one
    (maximum bipartite matching); otherwise the error names the unmatched equations/variables.
 4. **Block-triangular solve.** Strongly connected blocks in dependency order; a block that is
-   linear in its unknowns is solved symbolically, a nonlinear one stays implicit (an algebraic
-   variable for IDAS).
+   linear in its unknowns is solved symbolically, a nonlinear one, and one unknown whose
+   coefficient depends on the states, stays implicit (an algebraic variable for IDAS).
 
 The result is ``x' = f(x, z, c, t)``, ``0 = g(x, z, c, t)`` plus an expression for every variable.
 """
@@ -32,6 +35,8 @@ MAX_SYMBOLIC_BLOCK = 60
 
 _ONE = ca.SX(1)
 _ZERO = ca.SX(0)
+#: ``parent`` code of an unknown eliminated as an affine combination of two or more others
+COMBO = -2
 
 
 def _mul(a, b):
@@ -62,7 +67,11 @@ class Reduced:
         self.z_names = []
         self.value = {}  # Var -> SX expression of the variable (in x, z, constants, time)
         self.der_value = {}  # Var -> SX expression of its derivative, where known
-        self.alias_of = {}  # Var -> (root Var or None, a, b)
+        self.alias_of = {}  # Var -> (root Var or None, a, b): var = a * root + b
+        # Var -> (((root Var, a), ...), b): var = sum a_k root_k + b, for the variables that a
+        # constraint in three or more unknowns (a planetary set, a gear on a moving support)
+        # expresses through several roots; those have no alias_of entry
+        self.combination = {}
         self.fixed_by = {}  # Var made constant -> origin of the equation that fixes it
         # decisions taken from the parameter values at build time, checked for each run:
         self.assumed_zero = []  # (coefficient, origin, equation text): dropped as zero
@@ -104,6 +113,7 @@ class AliasState:
         self.const_origin = {}  # id of a constant unknown -> origin of the equation fixing it
         self.verdict = {}  # id(Equation) -> roots tuple for which it is known not to be an alias
         self.link_origin = {}  # id of an aliased unknown -> origin of the equation that aliased it
+        self.prefer = {}  # id(Equation) -> the unknown it eliminates when it can (a derivative)
         self.assumed_zero = []  # (coefficient, origin, text): symbolic, 0 at build time, dropped
         self.divisors = []  # (coefficient, origin, text, unknown name): symbolic, divided by
         # a loop of mode-independent rigid relations (gears, connections) that forces its
@@ -121,7 +131,8 @@ class AliasState:
         for k in ("usym", "parent", "uvar", "uprio"):
             setattr(c, k, list(getattr(self, k)))
         c.splits = list(self.splits)
-        for k in ("uid", "der_id", "der_of", "verdict", "const_origin", "link_origin", "holds"):
+        for k in ("uid", "der_id", "der_of", "verdict", "const_origin", "link_origin", "holds",
+                  "prefer"):
             setattr(c, k, dict(getattr(self, k)))
         c.propagated = set(self.propagated)
         c.assumed_zero = list(self.assumed_zero)
@@ -177,15 +188,21 @@ class AliasState:
 
     # ---- union-find with affine maps ---------------------------------------------------------
     def find(self, i):
-        """(root, a, b) with u_i = a * u_root + b; root -1 means u_i = b (a constant)."""
+        """(root, a, b) with u_i = a * u_root + b; root -1 means u_i = b (a constant), root
+        :data:`COMBO` that u_i is a combination of several roots (see :meth:`express`)."""
         path = []
         j = i
         while True:
             p = self.parent[j]
-            if p is None or p[0] == -1:
+            if p is None or p[0] < 0:
                 break
             path.append(j)
             j = p[0]
+        if self.parent[j] is not None and self.parent[j][0] == COMBO:
+            self._resolve(j)
+            if self.parent[j][0] == COMBO:
+                return (COMBO, None, None)
+            return self.find(i)
         acc = self.parent[j] if self.parent[j] is not None else (j, _ONE, _ZERO)
         if acc[0] == -1 and path:
             origin = self.const_origin.get(j)
@@ -198,6 +215,51 @@ class AliasState:
             acc = (-1, _ZERO, b) if r == -1 else (r, _mul(a1, a2), b)
             self.parent[k] = acc
         return acc
+
+    def express(self, i):
+        """``u_i = sum_k a_k u_(r_k) + b`` over the current roots: ``([(r_k, a_k), ...], b)``
+        (no terms: a constant)."""
+        r, a, b = self.find(i)
+        if r == -1:
+            return [], b
+        if r >= 0:
+            return [(r, a)], b
+        p = self.parent[i]
+        if p[0] == COMBO:
+            return list(p[1]), p[2]
+        j, a1, b1 = p
+        terms, b2 = self.express(j)
+        return [(rr, _mul(a1, cc)) for rr, cc in terms], _axpb(a1, b2, b1)
+
+    def _resolve(self, j):
+        """Re-express the combination that eliminated ``j`` in the current roots; one left with
+        a single root (or none) becomes a plain alias (or constant)."""
+        _, terms, b = self.parent[j]
+        acc, order = {}, []
+        for u, c in terms:
+            sub, bu = self.express(u)
+            b = _axpb(c, bu, b)
+            for rr, cc in sub:
+                if rr not in acc:
+                    order.append(rr)
+                    acc[rr] = _mul(c, cc)
+                else:
+                    acc[rr] = ca.simplify(acc[rr] + _mul(c, cc))
+        out = tuple((rr, acc[rr]) for rr in order if not acc[rr].is_zero())
+        if len(out) >= 2:
+            self.parent[j] = (COMBO, out, b)
+        elif out:
+            self.parent[j] = (out[0][0], out[0][1], b)
+        else:
+            self.parent[j] = (-1, ca.SX(0), b)
+
+    def affine(self, i):
+        """u_i as an SX expression in the current roots."""
+        terms, b = self.express(i)
+        e = b
+        for r, a in terms:
+            e = _axpb(a, self.usym[r], e)
+        return e
 
     def num(self, expr):
         expr = ca.SX(expr)
@@ -240,8 +302,8 @@ class AliasState:
         ids = self.unknown_ids(eq.res)
         found = [self.find(i) for i in ids]
         roots = sorted({f[0] for f in found if f[0] != -1})
-        if len(roots) > 2:
-            return False
+        if len(roots) > 2 or COMBO in roots:
+            return self.try_combination(eq, ids)
         key = tuple(roots)
         if self.verdict.get(id(eq)) == key:
             return False  # already known not to be an alias in these roots
@@ -306,11 +368,66 @@ class AliasState:
         self.link_origin[drop] = eq.origin
         return True
 
+    def try_combination(self, eq, ids):
+        """``eq`` in three or more roots (or through a combination): a rigid constraint among
+        differentiated variables (a gear on a moving support, a planetary set: ``sum_k n_k
+        phi_k = const``), or the derivative of one, is consumed if it is linear with
+        time-constant coefficients, eliminating one root as the affine combination of the
+        others. Other equations in three or more unknowns (torque balances) are left to the
+        block-triangular solve."""
+        exprs = {i: self.express(i) for i in ids}
+        roots = sorted({r for terms, _ in exprs.values() for r, _ in terms})
+        if id(eq) not in self.prefer and not all(r in self.der_id for r in roots):
+            return False  # not a rigid constraint of differentiated variables: solved later
+        key = tuple(roots)
+        if self.verdict.get(id(eq)) == key:
+            return False
+        r = substitute(eq.res, ca.vertcat(*[self.usym[i] for i in ids]),
+                       ca.vertcat(*[self.affine(i) for i in ids]))
+        rsyms = [self.usym[k] for k in roots]
+        rv = ca.vertcat(*rsyms) if rsyms else ca.SX(0, 1)
+        J = ca.jacobian(r, rv) if rsyms else ca.SX(1, 0)
+        c0 = substitute(r, rv, ca.DM.zeros(len(rsyms))) if rsyms else r
+        if not (self.only_constants(J) and self.only_constants(c0)):
+            self.verdict[id(eq)] = key
+            return False
+        coef = [ca.simplify(J[k]) for k in range(len(rsyms))]
+        nz = [k for k in range(len(coef)) if abs(self.num(coef[k])) > 1e-300]
+        for k in range(len(coef)):
+            if k not in nz and self._symbolic(coef[k]):
+                self.assumed_zero.append((coef[k], eq.origin, pretty(eq.res, self.names)))
+        if not nz:
+            self.share(eq, c0) or self.redundant(eq, c0)
+            return True
+        prefer = self.prefer.get(id(eq))
+        drop = next((k for k in nz if roots[k] == prefer), None)
+        if drop is None:  # the root least preferred as a state (lower priority, then later)
+            drop = min(nz, key=lambda k: (self.uprio[roots[k]], -roots[k]))
+        d, cd = roots[drop], coef[drop]
+        b = ca.simplify(-c0 / cd)
+        if len(nz) == 1:
+            if self.jam_is_error and sum(1 for i in ids if any(
+                    rr == d for rr, _ in exprs[i][0])) >= 2:
+                self.jammed(eq, d, b)
+            self._divides(cd, eq, d)
+            self.parent[d] = (-1, ca.SX(0), b)
+            inherited = [self.const_origin.get(i) for i in ids if not exprs[i][0]]
+            self.const_origin[d] = next((o for o in inherited if o),
+                                        getattr(eq, "source", None) or eq.origin)
+            return True
+        self._divides(cd, eq, d)
+        terms = tuple((roots[k], ca.simplify(-coef[k] / cd)) for k in nz if k != drop)
+        self.parent[d] = (COMBO, terms, b) if len(terms) >= 2 else (terms[0][0], terms[0][1], b)
+        self.link_origin[d] = eq.origin
+        return True
+
     def _symbolic(self, coef):
         """Whether a coefficient depends on parameters (so its value may change per run)."""
         return not ca.SX(coef).is_constant()
 
     def _divides(self, coef, eq, uid, text=None):
+        """Note a division by a parameter-dependent coefficient, to be checked for each run's
+        parameters."""
         if self._symbolic(coef):
             self.divisors.append((ca.SX(coef), eq.origin, text or pretty(eq.res, self.names),
                                   self.name(uid)))
@@ -320,7 +437,7 @@ class AliasState:
         loop holds a variable whose derivative is used (an angle or a speed), the mechanism jams;
         otherwise (accelerations and torques of a chain) the pass has merely solved a linear
         system."""
-        members = [i for i in range(len(self.usym)) if self.find(i)[0] == root]
+        members = self._class_of(root)
         if not any(i in self.der_id for i in members):  # nothing differentiated: a linear solve
             return
         origins = []
@@ -400,12 +517,20 @@ class AliasState:
                 eq.source = self.const_origin.get(vid)  # what fixes the derivative: what fixes vid
                 new.append(eq)
                 continue
-            if not isinstance(self.uvar[r], Var):
-                raise StructureError(f"{self.what}: {self.name(vid)} is an alias of a derivative; "
-                                     f"its derivative would be a second derivative")
-            dr = self._add_der(r)
-            new.append(Equation(self.usym[did] - a * self.usym[dr],
-                                f"derivative of {self.name(vid)} = {self.name(r)} relation", ""))
+            terms = self.express(vid)[0] if r == COMBO else [(r, a)]
+            for rr, _ in terms:
+                if not isinstance(self.uvar[rr], Var):
+                    raise StructureError(f"{self.what}: {self.name(vid)} is an alias of a "
+                                         f"derivative; its derivative would be a second derivative")
+            rate = None
+            for rr, aa in terms:
+                t = aa * self.usym[self._add_der(rr)]
+                rate = t if rate is None else rate + t
+            what = " + ".join(self.name(rr) for rr, _ in terms)
+            eq = Equation(self.usym[did] - rate, f"derivative of {self.name(vid)} = {what} relation",
+                          "")
+            self.prefer[id(eq)] = did
+            new.append(eq)
         return new
 
     # ---- main --------------------------------------------------------------------------------
@@ -424,9 +549,7 @@ class AliasState:
             res = ca.vertcat(*[e.res for e in pending])
             if nonroot:
                 res = substitute(res, ca.vertcat(*[self.usym[i] for i in nonroot]),
-                                    ca.vertcat(*[(info[i][1] * self.usym[info[i][0]] + info[i][2])
-                                                 if info[i][0] != -1 else info[i][2]
-                                                 for i in nonroot]))
+                                    ca.vertcat(*[self._alias_sx(i, info[i]) for i in nonroot]))
             residuals = ca.vertsplit(res)
         else:
             residuals = []
@@ -452,6 +575,11 @@ class AliasState:
             rv = ca.vertcat(*rs)
             A = ca.jacobian(rv, uv)
             linear = not ca.depends_on(A, uv)
+            if linear and len(uids) == 1 and not self.only_constants(A):
+                # a coefficient that varies along the motion (y (2 + u) = 1): solved by IDAS,
+                # so that where it vanishes the integration fails with the time and state
+                # instead of dividing by zero
+                linear = False
             if linear and len(uids) <= MAX_SYMBOLIC_BLOCK:
                 b = substitute(rv, uv, ca.DM.zeros(len(uids)))
                 if len(uids) == 1:
@@ -494,6 +622,12 @@ class AliasState:
             r, a, b = info[i]
             if r == -1:
                 return b
+            if r == COMBO:
+                terms, b = self.express(i)
+                e = b
+                for rr, aa in terms:
+                    e = aa * root_value(rr) + e
+                return e
             return a * root_value(r) + b
 
         xdot = []
@@ -505,7 +639,11 @@ class AliasState:
             if isinstance(ent, Var):
                 out.value[ent] = value(i)
                 r, a, b = info[i]
-                out.alias_of[ent] = (self.uvar[r] if r != -1 else None, a, b)
+                if r == COMBO:
+                    terms, b = self.express(i)
+                    out.combination[ent] = (tuple((self.uvar[rr], aa) for rr, aa in terms), b)
+                else:
+                    out.alias_of[ent] = (self.uvar[r] if r != -1 else None, a, b)
                 if r == -1:
                     out.fixed_by[ent] = self.const_origin.get(i)
                 if i in self.der_id:
@@ -516,6 +654,14 @@ class AliasState:
             if d.is_symbolic() and d.element_hash() in state_index:
                 out.position_states.append(k)
         return out
+
+    def _alias_sx(self, i, found):
+        r, a, b = found
+        if r == -1:
+            return b
+        if r == COMBO:
+            return self.affine(i)
+        return a * self.usym[r] + b
 
     def _subst_solved(self, r, solved):
         ids = [i for i in self.unknown_ids(r) if i in solved]
@@ -537,7 +683,16 @@ class AliasState:
 
     # ---- diagnostics -------------------------------------------------------------------------
     def members(self, root):
-        return [self.name(i) for i in range(len(self.usym)) if self.find(i)[0] == root]
+        return [self.name(i) for i in self._class_of(root)]
+
+    def _class_of(self, root):
+        """The unknowns whose value depends on ``root``."""
+        out = []
+        for i in range(len(self.usym)):
+            r = self.find(i)[0]
+            if r == root or (r == COMBO and any(rr == root for rr, _ in self.express(i)[0])):
+                out.append(i)
+        return out
 
     def check_structure(self, pending, residuals, unknown_ids, incidence, state_ids):
         for k, inc in enumerate(incidence):
@@ -548,9 +703,11 @@ class AliasState:
                     raise StructureError(
                         f"{self.what}: the equation from {pending[k].origin} ({text} = 0) "
                         f"constrains the states {', '.join(st)} (a high-index constraint). "
-                        f"gearlib eliminates rigid constraints only when they are linear with "
-                        f"constant coefficients (gears, stuck clutches); otherwise connect the "
-                        f"bodies through a compliance or use such a constraint.")
+                        f"gearlib eliminates rigid constraints among states when they are linear "
+                        f"with time-constant coefficients (gears, planetary sets, gears on moving "
+                        f"supports, stuck clutches); this one is not. Connect the bodies through "
+                        f"a compliance (a stiff SpringDamper), or write the constraint linearly "
+                        f"with coefficients that depend only on parameters.")
                 self.redundant(pending[k], residuals[k])
 
     def structure_error(self, pending, residuals, unknown_ids, eq_to_var, var_to_eq, state_ids):

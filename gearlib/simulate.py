@@ -169,11 +169,14 @@ def breakpoints(flat, pv, t0, t1):
 
 @dataclass(frozen=True)
 class Tape:
-    """What a run recorded for its sensitivities: the parameter values ``pv``, the segments and,
-    for each breakpoint of the run, the index of the time-event expression that gives it."""
+    """What a run recorded for its sensitivities: the parameter values ``pv`` (``given``: which
+    were set), the ``initial_state`` items, the segments and, for each breakpoint of the run,
+    the index of the time-event expression that gives it."""
     pv: np.ndarray
     segments: tuple
     breakpoint_exprs: tuple
+    given: np.ndarray
+    initial_state: tuple
 
 
 class Simulator:
@@ -260,7 +263,8 @@ class Simulator:
         run = _Run(self, t_start, t_end, params, initial_mode, initial_state, dt or self.dt)
         res = run.execute()
         if tape:
-            res.tape = Tape(run.pv, tuple(run.segments), tuple(run.breakpoint_exprs))
+            res.tape = Tape(run.pv, tuple(run.segments), tuple(run.breakpoint_exprs),
+                            np.array(run.given), tuple(run.start.initial_state.items()))
         return res
 
     # ---- integrators ------------------------------------------------------------------------

@@ -84,6 +84,8 @@ class StartValues:
         constraints of ``dae``: two rigidly related variables fixed to disagreeing values, or a
         fixed value of a variable that ``dae`` holds constant (a ``Fixed`` flange, a stuck
         element). ``why`` is ``(message, mode_dependent)``."""
+        if dae.red.combination:
+            return self._initial_x_rows(dae, V, fixed, c)
         flat = self.flat
         red = dae.red
         a_b = self._alias_numeric(dae, c)
@@ -130,3 +132,137 @@ class StartValues:
             dae._fns[key] = fn
         A, B = fn(c)
         return list(zip(np.array(A).ravel(), np.array(B).ravel()))
+
+    def fixed_rows(self, dae, V, fixed, c):
+        """The fixed start values as linear equations in the state of ``dae``: ``(rows, ks)``
+        with ``rows[i] . x = rhs[i]`` for the fixed variable ``ks[i]``, keeping only rows
+        independent of those before, or ``(None, why)`` when a fixed value contradicts what
+        ``dae`` holds constant or the fixed values before it."""
+        red = dae.red
+        A, B = self._affine_numeric(dae, c)
+        F, rhs, ks = [], [], []
+        for k in np.nonzero(fixed)[0]:
+            v = self.flat.variables[k]
+            row, b = A[k], B[k]
+            if not row.any():
+                if v in red.alias_of and red.alias_of[v][0] is None \
+                        and not abs(V[k] - b) <= 1e-9 * (1 + abs(b)):
+                    by = red.fixed_by.get(v) or "a rigid constraint"
+                    return None, (f"the fixed start value {self.describe(k, V)} contradicts {by}, "
+                                  f"which holds {v.full_name} at {b:.6g}; {self.unfix_hint(k)} "
+                                  f"or remove the constraint", " in mode " in by)
+                continue
+            if F:
+                w, *_ = np.linalg.lstsq(np.array(F).T, row, rcond=None)
+                if np.allclose(np.array(F).T @ w, row, rtol=0, atol=1e-12 * np.abs(row).max()):
+                    val = float(w @ np.array(rhs))
+                    if abs(val - (V[k] - b)) > 1e-9 * (1 + abs(val)):
+                        others = [self.describe(ks[i], V) for i in np.nonzero(np.abs(w) > 1e-12)[0]]
+                        return None, (f"fixed start values conflict: {', '.join(others)} and "
+                                      f"{self.describe(k, V)} are rigidly related (gears, "
+                                      f"planetary sets, connections or stuck elements) but "
+                                      f"disagree; fix fewer of them", True)
+                    continue
+            F.append(row)
+            rhs.append(V[k] - b)
+            ks.append(k)
+        return (np.array(F).reshape(len(F), dae.nx), np.array(rhs), ks), None
+
+    def _initial_x_rows(self, dae, V, fixed, c):
+        """:meth:`initial_x` for a mode with variables tied to several states: the state
+        nearest the start values of the states that meets every fixed start value,
+        ``x = x_s + F^+ (rhs - F x_s)``."""
+        rows, why = self.fixed_rows(dae, V, fixed, c)
+        if rows is None:
+            return None, why
+        F, rhs, _ = rows
+        xs = self._state_starts(dae, V)
+        if not len(rhs):
+            return xs, None
+        return xs + np.linalg.pinv(F) @ (rhs - F @ xs), None
+
+    def x0_jacobian(self, dae, c, iw):
+        """d x0 / d p[iw] of the state :meth:`initial_x` gives ``dae`` with the constants ``c``:
+        through the fixed start values that are parameters (``J.w0``) and through the
+        coefficients of the rigid relations (a gear ratio carries a fixed speed to the state on
+        the other side). With ``F x0 = r`` (the independent fixed rows, ``x0 - x_s`` in the
+        range of ``F^T``, ``F^T lam = x0 - x_s``): ``dx0 = P (dr - dF x0) + (I - P F) dF^T lam``,
+        ``P = F^+``."""
+        flat = self.flat
+        V, fixed = self.values()
+        rows, why = self.fixed_rows(dae, V, fixed, c)
+        if rows is None:
+            raise ModelError(why[0])
+        F, rhs, ks = rows
+        out = np.zeros((dae.nx, len(iw)))
+        if not ks:
+            return out
+        x0, _ = self.initial_x(dae, V, fixed, c)
+        dA, dB = self._affine_jacobian(dae, c, ks)  # (len ks, nx, np), (len ks, np)
+        dv = np.zeros((len(ks), flat.p.numel()))
+        for i, k in enumerate(ks):
+            src = self.start_source.get(k)
+            if src in flat.param_index:
+                dv[i, flat.param_index[src]] = 1.0
+            elif src in self._bound_index():
+                dv[i] = self._bound_jacobian()[self._bound_index()[src]]
+        P = np.linalg.pinv(F)
+        lam = np.linalg.lstsq(F.T, x0 - self._state_starts(dae, V), rcond=None)[0]
+        proj = np.eye(dae.nx) - P @ F
+        for col, i in enumerate(iw):
+            dF = dA[:, :, i]
+            out[:, col] = P @ (dv[:, i] - dB[:, i] - dF @ x0) + proj @ (dF.T @ lam)
+        return out
+
+    def _state_starts(self, dae, V):
+        return np.array([V[self.m.var_index[v.sym.element_hash()]] for v in dae.state_vars])
+
+    def _bound_index(self):
+        return {b[0]: k for k, b in enumerate(self.flat.bound)}
+
+    def _bound_jacobian(self):
+        flat = self.flat
+        return np.array(ca.Function("bj", [flat.p], [ca.densify(ca.jacobian(
+            flat.bound_exprs, flat.p))])(self.pv))
+
+    def _affine_rows(self, dae):
+        """Each variable's row and offset in the state of ``dae`` as SX in the constants (see
+        :meth:`_affine_numeric`)."""
+        red, nx = dae.red, dae.nx
+        pos = {v.sym.element_hash(): j for j, v in enumerate(dae.state_vars)}
+        rows, offs = [], []
+        for v in self.flat.variables:
+            if v in red.combination:
+                terms, b = red.combination[v]
+            else:
+                root, a, b = red.alias_of[v]
+                terms = ((root, a),) if root is not None else ()
+            row = [ca.SX(0)] * nx
+            idx = [pos.get(r.sym.element_hash()) for r, _ in terms]
+            if None not in idx:
+                for j, (_, a) in zip(idx, terms):
+                    row[j] = row[j] + a
+            rows.append(ca.horzcat(*row) if nx else ca.SX(1, 0))
+            offs.append(b if None not in idx else ca.SX(0))
+        return ca.vertcat(*rows), ca.vertcat(*offs)
+
+    def _affine_jacobian(self, dae, c, ks):
+        A, B = self._affine_rows(dae)
+        Ak = A[ks, :]
+        Bk = B[ks]
+        p = self.m.c[:self.flat.p.numel()]
+        fn = ca.Function("daff", [self.m.c], [ca.densify(ca.jacobian(ca.vec(Ak.T), p)),
+                                              ca.densify(ca.jacobian(Bk, p))])
+        jA, jB = (np.array(o) for o in fn(c))
+        return jA.reshape(len(ks), dae.nx, -1), jB
+
+    def _affine_numeric(self, dae, c):
+        """Each variable as ``A[k] . x + B[k]`` in the state of ``dae`` (a row of zeros where it
+        depends on no state or on an algebraic unknown)."""
+        key = "affine_AB"
+        fn = dae._fns.get(key)
+        if fn is None:
+            fn = ca.Function(key, [self.m.c], list(self._affine_rows(dae)))
+            dae._fns[key] = fn
+        A, B = fn(c)
+        return np.array(A).reshape(len(self.flat.variables), dae.nx), np.array(B).ravel()

@@ -40,10 +40,9 @@ or energy exchanged with the housing. Each test also checks that the housing exc
 sizeable share (so that a balance is not satisfied trivially by a housing that neither moves
 nor takes torque).
 
-Note: a gear whose support and *both* flanges are states (inertias, or compliant elements, on
-all three) is not reducible by gearlib (the rigid relation ``phi_a - phi_s = ratio (phi_b -
-phi_s)`` ties three states; the alias pass takes relations of two unknowns), so the gear models
-drive one gear flange through a massless torque source; that case is recorded as a strict xfail.
+A gear whose support and both flanges are states (inertias on all three) ties three states in
+one rigid relation, ``phi_a - phi_s = ratio (phi_b - phi_s)``; the reduction eliminates one of
+them as a combination of the other two.
 """
 import math
 
@@ -57,7 +56,6 @@ from gearlib.components.electrical import ConstantVoltage, DCMotor, Ground
 from gearlib.components.friction import BACKWARD, FORWARD, STUCK, Brake
 from gearlib.components.loads import EddyCurrentBrake, TanhDynamometer
 from gearlib.components.rotational import IdealGear, Inertia, SpringDamper, Torque
-from gearlib.errors import StructureError
 
 RTOL, ATOL = 1e-10, 1e-12
 MARGIN = 1e4       # bound = MARGIN * RTOL * scale (see module docstring)
@@ -146,15 +144,10 @@ GEARS = [(3.0, "b"), (3.0, "a"), (-2.5, "b"), (-2.5, "a")]
 GEAR_IDS = ["ratio3-drive_b", "ratio3-drive_a", "ratio-2.5-drive_b", "ratio-2.5-drive_a"]
 
 
-@pytest.mark.xfail(raises=StructureError, strict=True,
-                   reason="gearlib cannot reduce a gear whose support and both flanges are states: "
-                          "the alias pass takes rigid relations of at most two unknowns")
 def test_gear_between_two_inertias_in_a_free_housing():
     """The textbook case: inertias on both gear flanges, the support on the free housing, the
     output shaft tied to the housing by a spring-damper. ``J_A w_A + J_B w_B + J_H w_H = const``
-    and the energy audit closes. Fails today at build time (StructureError "a high-index
-    constraint"), although the relation is linear with constant coefficients; strict, so that
-    it reports when the reduction learns it."""
+    and the energy audit closes; the three speeds keep the gear's relation."""
     m = Model("gear_two_inertias")
     m.H = Inertia(J=J_H, phi0=0.0, w0=-4.0)
     m.A = Inertia(J=J_A, phi0=0.3, w0=25.0)
@@ -169,6 +162,8 @@ def test_gear_between_two_inertias_in_a_free_housing():
     res = run(m, 2.0)
     check_momentum(res, {"H": J_H, "A": J_A, "B": 0.2})
     check_energy(res, ["gear.support"])
+    wA, wB, wH = res["A.w"], res["B.w"], res["H.w"]
+    np.testing.assert_allclose(wA - wH, 3.0 * (wB - wH), rtol=0, atol=1e-12 * np.max(np.abs(wA)))
 
 
 @pytest.mark.parametrize("ratio, driven", GEARS, ids=GEAR_IDS)

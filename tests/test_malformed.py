@@ -35,6 +35,7 @@ import sys
 import textwrap
 import warnings
 
+import casadi
 import numpy as np
 import pytest
 
@@ -955,3 +956,52 @@ def test_cli_writes_partial_results_and_a_note_when_integration_fails(tmp_path, 
     w = re.search(r"^  J1\.w += (\S+)$", note, re.M)
     assert w and float(w.group(1)) > 10.0
     assert float(w.group(1)) == pytest.approx(float(_column(out / "runaway.csv", "J1.w")[-1]))
+
+
+def test_invariant_nominal_that_is_no_finite_positive_number():
+    """An invariant's ``nominal`` scales its event tolerance: NaN (``float()`` of a missing
+    value), a symbol, zero or a negative size is an error naming the component, the invariant
+    and the mode, when the model is built."""
+    def model(nominal):
+        class OddClutch(Clutch):
+            def modes(self):
+                ms = super().modes()
+                ms.modes[FORWARD].invariants[0].nominal = nominal
+                return ms
+
+        m = Model("odd")
+        m.J1 = Inertia(J=1.0, phi0=0.0, w0=1.0)
+        m.J2 = Inertia(J=1.0, phi0=0.0, w0=0.0)
+        m.c = OddClutch(mu_k=0.5, cgeo=1.0, fn_max=10.0)
+        m.f = Constant(k=1.0)
+        chain(m, m.J1, m.c, m.J2)
+        m.connect(m.f.y, m.c.f_normalized)
+        return m
+
+    for bad in (float("nan"), 0.0, -1.0, float("inf"), casadi.SX.sym("w_nominal")):
+        with fails(ModelError, r"Clutch 'c'", r"invariant '[^']+' of mode 'forward' has nominal",
+                   r"must be a finite positive number"):
+            gearlib.Simulator(model(bad))
+    assert gearlib.Simulator(model(2.0)).run(0.5).complete
+
+
+def test_a_coefficient_that_varies_with_the_state():
+    """``y (2 + u) = 1`` is linear in ``y`` with a coefficient that depends on the state ``u``:
+    solved along the motion (``y = 1 / (2 + u)``), and where the coefficient vanishes the run
+    stops with a SimulationError at that time, keeping the results so far."""
+    class Hyperbola(Component):
+        y = gearlib.Variable("1", "y")
+        u = gearlib.Variable("1", "u", start=0.0)
+        rate = Parameter(1.0, "1/s", "du/dt")
+
+        def equations(self):
+            return [der(self.u) == self.rate, self.y * (2 + self.u) == 1]
+
+    m = Model("hyperbola")
+    m.h = Hyperbola()
+    res = gearlib.simulate(m, 1.0, rtol=1e-10, atol=1e-12)
+    np.testing.assert_allclose(res["h.y"], 1.0 / (2.0 + res.time), rtol=1e-9)
+    with pytest.raises(SimulationError) as info:
+        gearlib.simulate(m, 3.0, params={"h.rate": -1.0})
+    assert info.value.time == pytest.approx(2.0, abs=1e-3)
+    assert info.value.result is not None and info.value.result.time[-1] > 1.9

@@ -12,7 +12,7 @@ import casadi as ca
 import numpy as np
 
 from ..errors import GearlibError, did_you_mean as hint
-from ..symbolic import substitute
+from ..start import StartValues
 from . import features
 from .maps import ModeMaps
 from .pieces import split
@@ -170,23 +170,11 @@ class Problem:
         return row
 
     def start_jacobian(self, seg):
-        """d x0 / d wrt from fixed start values (parameters such as ``w0``)."""
-        flat, m = self.sim.flat, self.sim.modes
-        dae = m.dae(seg.combo)
-        out = np.zeros((dae.nx, len(self.iw)))
-        for j, v in enumerate(dae.state_vars):
-            for u in flat.variables:
-                if dae.red.alias_of[u][0] is not v:
-                    continue
-                st = u.spec.start
-                par = u.owner._params.get(st) if isinstance(st, str) and hasattr(u.owner, "_params") else None
-                if par is not None and par.given and par.full_name in flat.param_index:
-                    i = flat.param_index[par.full_name]
-                    if i in self.iw:
-                        a = float(ca.evalf(substitute(dae.red.alias_of[u][1], m.c, seg.c)))
-                        out[j, self.iw.index(i)] = 1.0 / a
-                    break
-        return out
+        """d x0 / d wrt of the first segment's start state, through the fixed start values and
+        the rigid relations that carry them to the states (:meth:`StartValues.x0_jacobian`)."""
+        tape, sim = self.tape, self.sim
+        start = StartValues(sim.flat, sim.modes, tape.pv, tape.given, dict(tape.initial_state))
+        return start.x0_jacobian(sim.modes.dae(seg.combo), seg.c, self.iw)
 
 
 def _signal_table(flat, signals):
