@@ -17,7 +17,15 @@ from gearlib import Parameter, Variable, der
 
 from .rotational import PartialOneFlangeAndSupport
 
-__all__ = ["SpeedDependentLoad", "TanhDynamometer", "EddyCurrentBrake"]
+__all__ = ["SpeedDependentLoad", "TanhDynamometer", "EddyCurrentBrake", "eddy_current_torque"]
+
+
+def eddy_current_torque(w, tau_peak, w_peak):
+    """MSL eddy-current law ``2 tau_peak x / (1 + x^2)``, ``x = w / w_peak``: odd in ``w``, peak
+    ``tau_peak`` [N.m] at ``w = w_peak`` [rad/s] (shared by :class:`EddyCurrentBrake` and
+    :class:`gearlib.components.sources.EddyCurrentTorque`)."""
+    x = w / w_peak
+    return 2 * tau_peak * x / (1 + x ** 2)
 
 
 class SpeedDependentLoad(PartialOneFlangeAndSupport):
@@ -60,5 +68,4 @@ class EddyCurrentBrake(SpeedDependentLoad):
     w_nom = Parameter(description="speed of the peak torque", unit="rad/s", positive=True)
 
     def braking_torque(self, w):
-        x = w / self.w_nom
-        return 2 * self.tau_nom * x / (1 + x ** 2)
+        return eddy_current_torque(w, self.tau_nom, self.w_nom)

@@ -19,6 +19,10 @@ that move rigidly together, e.g. both flanges of an inertia or of a gear); a nod
 it holds a port of a class with ``inertial = True``, is held if it holds one of a class with
 ``fixes_motion = True``, and is driven by a compliance through a port of a class with
 ``compliant = True``.
+
+:func:`advise_structure_error`: a structural error of the reduction, with the advice of the
+components that know why their equations can cause it (a component method
+``structure_advice(message, root_of)``, see :func:`advise_structure_error`).
 """
 from __future__ import annotations
 
@@ -26,7 +30,7 @@ import warnings
 
 from .errors import StructureError
 
-__all__ = ["check_references", "check_massless_friction"]
+__all__ = ["check_references", "check_massless_friction", "advise_structure_error"]
 
 
 def _needs_reference(port):
@@ -184,3 +188,36 @@ def check_massless_friction(flat, warn=True):
             if warn:
                 warnings.warn(text, UserWarning, stacklevel=3)
     return notes
+
+
+def advise_structure_error(flat, modes, exc):
+    """``exc`` (a :class:`StructureError` of the reduction of ``flat``, a FlatSystem with its
+    :class:`gearlib.modes.ModeManager` ``modes``) with the advice of its components appended, or
+    ``exc`` itself where none has any.
+
+    A component class may define ``structure_advice(message, root_of) -> str | None``:
+    ``message`` is the error text, ``root_of(sym)`` the full name of the variable that the
+    mode-independent alias relations (connections, gears) make ``sym`` an alias of, or None
+    where they make it a constant. It returns a sentence naming the component, or None."""
+    try:
+        st = modes.base()[0].clone()
+    except StructureError:
+        return exc
+
+    def root_of(sym):
+        i = st.uid.get(sym.element_hash())
+        if i is None:
+            return None
+        r = st.find(i)[0]
+        return None if r == -1 else st.name(r)
+
+    message = str(exc)
+    advice = []
+    for comp in flat.components:
+        hook = getattr(comp, "structure_advice", None)
+        text = hook(message, root_of) if hook is not None else None
+        if text:
+            advice.append(text)
+    if not advice:
+        return exc
+    return StructureError(" ".join([message] + advice))

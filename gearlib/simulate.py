@@ -35,7 +35,8 @@ from dataclasses import dataclass
 import casadi as ca
 import numpy as np
 
-from .errors import EventBudgetError, ModelError, SimulationError
+from .errors import EventBudgetError, ModelError, SimulationError, StructureError
+from .checks import advise_structure_error
 from .diagnosis import failure_diagnosis, sundials_message
 from .fastcall import FastFunction
 from .flatten import FlatSystem
@@ -257,8 +258,14 @@ class Simulator:
         """
         if not (math.isfinite(t_end) and t_end > t_start):
             raise ModelError(f"t_end = {t_end} must be finite and greater than t_start = {t_start}")
-        run = _Run(self, t_start, t_end, params, initial_mode, initial_state, dt or self.dt)
-        res = run.execute()
+        try:
+            run = _Run(self, t_start, t_end, params, initial_mode, initial_state, dt or self.dt)
+            res = run.execute()
+        except StructureError as exc:
+            advised = advise_structure_error(self.flat, self.modes, exc)
+            if advised is exc:
+                raise
+            raise advised from exc
         if tape:
             res.tape = Tape(run.pv, tuple(run.segments), tuple(run.breakpoint_exprs))
         return res
