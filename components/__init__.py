@@ -3,7 +3,10 @@
 Modules, one per family, in the spirit of the Modelica Standard Library:
 
 - :mod:`~gearlib.components.rotational`: Fixed, Inertia, Spring, Damper, SpringDamper, IdealGear,
-  torque sources and sensors;
+  torque sources and sensors (angle, speed, acceleration, torque, power, multi);
+- :mod:`~gearlib.components.sources`: the MSL Rotational sources (TorqueStep, ConstantSpeed,
+  Linear/QuadraticSpeedDependentTorque, SignTorque, EddyCurrentTorque, Speed, Position,
+  Accelerate);
 - :mod:`~gearlib.components.blocks`: signal sources (Constant, Step, Ramp, Sine, TimeTable) and
   control blocks;
 - :mod:`~gearlib.components.friction`: Clutch, Brake (stick-slip with modes; Stribeck or

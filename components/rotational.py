@@ -11,7 +11,8 @@ from gearlib import (Component, Flange, Option, Parameter, RealInput, RealOutput
 
 __all__ = ["PartialTwoFlanges", "PartialCompliant", "PartialOneFlangeAndSupport", "Fixed",
            "Inertia", "Spring", "Damper", "SpringDamper", "IdealGear", "Torque", "ConstantTorque",
-           "AngleSensor", "SpeedSensor", "RelSpeedSensor", "RelAngleSensor", "TorqueSensor"]
+           "AngleSensor", "SpeedSensor", "RelSpeedSensor", "RelAngleSensor", "TorqueSensor",
+           "AccSensor", "RelAccSensor", "PowerSensor", "MultiSensor"]
 
 
 # ---- partial classes ------------------------------------------------------------------------
@@ -233,3 +234,58 @@ class TorqueSensor(PartialTwoFlanges):
     def equations(self):
         return [self.flange_a.phi == self.flange_b.phi, self.flange_a.tau == self.tau,
                 self.flange_b.tau == -self.tau]
+
+
+class AccSensor(Component):
+    """Absolute angular acceleration of a flange [rad/s2]: ``w = der(flange.phi)``, ``a =
+    der(w)``, ``flange.tau = 0``."""
+
+    flange = Flange("measured flange")
+    w = Variable("rad/s", "absolute angular velocity", nominal=10.0)
+    a = RealOutput("rad/s2", "absolute angular acceleration")
+
+    def equations(self):
+        return [self.w == der(self.flange.phi), self.a == der(self.w), self.flange.tau == 0]
+
+
+class RelAccSensor(PartialTwoFlanges):
+    """Relative angular acceleration [rad/s2]: ``phi_rel = flange_b.phi - flange_a.phi``,
+    ``w_rel = der(phi_rel)``, ``a_rel = der(w_rel)``; no torque at either flange."""
+
+    phi_rel = Variable("rad", "relative angle", nominal=1e-3)
+    w_rel = Variable("rad/s", "relative angular velocity")
+    a_rel = RealOutput("rad/s2", "relative angular acceleration")
+
+    def equations(self):
+        return [self.phi_rel == self.flange_b.phi - self.flange_a.phi,
+                self.w_rel == der(self.phi_rel), self.a_rel == der(self.w_rel),
+                self.flange_a.tau == 0, self.flange_b.tau == 0]
+
+
+class PowerSensor(PartialTwoFlanges):
+    """Power flowing from ``flange_a`` to ``flange_b`` through a rigid cut [W]: ``power =
+    flange_a.tau der(flange_a.phi)`` (``flange_a.phi = flange_b.phi``, ``flange_b.tau =
+    -flange_a.tau``)."""
+
+    rigid_groups = (("flange_a", "flange_b"),)  # read by gearlib.checks
+    power = RealOutput("W", "power from flange_a to flange_b")
+
+    def equations(self):
+        return [self.flange_a.phi == self.flange_b.phi,
+                self.flange_b.tau == -self.flange_a.tau,
+                self.power == self.flange_a.tau * der(self.flange_a.phi)]
+
+
+class MultiSensor(PartialTwoFlanges):
+    """Torque [N.m], absolute speed [rad/s] and power [W] in a rigid cut: ``tau = flange_a.tau``,
+    ``w = der(flange_a.phi)``, ``power = tau w`` (power from flange_a to flange_b)."""
+
+    rigid_groups = (("flange_a", "flange_b"),)  # read by gearlib.checks
+    tau = RealOutput("N.m", "cut torque")
+    w = RealOutput("rad/s", "absolute angular velocity")
+    power = RealOutput("W", "power from flange_a to flange_b")
+
+    def equations(self):
+        return [self.flange_a.phi == self.flange_b.phi, self.flange_a.tau == self.tau,
+                self.flange_b.tau == -self.tau, self.w == der(self.flange_a.phi),
+                self.power == self.tau * self.w]
