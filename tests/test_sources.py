@@ -115,11 +115,10 @@ def test_torque_step_into_a_damper_with_support_on_a_fixed_balances_energy():
     close(res["J.w"], w)
     np.testing.assert_array_equal(res["src.support.tau"], -res["src.flange.tau"])
     phi = res["J.phi"]
-    phi_t0 = np.interp(t0, t, phi)  # on the grid's scale only: compared to TOL of the work
+    phi_t0 = phi[t == t0][0]  # the step is a time event: the results have a sample there
     work = np.where(t < t0, tau1 * phi, tau1 * phi_t0 + tau2 * (phi - phi_t0))
     scale = check_energy(res)
-    # the interpolated phi(t0) is off by at most w dt^2 / 8 ~ 5e-7 rad: bound 1e-6 of the work
-    close(res["energy.supplied"], work, tol=1e-6)
+    close(res["energy.supplied"], work)
     kinetic = 0.5 * J * res["J.w"] ** 2
     close(res["energy.supplied"] - res["energy.dissipated"], kinetic, scale=scale,
           tol=ENERGY_BOUND)
