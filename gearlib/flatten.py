@@ -52,14 +52,16 @@ class ModeElement:
         return list(self.modeset.modes)
 
 
-def _check_nominal(comp, mode, inv):
+def _check_nominal(comp, mode, inv, validate):
     """An invariant's ``nominal`` (its size, for the event tolerances) must be a finite
-    positive number, fixed when the model is built."""
+    positive number, fixed when the model is built. A bad one that comes from a bad parameter
+    value (NaN) is reported as that parameter's error (``validate()`` raises it)."""
     try:
         v = float(inv.nominal)
     except (TypeError, ValueError, RuntimeError):  # a symbolic expression (casadi raises)
         v = None
     if v is None or not math.isfinite(v) or v <= 0:
+        validate()
         raise ModelError(
             f"{comp.describe()}: the invariant {inv.label!r} of mode {mode.name!r} has nominal "
             f"{inv.nominal!r}; it must be a finite positive number (the size of the invariant's "
@@ -95,6 +97,10 @@ class FlatSystem:
         check_references(self)
         self.massless_notes = check_massless_friction(self)  # [(element, message)]
         self._parameters()
+        for el in self.mode_elements:
+            for mode in el.modeset.modes.values():
+                for inv in mode.invariants + ([mode.pinned.invariant] if mode.pinned else []):
+                    _check_nominal(el.component, mode, inv, self.parameter_values)
         self._substitute_bound()
 
     # ------------------------------------------------------------------------------------------
@@ -142,8 +148,6 @@ class FlatSystem:
             raise ModelError(f"{comp.describe()}: modes() must return a ModeSet")
         el = ModeElement(len(self.mode_elements), comp.full_name, comp, ms)
         for code, mode in ms.modes.items():
-            for inv in mode.invariants + ([mode.pinned.invariant] if mode.pinned else []):
-                _check_nominal(comp, mode, inv)
             eqs = []
             for k, eq in enumerate(mode.equations):
                 if isinstance(eq, Hold):
