@@ -22,11 +22,12 @@ from __future__ import annotations
 import casadi as ca
 import numpy as np
 
+from .aliases import COMBO, AliasState
 from .component import Hold
 from .errors import StructureError
 from .fastcall import FastFunction
 from .flatten import FlatSystem, pretty
-from .reduce import COMBO, AliasState
+from .reduce import BlockSolve
 from .symbolic import DerMarker, Var, lookup, segment_time, substitute, time as TIME
 
 
@@ -43,7 +44,7 @@ class ModeDAE:
         base, base_pending = manager.base()
         what = f"{flat.model.describe()}" + (f" in mode {manager.describe(combo)}" if combo else "")
         st = base.clone(what)
-        red = st.finish(st.eliminate(eqs + base_pending))
+        red = BlockSolve(st, st.eliminate(eqs + base_pending)).run()
         self.red = red
         self.x = red.x
         self.z = red.z

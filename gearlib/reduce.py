@@ -17,6 +17,8 @@
    linear in its unknowns is solved symbolically, a nonlinear one, and one unknown whose
    coefficient depends on the states, stays implicit (an algebraic variable for IDAS).
 
+Step 1 is :mod:`gearlib.aliases`; steps 2-4 are :class:`BlockSolve`.
+
 The result is ``x' = f(x, z, c, t)``, ``0 = g(x, z, c, t)`` plus an expression for every variable.
 """
 from __future__ import annotations
@@ -24,35 +26,14 @@ from __future__ import annotations
 import casadi as ca
 import numpy as np
 
+from .aliases import COMBO, AliasState
 from .errors import StructureError
-from .flatten import Equation, pretty
+from .flatten import pretty
 from .structure import maximum_matching, strongly_connected_blocks
-from .symbolic import DerMarker, Var, lookup, substitute
+from .symbolic import Var, substitute
 
 #: largest linear block solved symbolically; larger ones stay implicit
 MAX_SYMBOLIC_BLOCK = 60
-
-
-_ONE = ca.SX(1)
-_ZERO = ca.SX(0)
-#: ``parent`` code of an unknown eliminated as an affine combination of two or more others
-COMBO = -2
-
-
-def _mul(a, b):
-    if a.is_one():
-        return b
-    if b.is_one():
-        return a
-    return ca.simplify(a * b)
-
-
-def _axpb(a, x, b):
-    """a * x + b with shortcuts for the common 1 and 0."""
-    if x.is_zero():
-        return b
-    ax = x if a.is_one() else a * x
-    return ax if b.is_zero() else ca.simplify(ax + b)
 
 
 class Reduced:
@@ -86,631 +67,193 @@ def reduce_equations(equations, variables, constants, const_values, names, what=
     values), ``const_values`` their numeric values (used only to decide whether a coefficient is
     zero), ``names`` maps symbol hashes to full names for messages.
     """
-    R = AliasState(variables, constants, const_values, names, what)
-    pending = R.eliminate(equations)
-    return R.finish(pending)
+    st = AliasState(variables, constants, const_values, names, what)
+    return BlockSolve(st, st.eliminate(equations)).run()
 
 
-class AliasState:
-    """Union-find of affine aliases over the unknowns; can be cloned, so the mode-independent
-    equations are eliminated once and each mode continues from there."""
+class BlockSolve:
+    """Steps 2-4 of the reduction (module docstring) for the alias state ``st`` (a
+    :class:`gearlib.aliases.AliasState` after its pass) and the equations ``pending`` it left."""
 
-    def __init__(self, variables, constants, const_values, names, what):
-        self.what = what
-        self.names = names
-        self.const_hashes = {s.element_hash() for s in ca.vertsplit(constants)}
-        self.consts = constants
-        self.const_values = np.asarray(const_values, dtype=float)
-        # unknowns: variables and their derivative symbols (as they appear)
-        self.usym = []
-        self.parent = []
-        self.uvar = []  # Var for variables; DerMarker for derivative symbols
-        self.uprio = []
-        self.uid = {}
-        self.der_id = {}  # var id -> id of its derivative symbol
-        self.der_of = {}  # der id -> var id
-        self.propagated = set()
-        self.const_origin = {}  # id of a constant unknown -> origin of the equation fixing it
-        self.verdict = {}  # id(Equation) -> roots tuple for which it is known not to be an alias
-        self.link_origin = {}  # id of an aliased unknown -> origin of the equation that aliased it
-        self.prefer = {}  # id(Equation) -> the unknown it eliminates when it can (a derivative)
-        self.assumed_zero = []  # (coefficient, origin, text): symbolic, 0 at build time, dropped
-        self.divisors = []  # (coefficient, origin, text, unknown name): symbolic, divided by
-        # a loop of mode-independent rigid relations (gears, connections) that forces its
-        # kinematic variables to constants is a jammed mechanism: an error; within a mode (two
-        # stuck clutches across different ratios: a tie-up) it is physics, checked at run time
-        self.jam_is_error = True
-        self.holds = {}  # hash of a held symbol -> its Hold's Equation
-        self.splits = []  # torque-split equations that replace redundant holds, to be reduced
-        for v in variables:
-            self._add_unknown(v.sym, v, v.spec.state)
-
-    def clone(self, what=None):
-        c = object.__new__(AliasState)
-        c.__dict__.update(self.__dict__)
-        for k in ("usym", "parent", "uvar", "uprio"):
-            setattr(c, k, list(getattr(self, k)))
-        c.splits = list(self.splits)
-        for k in ("uid", "der_id", "der_of", "verdict", "const_origin", "link_origin", "holds",
-                  "prefer"):
-            setattr(c, k, dict(getattr(self, k)))
-        c.propagated = set(self.propagated)
-        c.assumed_zero = list(self.assumed_zero)
-        c.divisors = list(self.divisors)
-        if what is not None:
-            c.what = what
-        c.jam_is_error = False
-        return c
-
-    def register(self, equations):
-        """Add the derivative symbols that ``equations`` use to the unknowns, and note the
-        holds among them."""
-        for eq in equations:
-            if eq.hold is not None:
-                self.holds[eq.hold[0].element_hash()] = eq
-            for s in ca.symvar(eq.res):
-                h = s.element_hash()
-                if h not in self.uid and h not in self.const_hashes:
-                    entry = lookup(s)
-                    if isinstance(entry, DerMarker) and entry.var.sym.element_hash() in self.uid:
-                        self._add_der(self.uid[entry.var.sym.element_hash()])
-
-    def eliminate(self, equations):
-        """Alias pass and derivative propagation to a fixed point; returns the equations left."""
-        self.register(equations)
-        pending = self.alias_pass(list(equations))
-        while True:
-            new = self.propagate_derivatives(self.propagated)
-            if not new:
-                return pending
-            pending = self.alias_pass(new + pending)
-
-    def _add_unknown(self, sym, entry, prio):
-        i = len(self.usym)
-        self.usym.append(sym)
-        self.parent.append(None)
-        self.uvar.append(entry)
-        self.uprio.append(prio)
-        self.uid[sym.element_hash()] = i
-        return i
-
-    def _add_der(self, vid):
-        if vid in self.der_id:
-            return self.der_id[vid]
-        var = self.uvar[vid]
-        d = self._add_unknown(var.der_sym, DerMarker(var), -1)
-        self.der_id[vid] = d
-        self.der_of[d] = vid
-        return d
-
-    def name(self, i):
-        return self.names.get(self.usym[i].element_hash(), str(self.usym[i]))
-
-    # ---- union-find with affine maps ---------------------------------------------------------
-    def find(self, i):
-        """(root, a, b) with u_i = a * u_root + b; root -1 means u_i = b (a constant), root
-        :data:`COMBO` that u_i is a combination of several roots (see :meth:`express`)."""
-        path = []
-        j = i
-        while True:
-            p = self.parent[j]
-            if p is None or p[0] < 0:
-                break
-            path.append(j)
-            j = p[0]
-        if self.parent[j] is not None and self.parent[j][0] == COMBO:
-            self._resolve(j)
-            if self.parent[j][0] == COMBO:
-                return (COMBO, None, None)
-            return self.find(i)
-        acc = self.parent[j] if self.parent[j] is not None else (j, _ONE, _ZERO)
-        if acc[0] == -1 and path:
-            origin = self.const_origin.get(j)
-            for k in path:
-                self.const_origin[k] = origin
-        for k in reversed(path):
-            _, a1, b1 = self.parent[k]
-            r, a2, b2 = acc
-            b = _axpb(a1, b2, b1)
-            acc = (-1, _ZERO, b) if r == -1 else (r, _mul(a1, a2), b)
-            self.parent[k] = acc
-        return acc
-
-    def express(self, i):
-        """``u_i = sum_k a_k u_(r_k) + b`` over the current roots: ``([(r_k, a_k), ...], b)``
-        (no terms: a constant)."""
-        r, a, b = self.find(i)
-        if r == -1:
-            return [], b
-        if r >= 0:
-            return [(r, a)], b
-        p = self.parent[i]
-        if p[0] == COMBO:
-            return list(p[1]), p[2]
-        j, a1, b1 = p
-        terms, b2 = self.express(j)
-        return [(rr, _mul(a1, cc)) for rr, cc in terms], _axpb(a1, b2, b1)
-
-    def _resolve(self, j):
-        """Re-express the combination that eliminated ``j`` in the current roots; one left with
-        a single root (or none) becomes a plain alias (or constant)."""
-        _, terms, b = self.parent[j]
-        acc, order = {}, []
-        for u, c in terms:
-            sub, bu = self.express(u)
-            b = _axpb(c, bu, b)
-            for rr, cc in sub:
-                if rr not in acc:
-                    order.append(rr)
-                    acc[rr] = _mul(c, cc)
-                else:
-                    acc[rr] = ca.simplify(acc[rr] + _mul(c, cc))
-        out = tuple((rr, acc[rr]) for rr in order if not acc[rr].is_zero())
-        if len(out) >= 2:
-            self.parent[j] = (COMBO, out, b)
-        elif out:
-            self.parent[j] = (out[0][0], out[0][1], b)
-        else:
-            self.parent[j] = (-1, ca.SX(0), b)
-
-    def affine(self, i):
-        """u_i as an SX expression in the current roots."""
-        terms, b = self.express(i)
-        e = b
-        for r, a in terms:
-            e = _axpb(a, self.usym[r], e)
-        return e
-
-    def num(self, expr):
-        expr = ca.SX(expr)
-        if expr.is_constant():
-            return float(ca.evalf(expr))
-        v = ca.evalf(substitute(expr, self.consts, ca.DM(self.const_values)))
-        return float(v)
-
-    def only_constants(self, expr):
-        for s in ca.symvar(expr):
-            if s.element_hash() not in self.const_hashes:
-                return False
-        return True
-
-    def unknown_ids(self, expr):
-        out = []
-        for s in ca.symvar(expr):
-            i = self.uid.get(s.element_hash())
-            if i is not None:
-                out.append(i)
-        return out
-
-    # ---- the alias pass ----------------------------------------------------------------------
-    def alias_pass(self, pending):
-        """Consume alias equations from ``pending`` (list of Equation); return the rest."""
-        changed = True
-        while changed:
-            changed = False
-            rest = []
-            for eq in pending:
-                if self.try_alias(eq):
-                    changed = True
-                else:
-                    rest.append(eq)
-            pending = rest + self.splits
-            self.splits = []
-        return pending
-
-    def try_alias(self, eq):
-        ids = self.unknown_ids(eq.res)
-        found = [self.find(i) for i in ids]
-        roots = sorted({f[0] for f in found if f[0] != -1})
-        if len(roots) > 2 or COMBO in roots:
-            return self.try_combination(eq, ids)
-        key = tuple(roots)
-        if self.verdict.get(id(eq)) == key:
-            return False  # already known not to be an alias in these roots
-        # express the residual in the roots
-        moved = [(i, f) for i, f in zip(ids, found) if f[0] != i]
-        if moved:
-            subs_from = ca.vertcat(*[self.usym[i] for i, _ in moved])
-            subs_to = ca.vertcat(*[(f[1] * self.usym[f[0]] + f[2]) if f[0] != -1 else f[2]
-                                   for _, f in moved])
-            r = substitute(eq.res, subs_from, subs_to)
-        else:
-            r = eq.res
-        rsyms = [self.usym[k] for k in roots]
-        if rsyms:
-            rv = ca.vertcat(*rsyms)
-            J = ca.jacobian(r, rv)
-            c0 = substitute(r, rv, ca.DM.zeros(len(rsyms)))
-            if not (self.only_constants(J) and self.only_constants(c0)):
-                self.verdict[id(eq)] = key
-                return False
-            coef = [J[k] for k in range(len(rsyms))]
-        else:
-            c0 = r
-            if not self.only_constants(c0):
-                self.verdict[id(eq)] = key
-                return False
-            coef = []
-        nz = [k for k in range(len(coef)) if abs(self.num(coef[k])) > 1e-300]
-        if not nz:
-            self.share(eq, c0) or self.redundant(eq, c0)
-            return True
-        if len(nz) == 1:
-            k = nz[0]
-            others = [m for m in range(len(coef)) if m != k]
-            if others:
-                if not all(self._symbolic(coef[m]) for m in others):
-                    # the other root has a zero coefficient: not an alias of it
-                    self.verdict[id(eq)] = key
-                    return False
-                # a parameter-dependent coefficient that is 0 with the given values (a damper
-                # with d = 0): its term is absent, and the equation fixes the other root (the
-                # structure then depends on that value: checked for each run)
-                for m in others:
-                    self.assumed_zero.append((coef[m], eq.origin, pretty(eq.res, self.names)))
-            if self.jam_is_error and sum(1 for f in found if f[0] == roots[k]) >= 2:
-                self.jammed(eq, roots[k], ca.simplify(-c0 / coef[k]))
-            self._divides(coef[k], eq, roots[k])
-            self.parent[roots[k]] = (-1, ca.SX(0), ca.simplify(-c0 / coef[k]))
-            # report the source of the value, not the connection that carried it
-            inherited = [self.const_origin.get(i) for i, f in zip(ids, found) if f[0] == -1]
-            self.const_origin[roots[k]] = next((o for o in inherited if o),
-                                               getattr(eq, "source", None) or eq.origin)
-            return True
-        # two roots: keep the one preferred as state (higher priority, then earlier)
-        r0, r1 = roots
-        keep, drop = (r0, r1) if (self.uprio[r0], -r0) >= (self.uprio[r1], -r1) else (r1, r0)
-        ck, cd = (coef[0], coef[1]) if keep == r0 else (coef[1], coef[0])
-        self._divides(cd, eq, drop)
-        a = ca.simplify(-ck / cd)
-        b = ca.simplify(-c0 / cd)
-        self.parent[drop] = (keep, a, b)
-        self.link_origin[drop] = eq.origin
-        return True
-
-    def try_combination(self, eq, ids):
-        """``eq`` in three or more roots (or through a combination): a rigid constraint among
-        differentiated variables (a gear on a moving support, a planetary set: ``sum_k n_k
-        phi_k = const``), or the derivative of one, is consumed if it is linear with
-        time-constant coefficients, eliminating one root as the affine combination of the
-        others. Other equations in three or more unknowns (torque balances) are left to the
-        block-triangular solve."""
-        exprs = {i: self.express(i) for i in ids}
-        roots = sorted({r for terms, _ in exprs.values() for r, _ in terms})
-        if id(eq) not in self.prefer and not all(r in self.der_id for r in roots):
-            return False  # not a rigid constraint of differentiated variables: solved later
-        key = tuple(roots)
-        if self.verdict.get(id(eq)) == key:
-            return False
-        r = substitute(eq.res, ca.vertcat(*[self.usym[i] for i in ids]),
-                       ca.vertcat(*[self.affine(i) for i in ids]))
-        rsyms = [self.usym[k] for k in roots]
-        rv = ca.vertcat(*rsyms) if rsyms else ca.SX(0, 1)
-        J = ca.jacobian(r, rv) if rsyms else ca.SX(1, 0)
-        c0 = substitute(r, rv, ca.DM.zeros(len(rsyms))) if rsyms else r
-        if not (self.only_constants(J) and self.only_constants(c0)):
-            self.verdict[id(eq)] = key
-            return False
-        coef = [ca.simplify(J[k]) for k in range(len(rsyms))]
-        nz = [k for k in range(len(coef)) if abs(self.num(coef[k])) > 1e-300]
-        for k in range(len(coef)):
-            if k not in nz and self._symbolic(coef[k]):
-                self.assumed_zero.append((coef[k], eq.origin, pretty(eq.res, self.names)))
-        if not nz:
-            self.share(eq, c0) or self.redundant(eq, c0)
-            return True
-        prefer = self.prefer.get(id(eq))
-        drop = next((k for k in nz if roots[k] == prefer), None)
-        if drop is None:  # the root least preferred as a state (lower priority, then later)
-            drop = min(nz, key=lambda k: (self.uprio[roots[k]], -roots[k]))
-        d, cd = roots[drop], coef[drop]
-        b = ca.simplify(-c0 / cd)
-        if len(nz) == 1:
-            if self.jam_is_error and sum(1 for i in ids if any(
-                    rr == d for rr, _ in exprs[i][0])) >= 2:
-                self.jammed(eq, d, b)
-            self._divides(cd, eq, d)
-            self.parent[d] = (-1, ca.SX(0), b)
-            inherited = [self.const_origin.get(i) for i in ids if not exprs[i][0]]
-            self.const_origin[d] = next((o for o in inherited if o),
-                                        getattr(eq, "source", None) or eq.origin)
-            return True
-        self._divides(cd, eq, d)
-        terms = tuple((roots[k], ca.simplify(-coef[k] / cd)) for k in nz if k != drop)
-        self.parent[d] = (COMBO, terms, b) if len(terms) >= 2 else (terms[0][0], terms[0][1], b)
-        self.link_origin[d] = eq.origin
-        return True
-
-    def _symbolic(self, coef):
-        """Whether a coefficient depends on parameters (so its value may change per run)."""
-        return not ca.SX(coef).is_constant()
-
-    def _divides(self, coef, eq, uid, text=None):
-        """Note a division by a parameter-dependent coefficient, to be checked for each run's
-        parameters."""
-        if self._symbolic(coef):
-            self.divisors.append((ca.SX(coef), eq.origin, text or pretty(eq.res, self.names),
-                                  self.name(uid)))
-
-    def jammed(self, eq, root, value):
-        """``eq`` closes a loop of rigid relations whose ratios do not agree around it. If the
-        loop holds a variable whose derivative is used (an angle or a speed), the mechanism jams;
-        otherwise (accelerations and torques of a chain) the pass has merely solved a linear
-        system."""
-        members = self._class_of(root)
-        if not any(i in self.der_id for i in members):  # nothing differentiated: a linear solve
-            return
-        origins = []
-        for i in members:
-            o = self.link_origin.get(i)
-            if o and o not in origins:
-                origins.append(o)
-        if eq.origin not in origins:
-            origins.append(eq.origin)
-        comps = [o for o in origins if not o.startswith("connection")] or origins
-        try:
-            val = f"{self.num(value):.6g}"
-        except Exception:  # noqa: BLE001 - only for the message
-            val = pretty(value, self.names)
-        raise StructureError(
-            f"{self.what}: a rigid loop jams: the equation from {eq.origin} "
-            f"({pretty(eq.res, self.names)} = 0) closes a loop of rigid relations through "
-            f"{', '.join(comps[:8])} whose ratios do not agree around it, so "
-            f"{', '.join(self.name(i) for i in members[:4])} would be held at {val} (the mechanism "
-            f"cannot move). Check the gear ratios in the loop, or remove one of its branches "
-            f"(or join it through a compliance such as a SpringDamper).")
-
-    def share(self, eq, c0):
-        """A hold implied by others closes a loop of stuck elements, ``sum_j n_j h_j = const``
-        with ``n_j = d c0 / d(held value j)``: the loop's torque is shared as by torsional
-        springs of stiffness proportional to the capacities, ``sum_j n_j reaction_j / capacity_j
-        = 0`` (see :class:`gearlib.component.Hold`). Queues that equation in place of ``eq``
-        and returns True; False if ``eq`` is no such hold."""
-        if eq.hold is None or eq.hold[1] is None:
-            return False
-        loop = []
-        for h, heq in self.holds.items():
-            n = ca.jacobian(c0, heq.hold[0])
-            if not self.only_constants(n) or abs(self.num(n)) <= 1e-300:
-                continue
-            if heq.hold[1] is None:
-                return False
-            loop.append((ca.simplify(n), heq))
-        if len(loop) < 2 or not any(heq is eq for _, heq in loop):
-            return False
-        res = ca.SX(0)
-        for n, heq in loop:
-            res = res + n * heq.hold[1] / heq.hold[2]
-        who = ", ".join(heq.origin.split(" in mode")[0] for _, heq in loop)
-        self.splits.append(Equation(res, f"stuck {who} (a loop: torque shared in proportion to "
-                                    f"capacity)", "sum n_j reaction_j / capacity_j = 0"))
-        return True
-
-    def redundant(self, eq, c0):
-        """An equation left with no unknown: redundant or contradictory."""
-        text = pretty(eq.res, self.names)
-        fixed_by = []
-        for i in self.unknown_ids(eq.res):
-            if self.find(i)[0] == -1:
-                o = self.const_origin.get(i)
-                if o and o not in fixed_by and o != eq.origin:
-                    fixed_by.append(o)
-        by = (f" Its variables are already fixed by {' and '.join(fixed_by)}." if fixed_by else "")
-        raise StructureError(
-            f"{self.what}: over-determined: the equation from {eq.origin} ({text} = 0) is implied "
-            f"by the others or contradicts them.{by} Typical causes: a rigid loop (gears or stuck "
-            f"clutches closing a kinematic loop), two sources fixing the same speed or angle, or "
-            f"a connection made twice.")
-
-    # ---- derivative propagation --------------------------------------------------------------
-    def propagate_derivatives(self, done):
-        new = []
-        for vid, did in list(self.der_id.items()):
-            if vid in done:
-                continue
-            r, a, b = self.find(vid)
-            if r == vid:
-                continue
-            done.add(vid)
-            if r == -1:
-                eq = Equation(self.usym[did], f"derivative of constant {self.name(vid)}", "")
-                eq.source = self.const_origin.get(vid)  # what fixes the derivative: what fixes vid
-                new.append(eq)
-                continue
-            terms = self.express(vid)[0] if r == COMBO else [(r, a)]
-            for rr, _ in terms:
-                if not isinstance(self.uvar[rr], Var):
-                    raise StructureError(f"{self.what}: {self.name(vid)} is an alias of a "
-                                         f"derivative; its derivative would be a second derivative")
-            rate = None
-            for rr, aa in terms:
-                t = aa * self.usym[self._add_der(rr)]
-                rate = t if rate is None else rate + t
-            what = " + ".join(self.name(rr) for rr, _ in terms)
-            eq = Equation(self.usym[did] - rate, f"derivative of {self.name(vid)} = {what} relation",
-                          "")
-            self.prefer[id(eq)] = did
-            new.append(eq)
-        return new
-
-    # ---- main --------------------------------------------------------------------------------
-    def finish(self, pending):
-        """State selection, structural check and block-triangular solve of ``pending``."""
-        n = len(self.usym)
-        info = [self.find(i) for i in range(n)]
-        roots = [i for i in range(n) if info[i][0] == i]
+    def __init__(self, st: AliasState, pending):
+        self.st, self.pending = st, list(pending)
+        self.what, self.names = st.what, st.names
+        n = len(st.usym)
+        self.info = [st.find(i) for i in range(n)]
+        roots = [i for i in range(n) if self.info[i][0] == i]
         # states: root variables with a derivative symbol
-        state_ids = [i for i in roots if isinstance(self.uvar[i], Var) and i in self.der_id]
-        state_set = set(state_ids)
-        unknown_ids = [i for i in roots if i not in state_set]
-        # substitute aliases into the remaining equations
-        nonroot = [i for i in range(n) if info[i][0] != i]
-        if pending:
-            res = ca.vertcat(*[e.res for e in pending])
-            if nonroot:
-                res = substitute(res, ca.vertcat(*[self.usym[i] for i in nonroot]),
-                                    ca.vertcat(*[self._alias_sx(i, info[i]) for i in nonroot]))
-            residuals = ca.vertsplit(res)
-        else:
-            residuals = []
-        col = {i: k for k, i in enumerate(unknown_ids)}
-        incidence = []
-        for r in residuals:
-            incidence.append(sorted({col[j] for j in self.unknown_ids(r) if j in col}))
-        self.check_structure(pending, residuals, unknown_ids, incidence, state_ids)
-        eq_to_var, var_to_eq = maximum_matching(len(residuals), len(unknown_ids), incidence)
+        self.state_ids = [i for i in roots if isinstance(st.uvar[i], Var) and i in st.der_id]
+        state_set = set(self.state_ids)
+        self.unknown_ids = [i for i in roots if i not in state_set]
+        self.solved = {}  # unknown id -> expression
+        self.z_syms, self.z_names, self.alg = [], [], []
+
+    def run(self) -> Reduced:
+        """State selection, structural check and block-triangular solve."""
+        residuals = self._residuals()
+        col = {i: k for k, i in enumerate(self.unknown_ids)}
+        incidence = [sorted({col[j] for j in self.st.unknown_ids(r) if j in col})
+                     for r in residuals]
+        self.check_structure(residuals, incidence)
+        eq_to_var, var_to_eq = maximum_matching(len(residuals), len(self.unknown_ids), incidence)
         if any(v == -1 for v in eq_to_var) or any(e == -1 for e in var_to_eq):
-            self.structure_error(pending, residuals, unknown_ids, eq_to_var, var_to_eq, state_ids)
+            self.structure_error(residuals, eq_to_var, var_to_eq)
         # dependency graph between equations: eq i needs the unknown solved by eq j
-        succ = [[var_to_eq[c] for c in incidence[i] if var_to_eq[c] != i] for i in range(len(residuals))]
-        blocks = strongly_connected_blocks(len(residuals), succ)
-        solved = {}  # unknown id -> expression
-        z_syms, z_names, alg = [], [], []
-        for block in blocks:
-            cols = [eq_to_var[i] for i in block]
-            uids = [unknown_ids[c] for c in cols]
-            rs = [self._subst_solved(residuals[i], solved) for i in block]
-            usyms = [self.usym[u] for u in uids]
-            uv = ca.vertcat(*usyms)
-            rv = ca.vertcat(*rs)
-            A = ca.jacobian(rv, uv)
-            linear = not ca.depends_on(A, uv)
-            if linear and len(uids) == 1 and not self.only_constants(A):
-                # a coefficient that varies along the motion (y (2 + u) = 1): solved by IDAS,
-                # so that where it vanishes the integration fails with the time and state
-                # instead of dividing by zero
-                linear = False
-            if linear and len(uids) <= MAX_SYMBOLIC_BLOCK:
-                b = substitute(rv, uv, ca.DM.zeros(len(uids)))
-                if len(uids) == 1:
-                    eq = pending[block[0]]
-                    if self.only_constants(A) and not abs(self.num(A)) > 1e-300:
-                        raise StructureError(
-                            f"{self.what}: the equation from {eq.origin} "
-                            f"({pretty(residuals[block[0]], self.names)} = 0) is the only one left "
-                            f"for {self.name(uids[0])}, but its coefficient "
-                            f"{pretty(A, self.names)} is 0 with the parameter values given, so it "
-                            f"does not determine it. Check the parameters of {eq.origin} (a zero "
-                            f"damping or stiffness where that quantity is needed).")
-                    self._divides(A, eq, uids[0], pretty(residuals[block[0]], self.names))
-                    sol = [-b / A]
-                else:
-                    self._check_nonsingular(A, block, pending, uids)
-                    sol = ca.vertsplit(ca.solve(A, -b))
-                for u, s in zip(uids, sol):
-                    solved[u] = ca.SX(s)
-            else:
-                for u, r in zip(uids, rs):
-                    z_syms.append(self.usym[u])
-                    z_names.append(self.name(u))
-                    alg.append(r)
+        succ = [[var_to_eq[c] for c in incidence[i] if var_to_eq[c] != i]
+                for i in range(len(residuals))]
+        for block in strongly_connected_blocks(len(residuals), succ):
+            self._solve_block(block, [self.unknown_ids[eq_to_var[i]] for i in block], residuals)
+        return self._assemble()
+
+    def _residuals(self):
+        """The equations left, with the aliases substituted."""
+        st, info = self.st, self.info
+        if not self.pending:
+            return []
+        res = ca.vertcat(*[e.res for e in self.pending])
+        nonroot = [i for i in range(len(st.usym)) if info[i][0] != i]
+        if nonroot:
+            res = substitute(res, ca.vertcat(*[st.usym[i] for i in nonroot]),
+                             ca.vertcat(*[self._alias_sx(i) for i in nonroot]))
+        return ca.vertsplit(res)
+
+    def _alias_sx(self, i):
+        r, a, b = self.info[i]
+        if r == -1:
+            return b
+        if r == COMBO:
+            return self.st.affine(i)
+        return a * self.st.usym[r] + b
+
+    def _solve_block(self, block, uids, residuals):
+        """Solve one strongly connected block: symbolically if linear (and, for one unknown, with
+        a coefficient free of the states), else as implicit unknowns."""
+        st = self.st
+        rs = [self._subst_solved(residuals[i]) for i in block]
+        uv = ca.vertcat(*[st.usym[u] for u in uids])
+        rv = ca.vertcat(*rs)
+        A = ca.jacobian(rv, uv)
+        linear = not ca.depends_on(A, uv)
+        if linear and len(uids) == 1 and not st.only_constants(A):
+            # a coefficient that varies along the motion (y (2 + u) = 1): solved by IDAS, so
+            # that where it vanishes the integration fails with the time and state instead of
+            # dividing by zero
+            linear = False
+        if not (linear and len(uids) <= MAX_SYMBOLIC_BLOCK):
+            for u, r in zip(uids, rs):
+                self.z_syms.append(st.usym[u])
+                self.z_names.append(st.name(u))
+                self.alg.append(r)
+            return
+        b = substitute(rv, uv, ca.DM.zeros(len(uids)))
+        if len(uids) == 1:
+            eq = self.pending[block[0]]
+            text = pretty(residuals[block[0]], self.names)
+            if st.only_constants(A) and not abs(st.num(A)) > 1e-300:
+                raise StructureError(
+                    f"{self.what}: the equation from {eq.origin} ({text} = 0) is the only one "
+                    f"left for {st.name(uids[0])}, but its coefficient {pretty(A, self.names)} is "
+                    f"0 with the parameter values given, so it does not determine it. Check the "
+                    f"parameters of {eq.origin} (a zero damping or stiffness where that quantity "
+                    f"is needed).")
+            st._divides(A, eq, uids[0], text)
+            sol = [-b / A]
+        else:
+            self._check_nonsingular(A, block, uids)
+            sol = ca.vertsplit(ca.solve(A, -b))
+        for u, s in zip(uids, sol):
+            self.solved[u] = ca.SX(s)
+
+    def _subst_solved(self, r):
+        st = self.st
+        ids = [i for i in st.unknown_ids(r) if i in self.solved]
+        if not ids:
+            return r
+        return substitute(r, ca.vertcat(*[st.usym[i] for i in ids]),
+                          ca.vertcat(*[self.solved[i] for i in ids]))
+
+    def _value(self, i):
+        """Variable ``i`` in the states, the implicit unknowns, constants and time."""
+        r, a, b = self.info[i]
+        if r == -1:
+            return b
+        if r == COMBO:
+            terms, b = self.st.express(i)
+            e = b
+            for rr, aa in terms:
+                e = aa * self._root_value(rr) + e
+            return e
+        return a * self._root_value(r) + b
+
+    def _root_value(self, i):
+        return self.solved[i] if i in self.solved else self.st.usym[i]  # state or implicit
+
+    def _assemble(self):
+        st, info, state_ids = self.st, self.info, self.state_ids
         out = Reduced()
-        out.x = ca.vertcat(*[self.usym[i] for i in state_ids]) if state_ids else ca.SX(0, 1)
-        out.states = [self.uvar[i] for i in state_ids]
-        out.z = ca.vertcat(*z_syms) if z_syms else ca.SX(0, 1)
-        out.z_names = z_names
-        out.alg = ca.vertcat(*alg) if alg else ca.SX(0, 1)
-        out.assumed_zero = list(self.assumed_zero)
-        out.divisors = list(self.divisors)
-
-        def root_value(i):
-            if i in solved:
-                return solved[i]
-            return self.usym[i]  # state or implicit unknown
-
-        def value(i):
-            r, a, b = info[i]
-            if r == -1:
-                return b
-            if r == COMBO:
-                terms, b = self.express(i)
-                e = b
-                for rr, aa in terms:
-                    e = aa * root_value(rr) + e
-                return e
-            return a * root_value(r) + b
-
-        xdot = []
-        for i in state_ids:
-            xdot.append(value(self.der_id[i]))
+        out.x = ca.vertcat(*[st.usym[i] for i in state_ids]) if state_ids else ca.SX(0, 1)
+        out.states = [st.uvar[i] for i in state_ids]
+        out.z = ca.vertcat(*self.z_syms) if self.z_syms else ca.SX(0, 1)
+        out.z_names = self.z_names
+        out.alg = ca.vertcat(*self.alg) if self.alg else ca.SX(0, 1)
+        out.assumed_zero = list(st.assumed_zero)
+        out.divisors = list(st.divisors)
+        xdot = [self._value(st.der_id[i]) for i in state_ids]
         out.xdot = ca.vertcat(*xdot) if xdot else ca.SX(0, 1)
-        for i in range(n):
-            ent = self.uvar[i]
-            if isinstance(ent, Var):
-                out.value[ent] = value(i)
-                r, a, b = info[i]
-                if r == COMBO:
-                    terms, b = self.express(i)
-                    out.combination[ent] = (tuple((self.uvar[rr], aa) for rr, aa in terms), b)
-                else:
-                    out.alias_of[ent] = (self.uvar[r] if r != -1 else None, a, b)
-                if r == -1:
-                    out.fixed_by[ent] = self.const_origin.get(i)
-                if i in self.der_id:
-                    out.der_value[ent] = value(self.der_id[i])
-        state_index = {self.usym[i].element_hash(): k for k, i in enumerate(state_ids)}
-        for k, i in enumerate(state_ids):
+        for i, ent in enumerate(st.uvar):
+            if not isinstance(ent, Var):
+                continue
+            out.value[ent] = self._value(i)
+            r, a, b = info[i]
+            if r == COMBO:
+                terms, b = st.express(i)
+                out.combination[ent] = (tuple((st.uvar[rr], aa) for rr, aa in terms), b)
+            else:
+                out.alias_of[ent] = (st.uvar[r] if r != -1 else None, a, b)
+            if r == -1:
+                out.fixed_by[ent] = st.const_origin.get(i)
+            if i in st.der_id:
+                out.der_value[ent] = self._value(st.der_id[i])
+        state_index = {st.usym[i].element_hash(): k for k, i in enumerate(state_ids)}
+        for k in range(len(state_ids)):
             d = out.xdot[k]
             if d.is_symbolic() and d.element_hash() in state_index:
                 out.position_states.append(k)
         return out
 
-    def _alias_sx(self, i, found):
-        r, a, b = found
-        if r == -1:
-            return b
-        if r == COMBO:
-            return self.affine(i)
-        return a * self.usym[r] + b
-
-    def _subst_solved(self, r, solved):
-        ids = [i for i in self.unknown_ids(r) if i in solved]
-        if not ids:
-            return r
-        return substitute(r, ca.vertcat(*[self.usym[i] for i in ids]),
-                             ca.vertcat(*[solved[i] for i in ids]))
-
-    def _check_nonsingular(self, A, block, pending, uids):
-        if not self.only_constants(A):
+    # ---- diagnostics -------------------------------------------------------------------------
+    def _check_nonsingular(self, A, block, uids):
+        st = self.st
+        if not st.only_constants(A):
             return
-        An = np.array(ca.evalf(substitute(A, self.consts, ca.DM(self.const_values))))
+        An = np.array(ca.evalf(substitute(A, st.consts, ca.DM(st.const_values))))
         if np.linalg.matrix_rank(An) < An.shape[0]:
-            eqs = "; ".join(pending[i].describe() for i in block[:6])
+            eqs = "; ".join(self.pending[i].describe() for i in block[:6])
             raise StructureError(
-                f"{self.what}: the linear system for {', '.join(self.name(u) for u in uids[:8])} is "
-                f"singular (e.g. torques in a rigid loop are statically indeterminate). "
+                f"{self.what}: the linear system for {', '.join(st.name(u) for u in uids[:8])} "
+                f"is singular (e.g. torques in a rigid loop are statically indeterminate). "
                 f"Equations: {eqs}")
 
-    # ---- diagnostics -------------------------------------------------------------------------
-    def members(self, root):
-        return [self.name(i) for i in self._class_of(root)]
-
-    def _class_of(self, root):
-        """The unknowns whose value depends on ``root``."""
-        out = []
-        for i in range(len(self.usym)):
-            r = self.find(i)[0]
-            if r == root or (r == COMBO and any(rr == root for rr, _ in self.express(i)[0])):
-                out.append(i)
-        return out
-
-    def check_structure(self, pending, residuals, unknown_ids, incidence, state_ids):
+    def check_structure(self, residuals, incidence):
+        st = self.st
         for k, inc in enumerate(incidence):
-            if not inc:
-                text = pretty(residuals[k], self.names)
-                st = [self.name(i) for i in state_ids if ca.depends_on(residuals[k], self.usym[i])]
-                if st:
-                    raise StructureError(
-                        f"{self.what}: the equation from {pending[k].origin} ({text} = 0) "
-                        f"constrains the states {', '.join(st)} (a high-index constraint). "
-                        f"gearlib eliminates rigid constraints among states when they are linear "
-                        f"with time-constant coefficients (gears, planetary sets, gears on moving "
-                        f"supports, stuck clutches); this one is not. Connect the bodies through "
-                        f"a compliance (a stiff SpringDamper), or write the constraint linearly "
-                        f"with coefficients that depend only on parameters.")
-                self.redundant(pending[k], residuals[k])
+            if inc:
+                continue
+            text = pretty(residuals[k], self.names)
+            on = [st.name(i) for i in self.state_ids if ca.depends_on(residuals[k], st.usym[i])]
+            if on:
+                raise StructureError(
+                    f"{self.what}: the equation from {self.pending[k].origin} ({text} = 0) "
+                    f"constrains the states {', '.join(on)} (a high-index constraint). "
+                    f"gearlib eliminates rigid constraints among states when they are linear "
+                    f"with time-constant coefficients (gears, planetary sets, gears on moving "
+                    f"supports, stuck clutches); this one is not. Connect the bodies through "
+                    f"a compliance (a stiff SpringDamper), or write the constraint linearly "
+                    f"with coefficients that depend only on parameters.")
+            st.redundant(self.pending[k], residuals[k])
 
-    def structure_error(self, pending, residuals, unknown_ids, eq_to_var, var_to_eq, state_ids):
+    def structure_error(self, residuals, eq_to_var, var_to_eq):
+        st, unknown_ids = self.st, self.unknown_ids
         n_eq, n_var = len(residuals), len(unknown_ids)
         lines = [f"{self.what}: the equations do not determine the unknowns one to one "
                  f"({n_eq} equations, {n_var} unknowns after alias elimination)."]
@@ -718,9 +261,10 @@ class AliasState:
         extra_eqs = [i for i in range(n_eq) if eq_to_var[i] == -1]
         if free_vars:
             lines.append("Under-determined: no equation left for " + "; ".join(
-                " = ".join(self.members(u)[:4]) for u in free_vars[:10])
+                " = ".join(st.members(u)[:4]) for u in free_vars[:10])
                 + ". Is a port or input unconnected, a reference (ground, support) missing?")
         if extra_eqs:
             lines.append("Over-determined: too many equations among " + "; ".join(
-                f"{pending[i].origin}: {pretty(residuals[i], self.names)} = 0" for i in extra_eqs[:10]))
+                f"{self.pending[i].origin}: {pretty(residuals[i], self.names)} = 0"
+                for i in extra_eqs[:10]))
         raise StructureError("\n".join(lines))
