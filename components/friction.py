@@ -1,4 +1,5 @@
-"""Stick-slip friction elements: Clutch, Brake.
+"""Stick-slip friction elements: Clutch, Brake, OneWayClutch (a freewheel in parallel with a
+clutch: only forward sliding and stuck, see :class:`OneWayClutch`).
 
 True stick-slip with discrete modes (MSL codes): -1 sliding backward, 0 stuck, 1 sliding forward,
 2 free. While stuck, the element is a rigid constraint (``Hold`` of the slip angle): the
@@ -35,7 +36,7 @@ from gearlib import (Component, Flange, Hold, Invariant, Mode, ModeSet, Option, 
 from gearlib.errors import ParameterError
 
 __all__ = ["BACKWARD", "STUCK", "FORWARD", "FREE", "multidisk_cgeo", "FrictionElement", "Clutch",
-           "Brake"]
+           "Brake", "OneWayClutch"]
 
 BACKWARD, STUCK, FORWARD, FREE = -1, 0, 1, 2
 
@@ -243,3 +244,43 @@ class Brake(FrictionElement):
         if self.use_support:
             eqs.append(self.support.tau == -self.tau)
         return eqs + self.friction_equations()
+
+
+class OneWayClutch(Clutch):
+    """Freewheel in parallel with a friction clutch (MSL ``OneWayClutch``): the slip ``w_rel =
+    der(flange_b.phi - flange_a.phi)`` never becomes negative.
+
+    Modes (MSL codes):
+
+    - forward (1): ``w_rel >= 0``, ``tau = cgeo max(fn, 0) mu(w_rel)`` (0 while the clutch is
+      released: the freewheel overruns);
+    - stuck (0): the freewheel (and the clutch) hold the slip angle; the torque ``tau`` follows
+      from the rest of the model and may take any value in the locking direction; forward
+      sliding starts when it exceeds ``tau0_max = peak mu(0) cgeo fn`` (the engaged clutch's
+      static capacity), or a small ``1e-4 mu(0) cgeo fn_max`` while released (as MSL).
+
+    Only one constraint torque is introduced for the freewheel and the clutch together, so their
+    parallel connection is determinate. There is no backward or free mode: start values must
+    have ``w_rel >= 0``. Ports, parameters and the friction law as :class:`Clutch` (``peak``,
+    ``mu_k``/``mu_s``/``mu_table``, ``cgeo`` or the disk geometry, ``fn_max``,
+    ``f_normalized`` or ``fn_in``).
+    """
+
+    def modes(self):
+        w, tau = self.w_rel, self.tau
+        fn = ca.fmax(self.fn, 0)
+        g = self.geometry()
+        wn = float(self.w_nominal)
+        tnom = max(self._nominal("fn_max") * self._nominal("mu_k")
+                   * (self._nominal("cgeo") if self._params["cgeo"].given
+                      else self._nominal("r_outer", "n_disks")), 1e-9)
+        low = 1e-4 * self.mu0() * g * self.fn_max  # the released freewheel's breakaway torque
+        capacity = ca.fmax(self.tau0_max, low)
+        return ModeSet({
+            FORWARD: Mode("forward", [tau == g * fn * self.mu(w)],
+                          [Invariant(w, "w_rel >= 0", wn, strict=True)], [STUCK]),
+            STUCK: Mode("stuck", [Hold(self.slip_angle(), "phi_lock", reaction=tau,
+                                       capacity=ca.fmax(capacity, 1e-12 * tnom))],
+                        [Invariant(capacity - tau, "tau <= tau0_max", tnom)], [FORWARD]),
+        }, start_order=([self.start_mode] if self.start_mode is not None else [])
+            + [m for m in (FORWARD, STUCK) if m != self.start_mode])

@@ -190,6 +190,7 @@ class ModeChoice:
         # Start values define the physical state; the search only chooses modes. A combination
         # whose rigid constraints contradict fixed start values is inconsistent.
         conflict = None
+        self._why = {}
 
         def check(C):
             nonlocal conflict
@@ -227,7 +228,11 @@ class ModeChoice:
         if C is not None:
             return (C, *found)
         if isinstance(conflict, str):
-            raise ModelError(f"fixed start values conflict in every consistent mode: {conflict}")
+            fitted = [C for C, fails in self._why.items() if fails]
+            where = (f"; in the modes that fit the start values the invariants fail: "
+                     f"{self.why_rejected(fitted[0])}" if fitted else "")
+            raise ModelError(f"fixed start values conflict in every consistent mode: {conflict}"
+                             f"{where}")
         if isinstance(conflict, StructureError):
             raise conflict
         raise SimulationError(f"no consistent initial mode at t = {t:g} s"

@@ -1,0 +1,92 @@
+"""Backlash: a spring-damper whose flanges touch only outside a gap (MSL ``ElastoBacklash``).
+
+With ``phi_diff = phi_rel - phi_rel0`` and the half gap ``b_max = b / 2``, the element is in one
+of three contact modes, switched by state events where ``phi_diff`` crosses ``+-b_max`` (signal
+``contact``): -1 in contact backward (``phi_diff <= -b_max``), 0 in the gap, 1 in contact
+forward (``phi_diff >= b_max``).
+
+- gap: ``tau_c = 0``, ``tau = 0``;
+- contact forward: ``tau_c = c (phi_diff - b_max)``, ``tau_d = d w_rel``, and the flanges only
+  push: ``tau = tau_c + min(tau_c, tau_d)`` where that is positive, else 0 (the damping cannot
+  pull the flanges together, and it cannot exceed the spring torque: MSL's characteristic,
+  continuous at the contact, where ``tau_c = 0``);
+- contact backward: the mirror image, ``tau = tau_c + max(tau_c, tau_d)`` where negative.
+
+``b = 0`` (at build time) is a plain spring-damper, ``tau = c phi_diff + d w_rel``, without
+modes. Energy: stored ``c/2 (phi_diff -+ b_max)^2`` in contact (0 in the gap); dissipated
+``(tau - tau_c) w_rel >= 0``, which includes the spring energy that a flange leaving contact
+faster than the spring relaxes takes with it (there MSL's ``lossPower`` reports 0 and its
+energy does not balance).
+"""
+from __future__ import annotations
+
+import casadi as ca
+
+from gearlib import Invariant, Mode, ModeSet, Parameter, Variable
+from gearlib.errors import ParameterError
+
+from .rotational import PartialCompliant
+
+__all__ = ["BACKWARD_CONTACT", "GAP", "FORWARD_CONTACT", "ElastoBacklash"]
+
+BACKWARD_CONTACT, GAP, FORWARD_CONTACT = -1, 0, 1
+
+
+class ElastoBacklash(PartialCompliant):
+    """Backlash in series with a spring and damper (module docstring).
+
+    Ports ``flange_a``, ``flange_b``. Parameters: ``c`` [N.m/rad] > 0, ``d`` [N.m.s/rad] >= 0,
+    ``b`` [rad] >= 0 the total backlash, ``phi_rel0`` [rad] the unstretched angle. Modes
+    (signal ``contact``): -1 backward contact, 0 gap, 1 forward contact."""
+
+    c = Parameter(description="spring constant in contact", unit="N.m/rad", positive=True)
+    d = Parameter(0.0, "N.m.s/rad", "damping constant in contact", nonnegative=True)
+    b = Parameter(0.0, "rad", "total backlash", nonnegative=True)
+    phi_rel0 = Parameter(0.0, "rad", "unstretched relative angle")
+    tau_c = Variable("N.m", "spring torque")
+    tau_d = Variable("N.m", "damper torque")
+
+    def _gapless(self):
+        v = self._params["b"].value
+        if v is None or not isinstance(v, float):
+            raise ParameterError(f"{self.describe()}: b must be a number when the model is built "
+                                 f"(whether there is a gap decides the element's modes)")
+        return v == 0.0
+
+    def equations(self):
+        eqs = super().equations() + [self.tau_d == self.d * self.w_rel]
+        if self._gapless():
+            phi = self.phi_rel - self.phi_rel0
+            eqs += [self.tau_c == self.c * phi, self.tau == self.tau_c + self.tau_d]
+        return eqs
+
+    def modes(self):
+        if self._gapless():
+            return None
+        phi = self.phi_rel - self.phi_rel0
+        half = self.b / 2
+        tc, td, tau = self.tau_c, self.tau_d, self.tau
+        nom = max(float(self._params["b"].value) / 2, 1e-9)
+        push = ca.if_else(tc + td <= 0, 0, tc + ca.fmin(tc, td))
+        pull = ca.if_else(tc + td >= 0, 0, tc + ca.fmax(tc, td))
+        return ModeSet({
+            FORWARD_CONTACT: Mode("forward contact", [tc == self.c * (phi - half), tau == push],
+                                  [Invariant(phi - half, "phi_diff >= b/2", nom)], [GAP]),
+            GAP: Mode("gap", [tc == 0, tau == 0],
+                      [Invariant(half - phi, "phi_diff <= b/2", nom),
+                       Invariant(phi + half, "phi_diff >= -b/2", nom)],
+                      [FORWARD_CONTACT, BACKWARD_CONTACT]),
+            BACKWARD_CONTACT: Mode("backward contact", [tc == self.c * (phi + half), tau == pull],
+                                   [Invariant(-half - phi, "phi_diff <= -b/2", nom)], [GAP]),
+        }, start_order=[GAP, FORWARD_CONTACT, BACKWARD_CONTACT], variable="contact")
+
+    def stored_energy(self):
+        phi = self.phi_rel - self.phi_rel0
+        if self._gapless():
+            return 0.5 * self.c * phi ** 2
+        half = self.b / 2
+        over = ca.fmax(phi - half, 0) + ca.fmin(phi + half, 0)
+        return 0.5 * self.c * over ** 2
+
+    def dissipated_power(self):
+        return (self.tau - self.tau_c) * self.w_rel

@@ -1,0 +1,189 @@
+"""The MSL Rotational components beyond clutches and brakes: closed forms, and the MSL examples
+against their regression references (``../shared/reference/msl/<Example>``; skipped without
+them). The MSL comparison: each compared signal inside the tube of 2e-3 relative to max(1,
+range), the criterion MSL's own regression tests use; the Dymola references are themselves
+accurate to ~2e-4 of a range (DASSL at tolerance 1e-6), so the tube is not tightened."""
+import os
+import sys
+
+import numpy as np
+import pytest
+
+import gearlib
+from gearlib.components.backlash import BACKWARD_CONTACT, GAP, ElastoBacklash
+from gearlib.components.blocks import Add, Sine, Step
+from gearlib.components.friction import FORWARD, STUCK, OneWayClutch
+from gearlib.components.rotational import ConstantTorque, Fixed, Inertia, SpringDamper, Torque
+
+sys.path.insert(0, os.path.dirname(__file__))  # tests/reference.py
+import reference  # noqa: E402
+
+RTOL, ATOL = 1e-10, 1e-12
+
+
+def msl_reference(name):
+    """The MSL example's reference result, the value after each event kept."""
+    ref = np.genfromtxt(reference.require(f"msl/{name}/{name}.csv"), delimiter=",", names=True)
+    keep = np.r_[np.diff(ref["time"]) > 0, True]  # events are stored twice: keep the value after
+    return ref[keep]
+
+
+def assert_in_msl_tube(res, ref, signals):
+    """Each of ``signals`` ({gearlib name: reference column}) inside 2e-3 max(1, range)."""
+    for name, col in signals.items():
+        ours = np.array([res.at(name, t) for t in ref["time"]])
+        tube = 2e-3 * max(1.0, np.ptp(ref[col]))
+        err = np.max(np.abs(ours - ref[col]))
+        assert err < tube, f"{name}: {err:.3g} outside the MSL tube {tube:.3g}"
+
+
+# ---- OneWayClutch ----------------------------------------------------------------------------
+def pulse(m, name, start, period, until):
+    """MSL Pulse(amplitude 1, width 50 %) from Steps and Adds, to ``until``."""
+    edges, level = [], 1.0
+    t = start
+    while t < until:
+        edges.append((t, level))
+        t += period / 2
+        level = -level
+    signals = []
+    for k, (t, h) in enumerate(edges):
+        setattr(m, f"{name}_s{k}", Step(height=h, start_time=t))
+        signals.append(getattr(m, f"{name}_s{k}").y)
+    out = signals[0]
+    for k, s in enumerate(signals[1:]):
+        setattr(m, f"{name}_a{k}", Add())
+        add = getattr(m, f"{name}_a{k}")
+        m.connect(out, add.u1)
+        m.connect(s, add.u2)
+        out = add.y
+    return out
+
+
+def msl_one_way_clutch():
+    """MSL Rotational.Examples.OneWayClutch: a sine torque on inertiaIn (w0 = -0.5 rad/s), the
+    one-way clutch (peak 25, fn_max 3, mu 0.5, cgeo 1) engaged by a pulse (period 1.3 s, from
+    0.3 s), inertiaOut at rest."""
+    m = gearlib.Model("OneWayClutch")
+    m.inertiaIn = Inertia(J=1.0, phi0=0.0, w0=-0.5)
+    m.inertiaOut = Inertia(J=1.0, phi0=0.0, w0=0.0)
+    m.oneWayClutch = OneWayClutch(mu_k=0.5, peak=25.0, cgeo=1.0, fn_max=3.0)
+    m.torque = Torque()
+    m.signalTorque = Sine(amplitude=10.0, f=3.0)
+    m.connect(m.torque.flange, m.inertiaIn.flange_a)
+    m.connect(m.signalTorque.y, m.torque.tau)
+    m.connect(m.inertiaIn.flange_b, m.oneWayClutch.flange_a)
+    m.connect(m.oneWayClutch.flange_b, m.inertiaOut.flange_a)
+    m.connect(pulse(m, "engage", 0.3, 1.3, 2.0), m.oneWayClutch.f_normalized)
+    return m
+
+
+def test_msl_one_way_clutch_within_the_msl_tube():
+    ref = msl_reference("OneWayClutch")
+    res = gearlib.Simulator(msl_one_way_clutch(), rtol=RTOL, atol=ATOL).run(2.0)
+    assert_in_msl_tube(res, ref, {"inertiaIn.phi": "inertiaInphi", "inertiaIn.w": "inertiaInw",
+                                  "oneWayClutch.w_rel": "oneWayClutchw_rel"})
+    assert np.min(res["oneWayClutch.w_rel"]) >= -1e-9  # the freewheel never slips backwards
+
+
+def test_freewheel_locks_under_drive_and_overruns_when_the_drive_reverses():
+    """Released clutch (fn = 0): a torque T on the input accelerates both inertias together
+    (the freewheel locks at once, the input pushing the output): a = T / (J1 + J2); after the
+    torque reverses at t_r the output overruns at its speed then, w2 = T t_r / (J1 + J2), and
+    the input decelerates at -T / J1. Exact in both phases; the freewheel dissipates nothing."""
+    J1, J2, T, t_r = 0.5, 1.5, 4.0, 1.0
+    m = gearlib.Model("freewheel")
+    m.J1 = Inertia(J=J1, phi0=0.0, w0=0.0)
+    m.J2 = Inertia(J=J2, phi0=0.0, w0=0.0)
+    m.fw = OneWayClutch(mu_k=0.3, cgeo=0.1, fn_max=100.0)
+    m.off = Step(height=0.0)
+    m.src = Torque()
+    m.tq = Step(height=-2 * T, offset=T, start_time=t_r)
+    m.connect(m.src.flange, m.J1.flange_a)
+    m.connect(m.tq.y, m.src.tau)
+    m.connect(m.J1.flange_b, m.fw.flange_a)   # w_rel = w2 - w1 >= 0: the output may run ahead
+    m.connect(m.fw.flange_b, m.J2.flange_a)
+    m.connect(m.off.y, m.fw.f_normalized)
+    sim = gearlib.Simulator(m, rtol=RTOL, atol=ATOL, energy=True)
+    res = sim.run(2.0)
+    t = res.time
+    w1, w2 = res["J1.w"], res["J2.w"]
+    before, after = t < t_r - 1e-9, t > t_r + 1e-9
+    np.testing.assert_allclose(w1[before], T * t[before] / (J1 + J2), rtol=1e-9, atol=1e-12)
+    np.testing.assert_allclose(w2[before], w1[before], rtol=1e-9, atol=1e-12)
+    w_r = T * t_r / (J1 + J2)
+    assert [(e.time, e.to_mode) for e in res.events if e.component == "fw"][-1] == \
+        pytest.approx((t_r, FORWARD))
+    np.testing.assert_allclose(w2[after], w_r, rtol=1e-9)   # overruns at constant speed
+    np.testing.assert_allclose(w1[after], w_r - T * (t[after] - t_r) / J1, rtol=1e-9, atol=1e-9)
+    assert np.max(np.abs(res["energy.dissipated"])) <= 1e-9 * T * w_r * t_r
+    assert res["fw.mode"][0] == STUCK
+
+
+def test_one_way_clutch_never_starts_backwards():
+    """Start values with w_rel < 0 are physically impossible for a freewheel: an error."""
+    m = gearlib.Model("backwards")
+    m.J1 = Inertia(J=1.0, phi0=0.0, w0=1.0)
+    m.J2 = Inertia(J=1.0, phi0=0.0, w0=0.0)
+    m.fw = OneWayClutch(mu_k=0.3, cgeo=0.1, fn_max=100.0)
+    m.off = Step(height=0.0)
+    m.drive = ConstantTorque(tau_constant=0.0)
+    m.connect(m.drive.flange, m.J1.flange_a)
+    m.connect(m.J1.flange_b, m.fw.flange_a)
+    m.connect(m.fw.flange_b, m.J2.flange_a)
+    m.connect(m.off.y, m.fw.f_normalized)
+    with pytest.raises(gearlib.GearlibError, match=r"J1.w = 1 .* J2.w = 0 .*invariants fail.*"
+                                                   r"fw: w_rel >= 0"):
+        gearlib.simulate(m, 0.1)
+
+
+# ---- ElastoBacklash --------------------------------------------------------------------------
+def msl_backlash():
+    """MSL Rotational.Examples.Backlash (without its ElastoBacklash2 branch, which MSL does not
+    compare): inertias of 5 kg.m2 released at 90 degrees, one on a SpringDamper (c = 20e3, d =
+    50) to ground, one on an ElastoBacklash with the same c, d and a backlash of 45 degrees."""
+    m = gearlib.Model("Backlash")
+    m.fixed1, m.fixed2 = Fixed(), Fixed()
+    m.springDamper = SpringDamper(c=20e3, d=50.0)
+    m.elastoBacklash = ElastoBacklash(c=20e3, d=50.0, b=np.pi / 4)
+    m.inertia1 = Inertia(J=5.0, phi0=np.pi / 2, w0=0.0)
+    m.inertia2 = Inertia(J=5.0, phi0=np.pi / 2, w0=0.0)
+    m.connect(m.fixed1.flange, m.springDamper.flange_a)
+    m.connect(m.springDamper.flange_b, m.inertia1.flange_a)
+    m.connect(m.fixed2.flange, m.elastoBacklash.flange_a)
+    m.connect(m.elastoBacklash.flange_b, m.inertia2.flange_a)
+    return m
+
+
+def test_msl_backlash_within_the_msl_tube():
+    ref = msl_reference("Backlash")
+    sim = gearlib.Simulator(msl_backlash(), rtol=RTOL, atol=ATOL, energy=True)
+    res = sim.run(float(ref["time"][-1]))
+    assert_in_msl_tube(res, ref, {"elastoBacklash.phi_rel": "elastoBacklashphi_rel",
+                                  "elastoBacklash.w_rel": "elastoBacklashw_rel",
+                                  "springDamper.phi_rel": "springDamperphi_rel",
+                                  "springDamper.w_rel": "springDamperw_rel"})
+
+
+def test_backlash_contact_onset_and_energy():
+    """A mass released at rest at phi0 inside the contact (phi0 > b/2) swings as a damped
+    oscillator about b/2 until it leaves contact at phi = b/2, exactly where the contact
+    torque vanishes, then flies through the gap at constant speed: the contact onset on the
+    other side is at t_leave + b / |w_leave|. The energy audit closes across the events."""
+    J, c, b, phi0 = 2.0, 800.0, 0.4, 0.5
+    m = gearlib.Model("gap")
+    m.ground = Fixed()
+    m.bl = ElastoBacklash(c=c, d=0.0, b=b)
+    m.J = Inertia(J=J, phi0=phi0, w0=0.0)
+    m.connect(m.ground.flange, m.bl.flange_a)
+    m.connect(m.bl.flange_b, m.J.flange_a)
+    res = gearlib.Simulator(m, rtol=RTOL, atol=ATOL, energy=True).run(1.0)
+    ev = [(e.time, e.to_mode) for e in res.events if e.component == "bl"]
+    omega = np.sqrt(c / J)
+    t_leave = np.pi / (2 * omega)                 # quarter period: phi - b/2 reaches 0
+    w_leave = -(phi0 - b / 2) * omega
+    assert ev[0] == pytest.approx((t_leave, GAP), rel=1e-9)
+    assert ev[1] == pytest.approx((t_leave + b / abs(w_leave), BACKWARD_CONTACT), rel=1e-9)
+    E, S, D = res["energy.stored"], res["energy.supplied"], res["energy.dissipated"]
+    assert np.max(np.abs(E - E[0] - (S - D))) <= 1e-6 * np.max(np.abs(E))
+    assert np.max(np.abs(D)) <= 1e-6 * np.max(np.abs(E))     # no damping: nothing dissipated
