@@ -5,13 +5,15 @@ Modules, one per family, in the spirit of the Modelica Standard Library:
 - :mod:`~gearlib.components.rotational`: Fixed, Inertia, Spring, Damper, SpringDamper, IdealGear,
   IdealPlanetary, torque sources and sensors (angle, speed, acceleration, torque, power, multi);
 - :mod:`~gearlib.components.backlash`: ElastoBacklash (contact modes with state events);
+- :mod:`~gearlib.components.lossy_gear`: LossyGear (mesh efficiency and bearing friction, stuck
+  or rolling);
 - :mod:`~gearlib.components.sources`: the MSL Rotational sources (TorqueStep, ConstantSpeed,
   Linear/QuadraticSpeedDependentTorque, SignTorque, EddyCurrentTorque, Speed, Position,
   Accelerate);
 - :mod:`~gearlib.components.blocks`: signal sources (Constant, Step, Ramp, Sine, TimeTable) and
   control blocks;
-- :mod:`~gearlib.components.friction`: Clutch, Brake, OneWayClutch (stick-slip with modes;
-  Stribeck or table friction, multi-disk geometry);
+- :mod:`~gearlib.components.friction`: Clutch, Brake, OneWayClutch, BearingFriction (stick-slip
+  with modes; Stribeck or table friction, multi-disk geometry);
 - :mod:`~gearlib.components.electrical`: circuits, EMF and DCMotor;
 - :mod:`~gearlib.components.actuators`, :mod:`~gearlib.components.loads`: clutch coils and
   dynamometers.

@@ -34,9 +34,10 @@ import casadi as ca
 from gearlib import (Component, Flange, Hold, Invariant, Mode, ModeSet, Option, Parameter,
                      Pinned, RealInput, Support, Variable, der)
 from gearlib.errors import ParameterError
+from gearlib.symbolic import linear_table
 
 __all__ = ["BACKWARD", "STUCK", "FORWARD", "FREE", "multidisk_cgeo", "FrictionElement", "Clutch",
-           "Brake", "OneWayClutch"]
+           "Brake", "OneWayClutch", "BearingFriction"]
 
 BACKWARD, STUCK, FORWARD, FREE = -1, 0, 1, 2
 
@@ -284,3 +285,86 @@ class OneWayClutch(Clutch):
                         [Invariant(capacity - tau, "tau <= tau0_max", tnom)], [FORWARD]),
         }, start_order=([self.start_mode] if self.start_mode is not None else [])
             + [m for m in (FORWARD, STUCK) if m != self.start_mode])
+
+
+class BearingFriction(Component):
+    """Coulomb friction in a bearing (MSL ``BearingFriction``): ``flange_a`` and ``flange_b``
+    turn together (``phi_rel`` relative to the support) and friction ``tau`` acts against the
+    support, ``flange_a.tau + flange_b.tau = tau``.
+
+    Modes (MSL codes): 1 sliding forward, ``tau = tau_pos(w_rel)``; -1 backward, ``tau =
+    -tau_pos(-w_rel)``; 0 stuck while ``|tau| <= tau0_max = peak tau_pos(0)``; pinned sliding as
+    :class:`Clutch` where another element holds the shaft. ``tau_pos`` is a
+    table of rows ``(w [rad/s], tau [N.m])`` from ``w = 0``, interpolated linearly and
+    extrapolated from the last two rows. Parameters ``peak`` >= 1; options ``use_support``,
+    ``w_nominal`` [rad/s] (event tolerance scale). Dissipated power ``tau w_rel``."""
+
+    slip_flanges = ("flange_a",)  # read by gearlib.checks; both flanges move together
+    rigid_groups = (("flange_a", "flange_b"),)
+    tau_pos = Option(((0.0, 1.0),), "rows (w [rad/s], friction torque [N.m]) for w >= 0")
+    peak = Parameter(1.0, "1", "static (breakaway) torque / sliding torque at zero speed",
+                     check=lambda v: None if v >= 1 else "must be >= 1")
+    w_nominal = Option(1.0, "nominal slip speed [rad/s] for event tolerances")
+    use_support = Option(False, "True: a support flange carries the reaction torque")
+    flange_a = Flange("bearing flange")
+    flange_b = Flange("bearing flange (other side)")
+    support = Support("housing", required=True, condition="use_support")
+    phi_rel = Variable("rad", "angle relative to the support", nominal=1e-3)
+    w_rel = Variable("rad/s", "speed relative to the support")
+    tau = Variable("N.m", "friction torque")
+    tau0_max = Variable("N.m", "static (breakaway) torque")
+
+    def __init__(self, name=None, **kw):
+        super().__init__(name, **kw)
+        try:
+            rows = tuple((float(w), float(t)) for w, t in self.tau_pos)
+        except (TypeError, ValueError):
+            rows = ()
+        ws = [w for w, _ in rows]
+        if not rows or ws[0] != 0.0 or any(b <= a for a, b in zip(ws, ws[1:])) \
+                or any(t < 0 for _, t in rows):
+            raise ParameterError(f"{self.describe()}: tau_pos must be rows (w, tau) starting at "
+                                 f"w = 0 with increasing speeds and torques >= 0, got "
+                                 f"{self.tau_pos!r}")
+        self._rows = rows
+
+    def friction(self, w):
+        """Sliding friction torque at the speed ``w >= 0``."""
+        return linear_table([w_ for w_, _ in self._rows], [t for _, t in self._rows], w)
+
+    def equations(self):
+        ps = self.support.phi if self.use_support else 0
+        eqs = [
+            self.flange_b.phi == self.flange_a.phi,
+            self.phi_rel == self.flange_a.phi - ps,
+            self.w_rel == der(self.flange_a.phi) - der(ps),
+            self.flange_a.tau + self.flange_b.tau == self.tau,
+            self.tau0_max == self.peak * self._rows[0][1],
+        ]
+        if self.use_support:
+            eqs.append(self.support.tau == -self.tau)
+        return eqs
+
+    def modes(self):
+        w, tau = self.w_rel, self.tau
+        wn = float(self.w_nominal)
+        tnom = max(max(t for _, t in self._rows), 1e-9)
+        over = Pinned(STUCK, Invariant(tau - self.tau0_max, "pinned: stuck tau >= tau0_max", tnom))
+        under = Pinned(STUCK, Invariant(-self.tau0_max - tau, "pinned: stuck tau <= -tau0_max",
+                                        tnom))
+        return ModeSet({
+            FORWARD: Mode("forward", [tau == self.friction(w)],
+                          [Invariant(w, "w_rel >= 0", wn, strict=True)], [STUCK, BACKWARD],
+                          pinned=over),
+            BACKWARD: Mode("backward", [tau == -self.friction(-w)],
+                           [Invariant(-w, "w_rel <= 0", wn, strict=True)], [STUCK, FORWARD],
+                           pinned=under),
+            STUCK: Mode("stuck", [Hold(self.phi_rel, "phi_lock", reaction=tau,
+                                       capacity=ca.fmax(self.tau0_max, 1e-12 * tnom))],
+                        [Invariant(self.tau0_max - tau, "tau <= tau0_max", tnom),
+                         Invariant(self.tau0_max + tau, "tau >= -tau0_max", tnom)],
+                        [FORWARD, BACKWARD]),
+        }, start_order=[STUCK, FORWARD, BACKWARD])
+
+    def dissipated_power(self):
+        return self.tau * self.w_rel

@@ -335,3 +335,22 @@ def piecewise(breaks, pieces):
     for b, p in zip(reversed(list(breaks)), reversed(list(pieces[:-1]))):
         out = ca.if_else(segment_time < b, p, out)
     return out
+
+
+def linear_table(xs, ys, x, extrapolate=True):
+    """``y(x)`` interpolated linearly in the table ``(xs[k], ys[k])`` (``xs`` increasing numbers,
+    ``ys`` numbers or expressions); beyond the ends extrapolated from the two nearest rows
+    (``extrapolate``, MSL's ``LastTwoPoints``) or held. One row is a constant."""
+    xs, ys = [float(v) for v in xs], list(ys)
+    if len(xs) == 1:
+        return ca.SX(ys[0])
+
+    def seg(k):
+        return ys[k] + (ys[k + 1] - ys[k]) * (x - xs[k]) / (xs[k + 1] - xs[k])
+
+    out = seg(len(xs) - 2) if extrapolate else ca.if_else(x < xs[-1], seg(len(xs) - 2), ys[-1])
+    for k in range(len(xs) - 3, -1, -1):
+        out = ca.if_else(x < xs[k + 1], seg(k), out)
+    if not extrapolate:
+        out = ca.if_else(x < xs[0], ys[0], out)
+    return out

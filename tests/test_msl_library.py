@@ -11,9 +11,11 @@ import pytest
 
 import gearlib
 from gearlib.components.backlash import BACKWARD_CONTACT, GAP, ElastoBacklash
-from gearlib.components.blocks import Add, Sine, Step
-from gearlib.components.friction import FORWARD, STUCK, OneWayClutch
-from gearlib.components.rotational import ConstantTorque, Fixed, Inertia, SpringDamper, Torque
+from gearlib.components.blocks import Add, Ramp, Sine, Step
+from gearlib.components.friction import FORWARD, STUCK, BearingFriction, OneWayClutch
+from gearlib.components.lossy_gear import LossyGear
+from gearlib.components.rotational import (ConstantTorque, Damper, Fixed, IdealGear, Inertia,
+                                           Spring, SpringDamper, Torque)
 
 sys.path.insert(0, os.path.dirname(__file__))  # tests/reference.py
 import reference  # noqa: E402
@@ -187,3 +189,126 @@ def test_backlash_contact_onset_and_energy():
     E, S, D = res["energy.stored"], res["energy.supplied"], res["energy.dissipated"]
     assert np.max(np.abs(E - E[0] - (S - D))) <= 1e-6 * np.max(np.abs(E))
     assert np.max(np.abs(D)) <= 1e-6 * np.max(np.abs(E))     # no damping: nothing dissipated
+
+
+# ---- First: a gear and a torque source reacting on the housing -------------------------------
+def test_msl_first_within_the_msl_tube():
+    """MSL Rotational.Examples.First: a sine torque (10 N.m, 5 Hz) on a motor inertia (0.1),
+    an IdealGear (ratio 10) and the torque source both with supports on the Fixed housing, a
+    gearbox inertia (2) with a bearing damper (10) to the housing and a spring (1e4) to the
+    load (2); the spring starts unstretched."""
+    m = gearlib.Model("First")
+    m.fixed = Fixed()
+    m.torque = Torque(use_support=True)
+    m.inertia1 = Inertia(J=0.1)
+    m.idealGear = IdealGear(ratio=10.0, use_support=True)
+    m.inertia2 = Inertia(J=2.0, phi0=0.0, w0=0.0)
+    m.spring = Spring(c=1e4)
+    m.inertia3 = Inertia(J=2.0, w0=0.0)
+    m.damper = Damper(d=10.0)
+    m.sine = Sine(amplitude=10.0, f=5.0)
+    m.connect(m.inertia1.flange_b, m.idealGear.flange_a)
+    m.connect(m.idealGear.flange_b, m.inertia2.flange_a)
+    m.connect(m.inertia2.flange_b, m.spring.flange_a)
+    m.connect(m.spring.flange_b, m.inertia3.flange_a)
+    m.connect(m.damper.flange_a, m.inertia2.flange_b)
+    m.connect(m.damper.flange_b, m.fixed.flange)
+    m.connect(m.sine.y, m.torque.tau)
+    m.connect(m.torque.support, m.fixed.flange)
+    m.connect(m.idealGear.support, m.fixed.flange)
+    m.connect(m.torque.flange, m.inertia1.flange_a)
+    ref = msl_reference("First")
+    res = gearlib.Simulator(m, rtol=RTOL, atol=ATOL).run(1.0, initial_state={"spring.phi_rel": 0.0})
+    assert_in_msl_tube(res, ref, {"damper.phi_rel": "damperphi_rel", "damper.w_rel": "damperw_rel",
+                                  "inertia3.phi": "inertia3phi", "inertia3.w": "inertia3w"})
+
+
+# ---- LossyGear and BearingFriction -----------------------------------------------------------
+def lossy_gear_demo(bearing):
+    """MSL LossyGearDemo1 (``bearing=False``) and LossyGearDemo2: a sine torque (10 N.m, 1 Hz)
+    on Inertia1 (1), a LossyGear (ratio 2, efficiency 0.5 both ways) to Inertia2 (1.5) with a
+    load ramp from -10 N.m (5 N.m over 2 s); Demo2 adds a BearingFriction (0.5 N.m at rest,
+    1 N.m at 1 rad/s) between the source and Inertia1. All supports on the housing."""
+    m = gearlib.Model("LossyGearDemo2" if bearing else "LossyGearDemo1")
+    m.gear = LossyGear(ratio=2.0, loss_table=[(0, 0.5, 0.5, 0, 0)], use_support=True)
+    m.Inertia1 = Inertia(J=1.0)
+    m.Inertia2 = Inertia(J=1.5, phi0=0.0, w0=0.0)
+    m.torque1, m.torque2 = Torque(use_support=True), Torque(use_support=True)
+    m.DriveSine = Sine(amplitude=10.0, f=1.0)
+    m.load = Ramp(height=5.0, duration=2.0, offset=-10.0)
+    m.fixed = Fixed()
+    m.connect(m.Inertia1.flange_b, m.gear.flange_a)
+    m.connect(m.gear.flange_b, m.Inertia2.flange_a)
+    m.connect(m.torque2.flange, m.Inertia2.flange_b)
+    m.connect(m.DriveSine.y, m.torque1.tau)
+    m.connect(m.load.y, m.torque2.tau)
+    for port in (m.gear.support, m.torque1.support, m.torque2.support):
+        m.connect(m.fixed.flange, port)
+    if bearing:
+        m.bearingFriction = BearingFriction(tau_pos=[(0, 0.5), (1, 1)], use_support=True)
+        m.connect(m.Inertia1.flange_a, m.bearingFriction.flange_b)
+        m.connect(m.bearingFriction.flange_a, m.torque1.flange)
+        m.connect(m.fixed.flange, m.bearingFriction.support)
+    else:
+        m.connect(m.torque1.flange, m.Inertia1.flange_a)
+    return m
+
+
+def shaft_motion(t, modes):
+    """``(time, direction)`` where the shaft's motion changes after the first sample: it rolls
+    (+-1) where every element in ``modes`` (mode signals sampled at ``t``) rolls that way, else
+    stands (0)."""
+    m = np.array(modes, dtype=int)
+    d = np.where(np.all(m == 1, axis=0), 1, np.where(np.all(m == -1, axis=0), -1, 0))
+    return [(t[i + 1], int(d[i + 1])) for i in np.nonzero(np.diff(d))[0] if t[i + 1] > 1e-6]
+
+
+@pytest.mark.parametrize("bearing", [False, True], ids=["LossyGearDemo1", "LossyGearDemo2"])
+def test_msl_lossy_gear_demos_within_the_msl_tube(bearing):
+    """The motion inside the MSL tube, the instants where the shaft starts and stops at the
+    reference's within 1e-5 s (with the direction), and the energy audit closed to 1e-6 of the
+    throughput. In Demo2 the bearing and the gear hold the shaft together for a while; there
+    the split of the holding torque is not unique (MSL's note), and which of the two is marked
+    as rolling (pinned at zero speed) depends on it, so the shaft's motion is compared: it
+    rolls where both elements do."""
+    name = "LossyGearDemo2" if bearing else "LossyGearDemo1"
+    ref = msl_reference(name)
+    sim = gearlib.Simulator(lossy_gear_demo(bearing), rtol=RTOL, atol=ATOL, energy=True)
+    res = sim.run(0.5)
+    assert_in_msl_tube(res, ref, {"Inertia2.phi": "Inertia2phi", "Inertia2.w": "Inertia2w"})
+    elements = ["gear"] + (["bearingFriction"] if bearing else [])
+    ours = shaft_motion(res.time, [res[f"{k}.mode"] for k in elements])
+    theirs = shaft_motion(ref["time"], [ref[f"{k}mode"] for k in elements])
+    assert [d for _, d in ours] == [d for _, d in theirs]
+    for (t1, _), (t2, _) in zip(ours, theirs):
+        assert abs(t1 - t2) < 1e-5
+    E, S, D = res["energy.stored"], res["energy.supplied"], res["energy.dissipated"]
+    scale = np.max(np.abs(E)) + np.max(np.abs(S)) + np.max(np.abs(D))
+    assert np.max(np.abs(E - E[0] - (S - D))) <= 1e-6 * scale
+
+
+@pytest.mark.parametrize("driving", ["a", "b"])
+def test_lossy_gear_efficiency_in_both_power_directions(driving):
+    """From rest, a constant torque through a gear of ratio i with efficiencies eta1 (flange_a
+    driving) and eta2 (flange_b driving): driven at flange_a, the load accelerates at ``a_L = i
+    eta1 T / (J_L + eta1 i^2 J_m)``; driven at the load, ``a_L = T / (J_L + i^2 J_m / eta2)``.
+    The power leaving the gear is eta times the power entering it."""
+    i, eta1, eta2, Jm, JL, T = 3.0, 0.9, 0.8, 0.2, 1.0, 5.0
+    m = gearlib.Model("efficiency")
+    m.motor = Inertia(J=Jm, phi0=0.0, w0=0.0)
+    m.gear = LossyGear(ratio=i, loss_table=[(0, eta1, eta2, 0, 0)])
+    m.load = Inertia(J=JL, phi0=0.0)
+    m.src = ConstantTorque(tau_constant=T)
+    m.connect(m.motor.flange_b, m.gear.flange_a)
+    m.connect(m.gear.flange_b, m.load.flange_a)
+    m.connect(m.src.flange, m.motor.flange_a if driving == "a" else m.load.flange_b)
+    res = gearlib.Simulator(m, rtol=RTOL, atol=ATOL, energy=True).run(1.0)
+    a_L = i * eta1 * T / (JL + eta1 * i ** 2 * Jm) if driving == "a" else T / (JL + i ** 2 * Jm / eta2)
+    np.testing.assert_allclose(res["load.w"], a_L * res.time, rtol=1e-9, atol=1e-12)
+    assert np.all(res["gear.mode"][1:] == FORWARD)
+    w_a, w_b = res["motor.w"], res["load.w"]
+    p_a = res["gear.flange_a.tau"] * w_a          # power into the gear at flange_a
+    p_b = res["gear.flange_b.tau"] * w_b          # power into the gear at flange_b
+    k = res.time > 0.1
+    eta = -p_b[k] / p_a[k] if driving == "a" else -p_a[k] / p_b[k]
+    np.testing.assert_allclose(eta, eta1 if driving == "a" else eta2, rtol=1e-9)

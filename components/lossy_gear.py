@@ -1,0 +1,173 @@
+"""Gear with mesh efficiency and bearing friction, stuck or rolling (MSL ``LossyGear``).
+
+Kinematics and torques, with ``phi_a``, ``phi_b`` the flange angles relative to the support,
+``w_a = der(phi_a)`` and the torque loss ``tau_loss`` (Pelchen, Schweiger and Otter 2002):
+
+    phi_a = ratio phi_b,        0 = flange_b.tau + ratio (flange_a.tau - tau_loss).
+
+The loss table's rows ``(w, eta_mf1, eta_mf2, tau_bf1, tau_bf2)`` give, at ``|w_a|`` (linear
+interpolation, linear extrapolation beyond the last two rows), the mesh efficiency when flange_a
+drives (``eta_mf1``) and when flange_b drives (``eta_mf2``), and the resultant bearing friction
+torques referred to flange_a in both cases. The bearing share on flange_a is ``tau_bf_a =
+(tau_bf1 - tau_bf2) / (eta_mf1 - 1 / eta_mf2)`` (``tau_bf1 / 2`` where both efficiencies are 1).
+The driving side follows from ``tau_eta = flange_a.tau -+ tau_bf_a`` and the loss in the four
+quadrants of (``w_a``, ``tau_eta``) is
+
+    q1 = (1 - eta_mf1) flange_a.tau + tau_bf1      (w_a > 0, flange_a drives),
+    q2 = (1 - 1/eta_mf2) flange_a.tau + tau_bf2    (w_a > 0, flange_b drives),
+    q3 = (1 - eta_mf1) flange_a.tau - tau_bf1      (w_a < 0, flange_a drives),
+    q4 = (1 - 1/eta_mf2) flange_a.tau - tau_bf2    (w_a < 0, flange_b drives);
+
+``q1 = q2`` where ``tau_eta = 0``, so the loss is continuous across the change of driving side.
+
+Modes (MSL codes): 1 rolling forward (``w_a >= 0``, ``tau_loss = q1 or q2``), -1 rolling
+backward (``w_a <= 0``, ``q4 or q3``), 0 stuck (``w_a = 0``; ``tau_loss`` is the constraint
+torque, and rolling starts when it leaves ``[loss_min(0-), loss_max(0+)]``, the quadrant losses
+at zero speed). Where another element on the same shaft holds the rolling at zero (a stuck
+bearing), the gear rolls pinned (:class:`gearlib.Pinned`): at zero speed with the zero-speed
+loss, while the loss it would carry stuck is beyond it. A loss table of ``[(0, 1, 1, 0, 0)]`` is
+the ideal gear, without modes.
+Dissipated power ``tau_loss w_a``.
+"""
+from __future__ import annotations
+
+import casadi as ca
+
+from gearlib import (Hold, Invariant, Mode, ModeSet, Option, Parameter, Pinned, Support,
+                     Variable, der)
+from gearlib.errors import ParameterError
+from gearlib.symbolic import linear_table
+
+from .rotational import PartialTwoFlanges
+
+__all__ = ["LossyGear"]
+
+BACKWARD, STUCK, FORWARD = -1, 0, 1
+_IDEAL = ((0.0, 1.0, 1.0, 0.0, 0.0),)
+
+
+def _bearing_a(eta1, eta2, bf1, bf2):
+    """The bearing friction share on flange_a (module docstring)."""
+    denom = eta1 - 1.0 / eta2
+    both_ideal = ca.logic_and(ca.fabs(eta1 - 1) < 1e-15, ca.fabs(eta2 - 1) < 1e-15)
+    safe = ca.if_else(both_ideal, 1.0, denom)
+    return ca.if_else(both_ideal, bf1 / 2, (bf1 - bf2) / safe)
+
+
+class LossyGear(PartialTwoFlanges):
+    """Gear with mesh efficiency and bearing friction (module docstring).
+
+    Ports ``flange_a``, ``flange_b``, ``support`` (with ``use_support``). Parameter ``ratio``
+    [1] = ``w_a / w_b``, non-zero. Options: ``loss_table`` (rows ``(w [rad/s], eta_mf1,
+    eta_mf2, tau_bf1 [N.m], tau_bf2 [N.m])``, speeds from 0 increasing, efficiencies in (0, 1],
+    friction torques >= 0), ``tau_nominal`` [N.m] and ``w_nominal`` [rad/s] (scales of the
+    event tolerances). Modes: -1, 0, 1 (signal ``mode``)."""
+
+    ratio = Parameter(description="transmission ratio flange_a.phi / flange_b.phi", unit="1",
+                      nonzero=True)
+    loss_table = Option(_IDEAL, "rows (w, eta_mf1, eta_mf2, tau_bf1, tau_bf2)")
+    tau_nominal = Option(1.0, "nominal torque [N.m] for event tolerances")
+    w_nominal = Option(1.0, "nominal speed [rad/s] for event tolerances")
+    use_support = Option(False, "True: a support flange carries the reaction torque")
+    support = Support("housing", required=True, condition="use_support")
+    w_a = Variable("rad/s", "speed of flange_a relative to the support")
+    tau_loss = Variable("N.m", "torque loss referred to flange_a")
+
+    def __init__(self, name=None, **kw):
+        super().__init__(name, **kw)
+        self._rows = self._checked_table()
+
+    def _checked_table(self):
+        try:
+            rows = tuple(tuple(float(v) for v in row) for row in self.loss_table)
+        except (TypeError, ValueError):
+            rows = None
+        if not rows or any(len(r) != 5 for r in rows):
+            raise ParameterError(f"{self.describe()}: loss_table must be rows of five numbers "
+                                 f"(w, eta_mf1, eta_mf2, tau_bf1, tau_bf2), got "
+                                 f"{self.loss_table!r}")
+        ws = [r[0] for r in rows]
+        if ws[0] != 0.0 or any(b <= a for a, b in zip(ws, ws[1:])):
+            raise ParameterError(f"{self.describe()}: loss_table speeds must start at 0 and "
+                                 f"increase, got {ws}")
+        if any(not (0.0 < r[k] <= 1.0) for r in rows for k in (1, 2)):
+            raise ParameterError(f"{self.describe()}: loss_table efficiencies eta_mf1, eta_mf2 "
+                                 f"must be in (0, 1]")
+        if any(r[k] < 0 for r in rows for k in (3, 4)):
+            raise ParameterError(f"{self.describe()}: loss_table bearing friction torques "
+                                 f"tau_bf1, tau_bf2 must be >= 0")
+        return rows
+
+    def ideal(self):
+        return self._rows == _IDEAL
+
+    def phi_support(self):
+        return self.support.phi if self.use_support else 0
+
+    def equations(self):
+        ps = self.phi_support()
+        fa, fb = self.flange_a, self.flange_b
+        eqs = [
+            fa.phi - ps == self.ratio * (fb.phi - ps),
+            self.w_a == der(fa.phi) - der(ps),
+            0 == fb.tau + self.ratio * (fa.tau - self.tau_loss),
+        ]
+        if self.use_support:
+            eqs.append(self.support.tau == -fa.tau - fb.tau)
+        if self.ideal():
+            eqs.append(self.tau_loss == 0)
+        return eqs
+
+    def _losses(self, w):
+        """Loss for rolling forward and backward at the speed magnitude ``w``."""
+        rows, tau_a = self._rows, self.flange_a.tau
+        ws = [r[0] for r in rows]
+        eta1, eta2, bf1, bf2 = (linear_table(ws, [r[k] for r in rows], w)
+                                for k in (1, 2, 3, 4))
+        bf_a = _bearing_a(eta1, eta2, bf1, bf2)
+        q1 = (1 - eta1) * tau_a + bf1
+        q2 = (1 - 1 / eta2) * tau_a + bf2
+        q3 = (1 - eta1) * tau_a - bf1
+        q4 = (1 - 1 / eta2) * tau_a - bf2
+        loss_max = ca.if_else(tau_a - bf_a >= 0, q1, q2)
+        loss_min = ca.if_else(tau_a + bf_a >= 0, q4, q3)
+        return loss_max, loss_min
+
+    def modes(self):
+        if self.ideal():
+            return None
+        w, loss = self.w_a, self.tau_loss
+        wn, tn = float(self.w_nominal), float(self.tau_nominal)
+        fwd_max, _ = self._losses(ca.fabs(w))
+        _, bwd_min = self._losses(ca.fabs(w))
+        max_0, min_0 = self._losses(ca.SX(0))
+        ps = self.phi_support()
+        # pinned (the rolling held at zero by another element, a stuck bearing on the same
+        # shaft): rolls at zero speed while the loss it would carry stuck is beyond the
+        # zero-speed loss in the rolling direction
+        over = Pinned(STUCK, Invariant(loss - max_0, "pinned: stuck tau_loss >= loss at 0+", tn))
+        under = Pinned(STUCK, Invariant(min_0 - loss, "pinned: stuck tau_loss <= loss at 0-", tn))
+        return ModeSet({
+            FORWARD: Mode("forward", [loss == fwd_max],
+                          [Invariant(w, "w_a >= 0", wn, strict=True)], [STUCK, BACKWARD],
+                          pinned=over),
+            BACKWARD: Mode("backward", [loss == bwd_min],
+                           [Invariant(-w, "w_a <= 0", wn, strict=True)], [STUCK, FORWARD],
+                           pinned=under),
+            STUCK: Mode("stuck", [Hold(self.flange_a.phi - ps, "phi_lock", reaction=loss,
+                                       capacity=self._capacity())],
+                        [Invariant(max_0 - loss, "tau_loss <= loss at w_a = 0+", tn),
+                         Invariant(loss - min_0, "tau_loss >= loss at w_a = 0-", tn)],
+                        [FORWARD, BACKWARD]),
+        }, start_order=[STUCK, FORWARD, BACKWARD])
+
+    def _capacity(self):
+        """The loss the gear can carry stuck at the nominal torque, ``(1 - eta_mf1(0))
+        tau_nominal + tau_bf1(0)``: its weight when a loop of stuck elements shares a torque
+        (:class:`gearlib.Hold`), a constant so that the share stays linear."""
+        _, eta1, _, bf1, _ = self._rows[0]
+        tn = float(self.tau_nominal)
+        return max((1 - eta1) * tn + bf1, 1e-12 * tn)
+
+    def dissipated_power(self):
+        return self.tau_loss * self.w_a
