@@ -13,12 +13,14 @@ conductive group, e.g. ``(("p",), ("n",))`` for an ideal voltmeter or the two wi
 transformer). Composite components are joined only through their children.
 
 :func:`check_massless_friction`: warns when a friction element (a class with ``slip_flanges``,
-the names of its flanges that slide) sits on a rotational node without inertia that a compliance
-drives. Nodes are connection sets joined through ``rigid_groups`` (port names of a component
-that move rigidly together, e.g. both flanges of an inertia or of a gear); a node has inertia if
-it holds a port of a class with ``inertial = True``, is held if it holds one of a class with
-``fixes_motion = True``, and is driven by a compliance through a port of a class with
-``compliant = True``.
+the names of its flanges that slide) sits on a mechanical node without inertia that a compliance
+drives. Nodes are connection sets of the mechanical domains (rotational and translational ports,
+:data:`MECHANICAL_DOMAINS`) joined through ``rigid_groups`` (port names of a component that move
+rigidly together, e.g. both flanges of an inertia or of a gear, or the rotational and the
+translational flange of a rolling wheel, so that a vehicle mass behind a wheel gives the wheel
+shaft its inertia); a node has inertia if it holds a port of a class with ``inertial = True``
+(an Inertia, a Mass), is held if it holds one of a class with ``fixes_motion = True``, and is
+driven by a compliance through a port of a class with ``compliant = True``.
 
 :func:`advise_structure_error`: a structural error of the reduction, with the advice of the
 components that know why their equations can cause it (a component method
@@ -30,7 +32,12 @@ import warnings
 
 from .errors import StructureError
 
-__all__ = ["check_references", "check_massless_friction", "advise_structure_error"]
+__all__ = ["check_references", "check_massless_friction", "advise_structure_error",
+           "MECHANICAL_DOMAINS"]
+
+#: Connector domains whose nodes :func:`check_massless_friction` follows (through the
+#: ``rigid_groups`` of components, also across domains: an IdealRollingWheel joins both).
+MECHANICAL_DOMAINS = ("rotational", "translational")
 
 
 def _needs_reference(port):
@@ -148,7 +155,7 @@ def check_massless_friction(flat, warn=True):
     ports = {}
     for comp in components:
         for port in comp._ports.values():
-            if port.domain == "rotational":
+            if port.domain in MECHANICAL_DOMAINS:
                 parent[id(port)] = id(port)
                 ports[id(port)] = port
     if not ports:

@@ -1,4 +1,5 @@
-"""Connectors (ports): Flange/Support (rotational), Pin (electrical), RealInput/RealOutput (signals).
+"""Connectors (ports): Flange/Support (rotational), TransFlange/TransSupport (translational), Pin
+(electrical), RealInput/RealOutput (signals).
 
 Connection semantics are Modelica's: in a connection set the potential variables are equal and the
 flow variables sum to zero; an unconnected connector carries zero flow. Signals: an input takes the
@@ -98,6 +99,20 @@ class SupportConnector(_Rotational):
     pass
 
 
+class _Translational(Connector):
+    domain = "translational"
+    potentials = (("s", "m", "absolute position"),)
+    flows = (("f", "N", "cut force, positive into the component"),)
+
+
+class TransFlangeConnector(_Translational):
+    pass
+
+
+class TransSupportConnector(_Translational):
+    pass
+
+
 class PinConnector(Connector):
     domain = "electrical"
     needs_reference = True  # every circuit needs a ground (gearlib.checks)
@@ -133,6 +148,17 @@ class Support(ConnectorSpec):
     kind = SupportConnector
 
 
+class TransFlange(ConnectorSpec):
+    """Translational flange: position ``s`` [m] (potential), force ``f`` [N] (flow, the cut force
+    directed into the component)."""
+    kind = TransFlangeConnector
+
+
+class TransSupport(ConnectorSpec):
+    """Translational support (housing) flange, connectable to any TransFlange."""
+    kind = TransSupportConnector
+
+
 class Pin(ConnectorSpec):
     """Electrical pin: potential ``v`` [V], current ``i`` [A] (flow)."""
     kind = PinConnector
@@ -152,3 +178,27 @@ class RealInput(_SignalSpec):
 class RealOutput(_SignalSpec):
     """Real signal output. Accessing it in equations gives its value."""
     kind = RealOutputConnector
+
+
+#: The components that couple two domains, for the message of a connection between them.
+_COUPLERS = {
+    frozenset(("electrical", "rotational")): "an EMF or DCMotor couples the electrical and "
+                                             "rotational domains",
+    frozenset(("rotational", "translational")): "an IdealRollingWheel or IdealGearR2T "
+                                                "(gearlib.components.translational) couples the "
+                                                "rotational and translational domains",
+    frozenset(("signal", "rotational")): "a sensor or a Torque source couples signals and "
+                                         "flanges",
+    frozenset(("signal", "translational")): "a translational sensor or a Force source couples "
+                                            "signals and flanges",
+}
+
+
+def coupling_hint(domain_a: str, domain_b: str) -> str:
+    """What joins ``domain_a`` and ``domain_b`` (for the error of a connection between them)."""
+    hint = _COUPLERS.get(frozenset((domain_a, domain_b)))
+    if hint is None:
+        hint = ("an EMF or DCMotor couples the electrical and rotational domains, an "
+                "IdealRollingWheel or IdealGearR2T the rotational and translational ones, a "
+                "sensor or a source couples signals and flanges")
+    return hint

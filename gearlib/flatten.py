@@ -18,7 +18,7 @@ import casadi as ca
 
 from .checks import check_massless_friction, check_references
 from .component import Component, Hold, ModeSet
-from .connectors import Connector
+from .connectors import Connector, SupportConnector, TransSupportConnector, coupling_hint
 from .errors import ConnectorError, ModelError, ParameterError, did_you_mean
 from .symbolic import (Param, Var, residual, segment_time, substitute, time as TIME)
 
@@ -244,9 +244,8 @@ class FlatSystem:
         if a.domain != b.domain:
             raise ConnectorError(f"{comp.describe()}: cannot connect {a.describe()} "
                                  f"({a.domain}) to {b.describe()} ({b.domain}); connect only "
-                                 f"ports of the same domain (an EMF or DCMotor couples the "
-                                 f"electrical and rotational domains, a sensor or a Torque "
-                                 f"source couples signals and flanges)")
+                                 f"ports of the same domain "
+                                 f"({coupling_hint(a.domain, b.domain)})")
 
     def _set_equations(self, members):
         first, _ = members[0]
@@ -402,8 +401,9 @@ class FlatSystem:
 
 def _required_hint(comp, port):
     """What to do about a required port left open."""
+    is_support = isinstance(port, (SupportConnector, TransSupportConnector))
     hint = ("connect it to the housing it reacts against (e.g. a Fixed)"
-            if port.domain == "rotational" and port.name == "support" else "connect it")
+            if is_support else "connect it")
     cond = getattr(port.spec, "condition", None)
     if isinstance(cond, str):
         hint += f", or build {comp.describe()} with {cond}=False"
