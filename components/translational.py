@@ -59,14 +59,90 @@ __all__ = ["PartialTwoFlanges", "PartialCompliant", "PartialOneFlangeAndSupport"
            "PartialElementaryRotationalToTranslational", "Fixed", "Mass", "Spring", "Damper",
            "SpringDamper", "Force", "ConstantForce", "QuadraticSpeedDependentForce", "RoadLoad",
            "PositionSensor", "SpeedSensor", "ForceSensor", "PowerSensor", "IdealGearR2T",
-           "IdealRollingWheel", "G_N"]
+           "IdealRollingWheel", "G_N", "floating_chain"]
 
 #: Standard acceleration of gravity [m/s2].
 G_N = 9.80665
 
 
+# ---- structural advice ----------------------------------------------------------------------
+def _anchors(comp) -> bool:
+    """Whether ``comp`` gives a translational chain its position: a mass (a state with its
+    initial condition), a prescribed position, or a converter to another domain (whose other
+    side decides)."""
+    cls = type(comp)
+    if getattr(cls, "inertial", False) or getattr(cls, "fixes_motion", False):
+        return True
+    return any(p.domain not in ("translational", "signal") for p in comp._ports.values())
+
+
+def floating_chain(comp):
+    """The translational ports in the chain of ``comp`` (joined by connections and through the
+    components' translational flanges), or None where a component of the chain anchors it (see
+    :func:`_anchors`) or ``comp`` is not the first of the chain's components in the model.
+
+    A chain of massless elements (springs, dampers, force sources, sensors) with neither a Mass,
+    nor a Fixed, nor a converter to another domain is invariant under a shift of all its
+    positions: its equations determine them only up to a constant."""
+    root = comp
+    while root._parent is not None:
+        root = root._parent
+    components = list(root.walk())
+    parent, ports = {}, {}
+
+    def find(k):
+        while parent[k] != k:
+            parent[k] = parent[parent[k]]
+            k = parent[k]
+        return k
+
+    for c in components:
+        for p in c._ports.values():
+            if p.domain == "translational":
+                parent[id(p)] = id(p)
+                ports[id(p)] = p
+    for c in components:
+        for a, b in c._connections:
+            if id(a) in ports and id(b) in ports:
+                parent[find(id(a))] = find(id(b))
+        if not c._children:
+            own = [id(p) for p in c._ports.values() if id(p) in ports]
+            for k in own[1:]:
+                parent[find(own[0])] = find(k)
+    mine = [id(p) for p in comp._ports.values() if id(p) in ports]
+    if not mine:
+        return None
+    root_key = find(mine[0])
+    members = [p for k, p in ports.items() if find(k) == root_key]
+    owners = []
+    for p in members:
+        if p.owner not in owners and not p.owner._children:
+            owners.append(p.owner)
+    if any(_anchors(c) for c in owners) or not owners or owners[0] is not comp:
+        return None
+    return members, owners
+
+
+class _TranslationalElement(Component):
+    """Translational components without inertia: they explain a structural error of a chain of
+    them that nothing anchors (see :func:`floating_chain`)."""
+
+    def structure_advice(self, message, root_of):
+        found = floating_chain(self)
+        if found is None:
+            return None
+        members, owners = found
+        names = ", ".join(c.describe() for c in owners[:8]) + (", ..." if len(owners) > 8 else "")
+        flanges = ", ".join(p.full_name for p in members[:8]) + (", ..." if len(members) > 8
+                                                                 else "")
+        return (f"The translational chain of {names} (flanges {flanges}) has neither a Mass nor "
+                f"a Fixed: its positions are determined only up to a constant, and a force on it "
+                f"has no mass to accelerate. Connect a Mass to it, or hold one of its flanges "
+                f"with a Fixed.")
+
+
 # ---- partial classes ------------------------------------------------------------------------
-class PartialTwoFlanges(Component):
+class PartialTwoFlanges(_TranslationalElement):
     flange_a = TransFlange("left flange")
     flange_b = TransFlange("right flange")
 
@@ -90,7 +166,7 @@ class PartialCompliant(PartialTwoFlanges):
         ]
 
 
-class PartialOneFlangeAndSupport(Component):
+class PartialOneFlangeAndSupport(_TranslationalElement):
     """A flange and an optional support; without ``use_support`` the support is the fixed frame
     (at ``s = 0``)."""
 
@@ -353,7 +429,7 @@ class RoadLoad(PartialOneFlangeAndSupport):
 
 
 # ---- sensors --------------------------------------------------------------------------------
-class PositionSensor(Component):
+class PositionSensor(_TranslationalElement):
     """Absolute position of a flange: ``s = flange.s`` [m], ``flange.f = 0``."""
 
     flange = TransFlange("measured flange")
@@ -363,7 +439,7 @@ class PositionSensor(Component):
         return [self.s == self.flange.s, self.flange.f == 0]
 
 
-class SpeedSensor(Component):
+class SpeedSensor(_TranslationalElement):
     """Absolute velocity of a flange: ``v = der(flange.s)`` [m/s], ``flange.f = 0``."""
 
     flange = TransFlange("measured flange")

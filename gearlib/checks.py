@@ -205,13 +205,16 @@ def advise_structure_error(flat, modes, exc):
     A component class may define ``structure_advice(message, root_of) -> str | None``:
     ``message`` is the error text, ``root_of(sym)`` the full name of the variable that the
     mode-independent alias relations (connections, gears) make ``sym`` an alias of, or None
-    where they make it a constant. It returns a sentence naming the component, or None."""
+    where they make it a constant (always None where the error is in those relations
+    themselves). It returns a sentence naming the component, or None."""
     try:
         st = modes.base()[0].clone()
     except StructureError:
-        return exc
+        st = None  # the mode-independent relations themselves fail: no aliases to report
 
     def root_of(sym):
+        if st is None:
+            return None
         i = st.uid.get(sym.element_hash())
         if i is None:
             return None

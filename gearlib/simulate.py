@@ -222,7 +222,13 @@ class Simulator:
                  max_steps=20000, dense=False):
         self.flat = model if isinstance(model, FlatSystem) else FlatSystem(model)
         self.modes = ModeManager(self.flat)
-        self.modes.base()  # structural errors of the mode-independent equations surface here
+        try:
+            self.modes.base()  # structural errors of the mode-independent equations surface here
+        except StructureError as exc:
+            advised = advise_structure_error(self.flat, self.modes, exc)
+            if advised is exc:
+                raise
+            raise advised from exc
         self.rtol, self.atol, self.dt, self.grid = rtol, atol, dt, int(grid)
         self.event_tol = event_tol
         self.max_events = None if max_events is None else int(max_events)
