@@ -4,6 +4,11 @@ Modules, one per family, in the spirit of the Modelica Standard Library:
 
 - :mod:`~gearlib.components.rotational`: Fixed, Inertia, Spring, Damper, SpringDamper, IdealGear,
   torque sources and sensors (angle, speed, acceleration, torque, power, multi);
+- :mod:`~gearlib.components.translational`: the translational domain for vehicles (MSL
+  Translational): Fixed, Mass, Spring, Damper, SpringDamper, Force, ConstantForce,
+  QuadraticSpeedDependentForce, the vehicle RoadLoad (rolling resistance, grade, aerodynamic
+  drag), position/speed/force/power sensors, and the converters to the rotational domain
+  IdealRollingWheel and IdealGearR2T;
 - :mod:`~gearlib.components.sources`: the MSL Rotational sources (TorqueStep, ConstantSpeed,
   Linear/QuadraticSpeedDependentTorque, SignTorque, EddyCurrentTorque, Speed, Position,
   Accelerate);
