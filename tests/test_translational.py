@@ -274,7 +274,7 @@ def test_vehicle_starts_with_the_equivalent_inertia(vehicle_run):
     alpha = CAR["T"] / (CAR["J"] + CAR["M"] * r ** 2)
     assert res["wheel.a"][0] == pytest.approx(alpha, rel=ALG)
     assert res["car.a"][0] == pytest.approx(r * alpha, rel=ALG)
-    # not the bare vehicle mass: T / (r m) is 0.8 % larger here
+    # not the bare vehicle mass: T / (r m) is 1.2 % larger here
     assert abs(CAR["T"] / (r * CAR["M"]) - r * alpha) > 1e3 * ALG * r * alpha
 
 
