@@ -7,6 +7,11 @@ Modules, one per family, in the spirit of the Modelica Standard Library:
 - :mod:`~gearlib.components.backlash`: ElastoBacklash (contact modes with state events);
 - :mod:`~gearlib.components.lossy_gear`: LossyGear (mesh efficiency and bearing friction, stuck
   or rolling);
+- :mod:`~gearlib.components.translational`: the translational domain for vehicles (MSL
+  Translational): Fixed, Mass, Spring, Damper, SpringDamper, Force, ConstantForce,
+  QuadraticSpeedDependentForce, the vehicle RoadLoad (rolling resistance, grade, aerodynamic
+  drag), position/speed/force/power sensors, and the converters to the rotational domain
+  IdealRollingWheel and IdealGearR2T;
 - :mod:`~gearlib.components.sources`: the MSL Rotational sources (TorqueStep, ConstantSpeed,
   Linear/QuadraticSpeedDependentTorque, SignTorque, EddyCurrentTorque, Speed, Position,
   Accelerate);
