@@ -14,6 +14,9 @@ from gearlib.components.backlash import BACKWARD_CONTACT, GAP, ElastoBacklash
 from gearlib.components.blocks import Add, Ramp, Sine, Step
 from gearlib.components.friction import FORWARD, STUCK, BearingFriction, OneWayClutch
 from gearlib.components.lossy_gear import LossyGear
+from gearlib.components.sources import TorqueStep
+from gearlib.components.translational import (IdealRollingWheel, Mass,
+                                              QuadraticSpeedDependentForce)
 from gearlib.components.rotational import (ConstantTorque, Damper, Fixed, IdealGear, Inertia,
                                            Spring, SpringDamper, Torque)
 
@@ -312,3 +315,29 @@ def test_lossy_gear_efficiency_in_both_power_directions(driving):
     k = res.time > 0.1
     eta = -p_b[k] / p_a[k] if driving == "a" else -p_a[k] / p_b[k]
     np.testing.assert_allclose(eta, eta1 if driving == "a" else eta2, rtol=1e-9)
+
+
+# ---- RollingWheel: rotational to translational -----------------------------------------------
+def test_msl_rolling_wheel_within_the_msl_tube():
+    """MSL Rotational.Examples.RollingWheel: a torque step (10 N.m at 0.1 s) on a wheel (J = 1,
+    radius 1) rolling a mass (1 kg) against a quadratic speed-dependent force (-10 N at 5 m/s,
+    opposing the motion): the equilibrium speed is 5 m/s."""
+    m = gearlib.Model("RollingWheel")
+    m.idealRollingWheel = IdealRollingWheel(radius=1.0)
+    m.inertia = Inertia(J=1.0, phi0=0.0, w0=0.0)
+    m.torqueStep = TorqueStep(step_torque=10.0, offset_torque=0.0, start_time=0.1)
+    m.mass = Mass(m=1.0, L=0.0)
+    m.drag = QuadraticSpeedDependentForce(f_nominal=-10.0, force_direction=False, v_nominal=5.0)
+    m.connect(m.torqueStep.flange, m.inertia.flange_a)
+    m.connect(m.inertia.flange_b, m.idealRollingWheel.flangeR)
+    m.connect(m.idealRollingWheel.flangeT, m.mass.flange_a)
+    m.connect(m.drag.flange, m.mass.flange_b)
+    ref = msl_reference("RollingWheel")
+    res = gearlib.Simulator(m, rtol=RTOL, atol=ATOL, energy=True).run(5.0)
+    assert_in_msl_tube(res, ref, {"inertia.phi": "inertiaphi", "inertia.w": "inertiaw"})
+    # closed form after the step: (J/r^2 + m) dv/dt = T/r - 10 (v/5)^2, v -> 5 tanh(...)
+    t = res.time[res.time > 0.1] - 0.1
+    k, M = 10.0 / 25.0, 1.0 + 1.0
+    v_inf = np.sqrt(10.0 / k)
+    v = v_inf * np.tanh(np.sqrt(10.0 * k) * t / M)
+    np.testing.assert_allclose(res["mass.v"][res.time > 0.1], v, rtol=1e-7, atol=1e-9)
