@@ -172,9 +172,10 @@ class IdealPlanetary(Component):
 
     ratio = Parameter(description="number of ring teeth / number of sun teeth", unit="1",
                       positive=True)
-    sun = Flange("sun wheel")
-    carrier = Flange("planet carrier")
-    ring = Flange("ring wheel")
+    # an open member carries no torque, so the whole set would transmit none: required
+    sun = Flange("sun wheel", required=True)
+    carrier = Flange("planet carrier", required=True)
+    ring = Flange("ring wheel", required=True)
 
     def equations(self):
         r = self.ratio

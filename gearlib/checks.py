@@ -41,7 +41,7 @@ MECHANICAL_DOMAINS = ("rotational", "translational")
 
 
 def _needs_reference(port):
-    return bool(getattr(type(port), "needs_reference", False))
+    return bool(port.needs_reference)
 
 
 def check_references(flat):
@@ -83,7 +83,7 @@ def check_references(flat):
         own = [p for p in comp._ports.values() if id(p) in ports]
         if not own:
             continue
-        groups = getattr(comp, "pin_groups", None)
+        groups = comp.pin_groups
         if groups is not None:
             groups = [[comp._ports[n] for n in g if n in comp._ports] for g in groups]
         elif not comp._children:
@@ -96,7 +96,7 @@ def check_references(flat):
         for g in groups:
             for p in g[1:]:
                 union(id(g[0]), id(p))
-        if getattr(comp, "provides_reference", False):
+        if comp.provides_reference:
             referenced.update(id(p) for p in own)
     ok_roots = {find(k) for k in referenced}
     floating = {}
@@ -164,20 +164,20 @@ def check_massless_friction(flat, warn=True):
         for a, b in comp._connections:
             if id(a) in ports and id(b) in ports:
                 union(id(a), id(b))
-        for group in getattr(type(comp), "rigid_groups", ()):
+        for group in comp.rigid_groups:
             ids = [id(comp._ports[n]) for n in group if n in comp._ports]
             for k in ids[1:]:
                 union(ids[0], k)
     held, driven = set(), {}
     for comp in components:
         own = [find(id(p)) for p in comp._ports.values() if id(p) in ports]
-        if getattr(type(comp), "inertial", False) or getattr(type(comp), "fixes_motion", False):
+        if comp.inertial or comp.fixes_motion:
             held.update(own)
-        if getattr(type(comp), "compliant", False):
+        if comp.compliant:
             for r in own:
                 driven.setdefault(r, []).append(comp)
     for comp in components:
-        for name in getattr(type(comp), "slip_flanges", ()):
+        for name in comp.slip_flanges:
             port = comp._ports.get(name)
             if port is None:
                 continue
@@ -224,8 +224,7 @@ def advise_structure_error(flat, modes, exc):
     message = str(exc)
     advice = []
     for comp in flat.components:
-        hook = getattr(comp, "structure_advice", None)
-        text = hook(message, root_of) if hook is not None else None
+        text = comp.structure_advice(message, root_of)
         if text:
             advice.append(text)
     if not advice:

@@ -122,9 +122,26 @@ def _collect_declarations(cls):
 
 
 class Component:
-    """Base class of all components (see module docstring)."""
+    """Base class of all components (see module docstring).
+
+    Class markers, read by the structural checks (:mod:`gearlib.checks`) before the equations
+    are reduced; a subclass sets those that apply to it."""
 
     _declarations: dict = {}
+    #: its flanges carry inertia (an Inertia, a Mass): a node that holds one has inertia
+    inertial: bool = False
+    #: it holds the motion of its flange (a Fixed, a speed source)
+    fixes_motion: bool = False
+    #: a force law of its flanges' relative motion joins them (springs, dampers, loads)
+    compliant: bool = False
+    #: tuples of port names that move rigidly together (both flanges of an inertia or a gear)
+    rigid_groups: tuple = ()
+    #: the flanges of a friction element that slide against each other or the support
+    slip_flanges: tuple = ()
+    #: conductive groups of its electrical pins (tuples of pin names); None: all pins joined
+    pin_groups: tuple | None = None
+    #: it gives its circuit the reference potential (a Ground)
+    provides_reference: bool = False
 
     def __init_subclass__(cls, **kwargs):
         super().__init_subclass__(**kwargs)
@@ -188,6 +205,13 @@ class Component:
 
     def time_events(self):
         return []
+
+    def structure_advice(self, message, root_of):
+        """A sentence naming this component when its equations can explain the reduction's
+        structural error ``message`` (``root_of(sym)``: the full name of the variable the
+        mode-independent relations make ``sym`` an alias of, or None), else None. Appended to
+        the error by :func:`gearlib.checks.advise_structure_error`."""
+        return None
 
     def check_values(self, values):
         """Cross-parameter checks on the numeric values of a run (``{parameter name: value}``,

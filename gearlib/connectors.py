@@ -56,6 +56,8 @@ class Connector:
     potentials: tuple = ()
     flows: tuple = ()
     is_signal = False
+    #: its network needs a component with ``provides_reference`` (electrical pins: a Ground)
+    needs_reference = False
 
     def __init__(self, name, owner, spec):
         self.name = name
