@@ -16,6 +16,7 @@ import casadi as ca
 
 from gearlib import (Component, Option, Parameter, RealInput, RealOutput, Variable, der,
                      piecewise, time)
+from gearlib.symbolic import REQUIRED, segment_time, substitute
 from gearlib.errors import ParameterError
 
 __all__ = [
@@ -25,9 +26,22 @@ __all__ = [
 
 
 class SignalSource(Component):
-    """A block with one output ``y``."""
+    """A block with one output ``y``.
+
+    A source that is an explicit function of time and parameters says so with ``signal()``
+    (returning that expression, pieces chosen with ``segment_time``); ``equations()`` is then
+    ``y == signal()``. A PID with derivative on error differentiates such a set point
+    symbolically (see :class:`PID`)."""
 
     y = RealOutput("1", "output signal")
+
+    def signal(self):
+        """``y`` as an expression of parameters, ``time`` and ``segment_time``, or None."""
+        return None
+
+    def equations(self):
+        f = self.signal()
+        return [] if f is None else [self.y == f]
 
 
 class Constant(SignalSource):
@@ -35,8 +49,8 @@ class Constant(SignalSource):
 
     k = Parameter(description="constant output value")
 
-    def equations(self):
-        return [self.y == self.k]
+    def signal(self):
+        return ca.SX(self.k)
 
 
 class Step(SignalSource):
@@ -46,8 +60,8 @@ class Step(SignalSource):
     offset = Parameter(0.0, description="output before the step")
     start_time = Parameter(0.0, "s", "time of the step")
 
-    def equations(self):
-        return [self.y == self.offset + piecewise([self.start_time], [0, self.height])]
+    def signal(self):
+        return self.offset + piecewise([self.start_time], [0, self.height])
 
     def time_events(self):
         return [self.start_time]
@@ -61,10 +75,10 @@ class Ramp(SignalSource):
     offset = Parameter(0.0, description="output before the ramp")
     start_time = Parameter(0.0, "s", "start of the ramp")
 
-    def equations(self):
+    def signal(self):
         t0, t1 = self.start_time, self.start_time + self.duration
         rising = (time - t0) * self.height / self.duration
-        return [self.y == self.offset + piecewise([t0, t1], [0, rising, self.height])]
+        return self.offset + piecewise([t0, t1], [0, rising, self.height])
 
     def time_events(self):
         return [self.start_time, self.start_time + self.duration]
@@ -79,9 +93,9 @@ class Sine(SignalSource):
     offset = Parameter(0.0, description="offset")
     start_time = Parameter(0.0, "s", "start time")
 
-    def equations(self):
+    def signal(self):
         s = self.amplitude * ca.sin(2 * math.pi * self.f * (time - self.start_time) + self.phase)
-        return [self.y == self.offset + piecewise([self.start_time], [0, s])]
+        return self.offset + piecewise([self.start_time], [0, s])
 
     def time_events(self):
         return [self.start_time]
@@ -111,17 +125,108 @@ class TimeTable(SignalSource):
         if all(v is not None for v in tv) and any(b <= a for a, b in zip(tv, tv[1:])):
             raise ParameterError(f"{self.describe()}: times must be strictly increasing, got {tv}")
 
-    def equations(self):
+    def signal(self):
         ts = ca.vertsplit(self.times)
         vs = ca.vertsplit(self.values)
         pieces = [vs[0]]
         for k in range(len(ts) - 1):
             pieces.append(vs[k] + (vs[k + 1] - vs[k]) * (time - ts[k]) / (ts[k + 1] - ts[k]))
         pieces.append(vs[-1])
-        return [self.y == piecewise(ts, pieces)]
+        return piecewise(ts, pieces)
 
     def time_events(self):
         return ca.vertsplit(self.times)
+
+
+
+def _check_n_period(v):
+    """``n_period``: a finite number of periods (each edge is a declared time event)."""
+    if isinstance(v, bool) or not isinstance(v, int) or v < 0:
+        if v == -1:
+            return ("an unlimited number of periods (MSL's -1) is not supported: gearlib declares "
+                    "every edge as a time event when the model is built, so the count must be "
+                    "finite; give n_period >= the periods in your runs, e.g. "
+                    "ceil((t_end - start_time) / period)")
+        return "must be an integer >= 0 (the number of periods)"
+    return None
+
+
+class _PeriodicSource(SignalSource):
+    """Shared part of Pulse and Trapezoid: ``n_period`` periods of a shape from ``start_time``,
+    ``offset`` before, between the shapes and after the last period."""
+
+    period = Parameter(description="time for one period", unit="s", positive=True)
+    n_period = Option(REQUIRED, "number of periods (finite; each edge is a time event)",
+                      check=_check_n_period)
+    offset = Parameter(0.0, description="output before start_time and outside the shapes")
+    start_time = Parameter(0.0, "s", "start of the first period")
+
+    def shape(self, t0):
+        """``(edges, pieces)`` of one period starting at ``t0``: ``pieces[k]`` holds between
+        ``edges[k]`` and ``edges[k + 1]``; 0 after the last edge until the next period."""
+        raise NotImplementedError
+
+    def _pieces(self):
+        edges, pieces = [], [ca.SX(0)]
+        for k in range(self.n_period):
+            e, p = self.shape(self.start_time + k * self.period)
+            edges += e
+            pieces += p + [ca.SX(0)]
+        return edges, pieces
+
+    def signal(self):
+        edges, pieces = self._pieces()
+        return self.offset + (piecewise(edges, pieces) if edges else 0)
+
+    def time_events(self):
+        return self._pieces()[0]
+
+
+class Pulse(_PeriodicSource):
+    """Pulse train (MSL ``Sources.Pulse``): ``y = offset + amplitude`` for
+    ``T_k <= time < T_k + period width / 100``, ``T_k = start_time + k period``,
+    ``k = 0 .. n_period - 1``; ``y = offset`` elsewhere. Rising and falling edges are time
+    events. ``width = 100`` gives a constant ``offset + amplitude`` over the ``n_period`` periods.
+    """
+
+    amplitude = Parameter(1.0, description="amplitude of the pulse")
+    width = Parameter(50.0, "1", "width of the pulse in % of the period (0 < width <= 100)",
+                      check=lambda v: None if 0 < v <= 100 else
+                      "must be in (0, 100] (a percentage of the period)")
+
+    def shape(self, t0):
+        return [t0, t0 + self.period * self.width / 100], [ca.SX(self.amplitude)]
+
+
+class Trapezoid(_PeriodicSource):
+    """Trapezoid train (MSL ``Sources.Trapezoid``): in each period from ``T_k = start_time +
+    k period`` (``k = 0 .. n_period - 1``) ``y - offset`` rises linearly from 0 to ``amplitude``
+    over ``rising`` [s], stays for ``width`` [s], falls back to 0 over ``falling`` [s] and is 0
+    for the rest of the period; ``rising + width + falling <= period``. Every corner is a time
+    event (a zero ``rising`` or ``falling`` is a jump there)."""
+
+    amplitude = Parameter(1.0, description="amplitude of the trapezoid")
+    rising = Parameter(0.0, "s", "rising duration", nonnegative=True)
+    width = Parameter(0.5, "s", "duration at the amplitude", nonnegative=True)
+    falling = Parameter(0.0, "s", "falling duration", nonnegative=True)
+
+    def __init__(self, name=None, **kw):
+        super().__init__(name, **kw)
+        self.check_values({k: _number(self, k) for k in ("rising", "width", "falling", "period")})
+
+    def check_values(self, values):
+        v = [values.get(k) for k in ("rising", "width", "falling", "period")]
+        if None not in v and v[0] + v[1] + v[2] > v[3]:
+            raise ParameterError(
+                f"{self.describe()}: rising + width + falling = {v[0] + v[1] + v[2]:g} s is longer "
+                f"than period = {v[3]:g} s; shorten the phases or lengthen the period")
+
+    def shape(self, t0):
+        a, r, w, f = self.amplitude, self.rising, self.width, self.falling
+        t1, t2, t3 = t0 + r, t0 + r + w, t0 + r + w + f
+        up = a * (time - t0) / r  # only chosen in (t0, t1), so r > 0 there
+        down = a * (t3 - time) / f
+        return [t0, t1, t2, t3], [up, ca.SX(a), down]
 
 
 # ---- control blocks ---------------------------------------------------------------------------
@@ -218,6 +323,22 @@ class Integrator(Component):
         return [der(self.x) == self.k * self.u, self.y == self.x]
 
 
+
+class FirstOrder(Component):
+    """First-order lag (MSL ``Continuous.FirstOrder``): ``T der(y) = k u - y``,
+    ``y(0) = y_start`` (transfer function ``k / (T s + 1)``); a step of ``u`` by ``h`` from
+    ``y = 0`` gives ``y = k h (1 - exp(-t/T))``."""
+
+    k = Parameter(1.0, "1", "gain [unit of y per unit of u]")
+    T = Parameter(description="time constant", unit="s", positive=True)
+    y_start = Parameter(0.0, "1", "initial output")
+    u = RealInput("1", "input")
+    y = RealOutput("1", "output")
+    x = Variable("1", "lag state", start="y_start", state=2)
+
+    def equations(self):
+        return [self.T * der(self.x) == self.k * self.u - self.x, self.y == self.x]
+
 class Derivative(Component):
     """Derivative ``y = k du/dt``, approximated with time constant ``T`` [s].
 
@@ -285,11 +406,27 @@ class PID(Component):
       sqrt(kd / kI)`` (Astrom & Hagglund), or ``Ti = kp / kI`` without derivative; with the
       project gains ``Tt = 0.1 s``. ``anti_windup=False`` integrates ``kI e`` only.
     - **Derivative on measurement** (default): ``D = -kd du_m/dt``, so a setpoint step gives no
-      kick (same as ``kd de/dt`` for a constant setpoint); ``derivative_on="error"`` uses
-      ``kd de/dt``. Filter ``Tf`` [s]: ``Tf der(D) + D = -kd du_m/dt`` (``kd s / (Tf s + 1)``),
-      ``D(0) = 0``; ``Tf = 0`` (default, the paper's form) is the ideal derivative. Either way
-      the differentiated input must be a state or an alias of one (a speed sensor on an inertia);
-      ``kd = 0`` at construction removes the derivative term (no such requirement).
+      kick (same as ``kd de/dt`` for a constant setpoint). Filter ``Tf`` [s]:
+      ``Tf der(D) + D = -kd du_m/dt`` (``kd s / (Tf s + 1)``), ``D(0) = 0``; ``Tf = 0``
+      (default, the paper's form) is the ideal derivative. The measurement must be a state or an
+      alias of one (a speed sensor on an inertia); ``kd = 0`` at construction removes the
+      derivative term (no such requirement).
+    - **Derivative on error** (``derivative_on="error"``): ``D = kd de/dt = D_m + D_s``, the
+      measurement part ``D_m`` as above and the set-point part ``D_s`` (``kd du_s/dt``,
+      filtered). A set point from a source block that is an explicit function of time
+      (``Constant``, ``Step``, ``Ramp``, ``Sine``, ``TimeTable``, ``Pulse``, ``Trapezoid``:
+      their ``signal()``) is differentiated symbolically; another set point must be a state or
+      an alias of one. At a jump of the set point by ``h`` (a ``Step`` or ``Pulse`` edge):
+
+      * ``Tf > 0``: ``D_s = kd (u_s - s0 - x_s) / Tf`` with ``Tf der(x_s) = u_s - s0 - x_s``,
+        ``x_s(0) = 0``, ``s0 = us_start`` (default: the source's value at ``t = 0``, so
+        ``D(0) = 0`` for a run from ``t = 0``). This is exactly ``kd s / (Tf s + 1)`` applied to
+        the set point: a jump gives the kick ``D_s = (kd h / Tf) exp(-(t - t_j) / Tf)``, a ramp
+        of slope ``a`` gives ``D_s = kd a (1 - exp(-(t - t_0) / Tf))``.
+      * ``Tf = 0``: ``D_s = kd du_s/dt`` piece by piece; the impulse ``kd h delta(t - t_j)`` of
+        a jump is not a function and is omitted (``y`` jumps by ``kp h`` only). Its limit for
+        ``Tf -> 0`` carries the finite area ``kd h``: where that matters (a motor inductance
+        integrates it), use ``Tf > 0``.
     - **Integrator start** ``I_start`` [V]: the initial integral term; a steady start at speed
       ``w`` and load torque ``T`` has ``I_start = k_emf w + R T / k_t``.
 
@@ -307,6 +444,9 @@ class PID(Component):
     Tt = Parameter(None, "s", "anti-windup tracking time constant (default sqrt(Ti Td) or Ti)",
                    positive=True)
     I_start = Parameter(0.0, "V", "initial value of the integral term")
+    us_start = Parameter(None, "rad/s", "set point at t = 0 for the derivative filter (Tf > 0, "
+                         "derivative on error; default: the set-point source's value at t = 0, "
+                         "or 0 when the set point is not an explicit source)")
     anti_windup = Option(True, "back-calculation anti-windup when limits are given",
                          choices=(True, False))
     derivative_on = Option("measurement", "differentiate the measurement (-u_m) or the error",
@@ -320,6 +460,9 @@ class PID(Component):
     P = Variable("V", "proportional term kp e")
     I = Variable("V", "integral term", start="I_start", state=2)
     D = Variable("V", "derivative term", start=0.0)
+    D_m = Variable("V", "derivative term of the measurement (-kd du_m/dt, filtered)", start=0.0)
+    x_s = Variable("rad/s", "set-point filter state, relative to the set point at t = 0 "
+                   "(Tf > 0 with derivative on error; 0 otherwise)", start=0.0)
     y_unsat = Variable("V", "output before the limits")
 
     def build(self):
@@ -331,12 +474,17 @@ class PID(Component):
         self.filtered = tf != 0.0
         if tf is not None:
             _freeze_structure(self, "Tf", tf, "with an ideal derivative (Tf = 0)"
-                              if not self.filtered else f"with a derivative filter (Tf > 0)")
+                              if not self.filtered else "with a derivative filter (Tf > 0)")
         self.limited = self._params["u_max"].given or self._params["u_min"].given
 
     def check(self):
         """Cross-parameter checks (run when the model is flattened, so errors name the block)."""
         _check_limits(self, "u_max", "u_min")
+        if self._params["us_start"].given and not (
+                self.derivative_on == "error" and self.filtered and self.has_derivative):
+            raise ParameterError(f"{self.describe()}: us_start is the set-point filter's start "
+                                 f"value; it is used only with derivative_on='error', kd != 0 "
+                                 f"and Tf > 0; remove it")
         if self.limited and self.anti_windup and not self._params["Tt"].given:
             if not self.has_derivative and _number(self, "kp") == 0.0:
                 raise ParameterError(f"{self.describe()}: a pure integral controller with limits "
@@ -359,13 +507,41 @@ class PID(Component):
             u = ca.fmin(u, self.u_max)
         return u
 
-    def derivative_equation(self):
+    def setpoint_signal(self):
+        """The set point as an explicit function of time: the ``signal()`` of the source block
+        whose output is connected (directly or through connections of composite components) to
+        ``u_s``, or None (the set point comes from a block with states or inputs)."""
+        root = self
+        while root._parent is not None:
+            root = root._parent
+        sets = {}  # connector id -> set of connectors (union of connection pairs)
+        for comp in root.walk():
+            for a, b in comp._connections:
+                merged = sets.get(id(a), {a}) | sets.get(id(b), {b})
+                for c in merged:
+                    sets[id(c)] = merged
+        for c in sets.get(id(self._ports["u_s"]), ()):
+            if c.is_signal and c.direction == "output" and isinstance(c.owner, SignalSource):
+                return c.owner.signal()
+        return None
+
+    def derivative_equations(self):
+        """Equations of ``D`` (and of its helpers ``D_m``, ``x_s``; see the class docstring)."""
         if not self.has_derivative:
-            return self.D == 0
-        src = -self.u_m if self.derivative_on == "measurement" else self.e
+            return [self.D == 0, self.D_m == 0, self.x_s == 0]
+        m_rate = -self.kd * der(self.u_m)
+        eqs = [self.Tf * der(self.D_m) + self.D_m == m_rate if self.filtered
+               else self.D_m == m_rate]
+        if self.derivative_on == "measurement":
+            return eqs + [self.x_s == 0, self.D == self.D_m]
+        f = self.setpoint_signal()
         if self.filtered:
-            return self.Tf * der(self.D) + self.D == self.kd * der(src)
-        return self.D == self.kd * der(src)
+            s0 = self.us_start if self._params["us_start"].given else (
+                0 if f is None else substitute(f, ca.vertcat(time, segment_time), ca.DM([0, 0])))
+            ds = self.u_s - s0 - self.x_s  # the set point minus its low-passed value
+            return eqs + [self.Tf * der(self.x_s) == ds, self.D == self.D_m + self.kd * ds / self.Tf]
+        s_rate = self.kd * (der(f) if f is not None else der(self.u_s))
+        return eqs + [self.x_s == 0, self.D == self.D_m + s_rate]
 
     def equations(self):
         self.check()
@@ -376,7 +552,7 @@ class PID(Component):
             self.e == self.u_s - self.u_m,
             self.P == self.kp * self.e,
             der(self.I) == integral,
-            self.derivative_equation(),
+            *self.derivative_equations(),
             self.y_unsat == self.P + self.I + self.D,
             self.y == self.saturate(self.y_unsat),
         ]
