@@ -7,8 +7,13 @@ Modules, one per family, in the spirit of the Modelica Standard Library:
 - :mod:`~gearlib.components.sources`: the MSL Rotational sources (TorqueStep, ConstantSpeed,
   Linear/QuadraticSpeedDependentTorque, SignTorque, EddyCurrentTorque, Speed, Position,
   Accelerate);
-- :mod:`~gearlib.components.blocks`: signal sources (Constant, Step, Ramp, Sine, TimeTable) and
-  control blocks;
+- :mod:`~gearlib.components.blocks`: signal sources (Constant, Step, Ramp, Sine, TimeTable,
+  Pulse, Trapezoid) and control blocks (Feedback, Add, Product, Gain, Integrator, FirstOrder,
+  Derivative, Limiter, PID);
+- :mod:`~gearlib.components.math_blocks`: Division, Abs, Sign, Max, Min, Switch (kinks and
+  jumps as state events);
+- :mod:`~gearlib.components.tables`: CombiTable1Ds, CombiTable2Ds (linear or C1, hold or
+  linear extrapolation);
 - :mod:`~gearlib.components.friction`: Clutch, Brake (stick-slip with modes; Stribeck or
   table friction, multi-disk geometry);
 - :mod:`~gearlib.components.electrical`: circuits, EMF and DCMotor;

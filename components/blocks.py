@@ -1,11 +1,20 @@
 """Signal blocks (Modelica.Blocks): sources and control blocks.
 
-Sources are explicit functions of time. Discontinuities and kinks sit at declared breakpoints
-(``time_events``), where the simulator ends a segment, so every segment is smooth.
+Sources (``SignalSource``, output ``y``) are explicit functions of time (``signal()``):
+``Constant``, ``Step``, ``Ramp``, ``Sine``, ``TimeTable``, ``Pulse``, ``Trapezoid``.
+Discontinuities and kinks sit at declared breakpoints (``time_events``), where the simulator
+ends a segment, so every segment is smooth. ``Pulse`` and ``Trapezoid`` need a finite
+``n_period`` (MSL's unlimited ``-1`` is refused with a ParameterError: every edge is declared
+when the model is built).
 
-Control blocks: ``Feedback``, ``Add``, ``Gain``, ``Integrator``, ``Derivative``, ``Limiter`` and
-the speed controller ``PID`` (paper Eq. 12b with limits, anti-windup and derivative on
-measurement; the reading of the paper's gain units is in ``docs/pid_gains.md``).
+Control blocks: ``Feedback``, ``Add``, ``Product``, ``Gain``, ``Integrator``, ``FirstOrder``,
+``Derivative``, ``Limiter`` and the speed controller ``PID`` (paper Eq. 12b with limits,
+anti-windup, derivative on measurement or on error; the reading of the paper's gain units is in
+``docs/pid_gains.md``).
+
+Elsewhere: :mod:`~gearlib.components.math_blocks` (Division, Abs, Sign, Max, Min, Switch, with
+state events at their kinks and jumps) and :mod:`~gearlib.components.tables` (CombiTable1Ds,
+CombiTable2Ds).
 """
 from __future__ import annotations
 
@@ -20,8 +29,9 @@ from gearlib.symbolic import REQUIRED, segment_time, substitute
 from gearlib.errors import ParameterError
 
 __all__ = [
-    "SignalSource", "Constant", "Step", "Ramp", "Sine", "TimeTable",
-    "Feedback", "Add", "Product", "Gain", "Integrator", "Derivative", "Limiter", "PID",
+    "SignalSource", "Constant", "Step", "Ramp", "Sine", "TimeTable", "Pulse", "Trapezoid",
+    "Feedback", "Add", "Product", "Gain", "Integrator", "FirstOrder", "Derivative", "Limiter",
+    "PID",
 ]
 
 
