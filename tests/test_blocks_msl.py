@@ -356,20 +356,31 @@ def table_model(smoothness):
 
 @pytest.mark.parametrize("smoothness", ["linear", "continuous_derivative"])
 def test_table_in_a_simulation_and_the_sensitivity_through_it(smoothness):
-    """i(1) = integral of table(H t) dt over [0, 1] = (1/H) integral of table over [0, H]:
-    its derivative w.r.t. H against central differences of reruns."""
+    """i(1) = integral of table(H t) dt over [0, 1] = (1/H) integral of table over [0, H], so
+    di/dH = -I / H^2 + table(H) / H with I the integral over [0, H] (exact: the trapezoid rule
+    on the linear table, scipy's Akima antiderivative on the smooth one); and against central
+    differences of reruns, whose error is the runs' global error (~10 rtol) over h."""
+    H = 4.5
     m = table_model(smoothness)
     sim = gearlib.Simulator(m, rtol=RTOL, atol=ATOL)
     res = sim.run(1.0, tape=True)
     out = at("i.y", 1.0)
     d = Sensitivity(sim, res, [out], ["r.height"]).run("forward")[out.name]["d"]["r.height"]
+    x = np.array([r[0] for r in TAB1])
+    y = np.array([r[1] for r in TAB1])
+    if smoothness == "linear":
+        xs = np.append(x[x < H], H)
+        ys = np.interp(xs, x, y)
+        integral, end = np.sum(np.diff(xs) * (ys[1:] + ys[:-1]) / 2), float(np.interp(H, x, y))
+    else:
+        ak = Akima1DInterpolator(x, y)
+        integral, end = float(ak.integrate(0.0, H)), float(ak(H))
+    assert res.final("i.y") == pytest.approx(integral / H, rel=TOL)
+    assert d == pytest.approx(-integral / H ** 2 + end / H, rel=100 * RTOL)
     h = 1e-4
-    up = sim.run(1.0, params={"r.height": 4.5 + h}).final("i.y")
-    down = sim.run(1.0, params={"r.height": 4.5 - h}).final("i.y")
-    fd = (up - down) / (2 * h)
-    # the central difference's error: rtol-level noise / h plus h^2 f''' (a kink of the linear
-    # table inside the window of H +- h does not occur: the knots are at 1, 2, 4 < 4.5 - h)
-    assert d == pytest.approx(fd, rel=1e-6, abs=10 * RTOL / h)
+    up = sim.run(1.0, params={"r.height": H + h}).final("i.y")
+    down = sim.run(1.0, params={"r.height": H - h}).final("i.y")
+    assert d == pytest.approx((up - down) / (2 * h), abs=10 * RTOL / h)
 
 
 # ---- PID derivative on error ------------------------------------------------------------------
