@@ -1005,3 +1005,38 @@ def test_a_coefficient_that_varies_with_the_state():
         gearlib.simulate(m, 3.0, params={"h.rate": -1.0})
     assert info.value.time == pytest.approx(2.0, abs=1e-3)
     assert info.value.result is not None and info.value.result.time[-1] > 1.9
+
+
+def test_planetary_with_a_member_left_open():
+    """An open member of a planetary set carries no torque, so the set would transmit none:
+    each of sun, carrier and ring must be connected, and the error names the one left open."""
+    from gearlib.components.rotational import IdealPlanetary
+    for open_member in ("sun", "carrier", "ring"):
+        m = Model("planetary")
+        m.pg = IdealPlanetary(ratio=2.0)
+        for k, member in enumerate(("sun", "carrier", "ring")):
+            if member != open_member:
+                setattr(m, f"J{k}", Inertia(J=0.1))
+                m.connect(getattr(m.pg, member), getattr(m, f"J{k}").flange_a)
+        with fails(ConnectorError, rf"'pg\.{open_member}' \(.*\) must be connected"):
+            gearlib.Simulator(m)
+
+
+def test_lossy_gear_and_bearing_friction_tables():
+    """Loss and friction tables are checked when the component is built, naming it and what is
+    wrong: rows of the wrong length, speeds that do not start at 0 or do not increase,
+    efficiencies outside (0, 1], negative friction torques."""
+    from gearlib.components.friction import BearingFriction
+    from gearlib.components.lossy_gear import LossyGear
+    bad_gear = {
+        "rows of five": [(0, 0.9, 0.9, 0)],
+        "start at 0 and increase": [(0.5, 0.9, 0.9, 0, 0)],
+        r"efficiencies eta_mf1, eta_mf2 must be in \(0, 1\]": [(0, 1.2, 0.9, 0, 0)],
+        "bearing friction torques": [(0, 0.9, 0.9, -1, 0)],
+    }
+    for why, table in bad_gear.items():
+        with fails(ParameterError, r"LossyGear 'g'", why):
+            LossyGear("g", ratio=2.0, loss_table=table)
+    for table in ([(1.0, 0.5)], [(0, 0.5), (0, 1.0)], [(0, -0.5)], "0.5"):
+        with fails(ParameterError, r"BearingFriction 'b'", r"tau_pos must be rows \(w, tau\)"):
+            BearingFriction("b", tau_pos=table)
