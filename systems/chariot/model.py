@@ -50,16 +50,35 @@ def build(overrides=None, schedule=None):
     """The Chariot gearbox model. ``overrides``: {table name: SI value}; ``schedule``: optional
     {"low": (times, values), "high": (times, values)} of free voltage knots (for optimisation)
     instead of the paper's linear cross-ramp."""
-    table = parameter_table(overrides)
-    m = Model("chariot")
-    P = {}
-    for name in MODEL_PARAMETERS:
-        e = table[name]
-        P[name] = m.parameter(name, e.value, e.unit, e.description)
-    for name, (value, desc) in SCHEDULE.items():
-        P[name] = m.parameter(name, value, "V", desc + " (scenario)")
+    m, P = model_parameters("chariot", overrides)
+    drive(m, P)
+    gearbox(m, P)
+    m.load = Inertia(J=P["J_L"])
+    m.dyno = TanhDynamometer(T_set=P["T_Lset"], V_d=P["V_d"])
+    clutches(m, P)
+    m.connect(m.shaft_c2L.flange_b, m.load.flange_a)
+    m.connect(m.load.flange_b, m.dyno.flange)
+    coils(m, P, schedule)
+    return m
 
-    # ---- drive: two motors with PID speed control, pinions on the bull gear ----------------
+
+def model_parameters(name, overrides=None, names=MODEL_PARAMETERS):
+    """A Model ``name`` with the table entries ``names`` (and the voltage schedule) as its
+    parameters: ``(model, {name: parameter})``."""
+    table = parameter_table(overrides)
+    m = Model(name)
+    P = {}
+    for n in names:
+        e = table[n]
+        P[n] = m.parameter(n, e.value, e.unit, e.description)
+    for n, (value, desc) in SCHEDULE.items():
+        P[n] = m.parameter(n, value, "V", desc + " (scenario)")
+    return m, P
+
+
+def drive(m, P):
+    """Two motors with PID speed control, their pinions on the bull gear (set point
+    ``m.setpoint``)."""
     m.ground = Ground()
     m.setpoint = Constant(k=P["Omega_set"])
     m.bull = Inertia(J=P["J_g2"])
@@ -83,7 +102,10 @@ def build(overrides=None, schedule=None):
         m.connect(motor.n, supply.n)
         m.connect(supply.n, m.ground.p)
 
-    # ---- gearbox shafts, clutches and gears --------------------------------------------------
+
+def gearbox(m, P):
+    """The gearbox's shafts, disks, flanges and gears, from the bull gear to the output shaft
+    ``shaft_c2L`` (whose flange_b the caller connects)."""
     def shaft(name, k):
         return m.add(name, SpringDamper(c=P[k], d=P["xi_s"] * P[k]))
 
@@ -101,8 +123,10 @@ def build(overrides=None, schedule=None):
     m.gear6 = Inertia(J=P["J_g6"])
     m.cf2 = Inertia(J=P["J_cf2"])
     shaft("shaft_c2L", "k_c2L")
-    m.load = Inertia(J=P["J_L"])
-    m.dyno = TanhDynamometer(T_set=P["T_Lset"], V_d=P["V_d"])
+
+
+def clutches(m, P):
+    """The two Stribeck clutches and the gearbox's connections."""
     # fn_max is only the nominal normal force of the event tolerances here (the force is the
     # coil's, "absolute"). 2500 N: assumed, a round value near f_nmax (2410 N, the force at
     # V_cmax derived from Table IV). It sets when the engagement is detected (f_n ~ t^4 crossing
@@ -130,10 +154,12 @@ def build(overrides=None, schedule=None):
     c(m.cd2.flange_b, m.clutch_high.flange_a)
     c(m.clutch_high.flange_b, m.cf2.flange_b)
     c(m.cf2.flange_b, m.shaft_c2L.flange_a)
-    c(m.shaft_c2L.flange_b, m.load.flange_a)
-    c(m.load.flange_b, m.dyno.flange)
 
-    # ---- clutch coils and their voltage schedules --------------------------------------------
+
+def coils(m, P, schedule=None):
+    """The clutch coils and their voltage schedules (the paper's cross-ramp at ``t_shift``, or
+    ``schedule``'s knots)."""
+    c = m.connect
     for side, clutch in (("low", m.clutch_low), ("high", m.clutch_high)):
         if schedule is None:
             tt = TimeTable(times=[P["t_shift"], P["t_shift"] + P["t_ramp"]],
@@ -150,4 +176,3 @@ def build(overrides=None, schedule=None):
         c(coil.n, supply.n)
         c(supply.n, m.ground.p)
         c(coil.fn, clutch.fn_in)
-    return m
