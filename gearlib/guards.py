@@ -99,7 +99,7 @@ class Guards:
         if not dae.inv.numel():
             return math.inf
         h, hd = self.at(dae, t, x, z, c, ts)
-        with np.errstate(divide="ignore", invalid="ignore"):
+        with np.errstate(divide="ignore", invalid="ignore", over="ignore"):
             dt = np.where(hd < 0, -h / hd, np.inf)
         return float(np.min(dt)) if len(dt) else math.inf
 

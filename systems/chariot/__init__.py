@@ -45,5 +45,5 @@ register(SystemSpec(
     simulator_options=SIM_OPTIONS,
     optimise=_optimise,
     units={n: e.unit for n, e in PARAMETERS.items()},
-    sources={n: e.source for n, e in PARAMETERS.items()},
+    sources={**model.COMPONENT_SOURCES, **{n: e.source for n, e in PARAMETERS.items()}},
 ))

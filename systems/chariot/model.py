@@ -45,6 +45,24 @@ SCHEDULE = {
 
 MOTORS = (1, 2)
 
+#: sources of the settings the model makes on its components (the table's entries have theirs)
+COMPONENT_SOURCES = {
+    **{f"V_{side}_{k}": "the paper's schedule (Figs. 9, 10): 24 V <-> 0 V, set by the scenario"
+       for side in ("low", "high") for k in (0, 1)},
+    **{f"pid{k}.Tf": "Eq. 12b: an ideal derivative (no filter)" for k in MOTORS},
+    **{f"pid{k}.I_start": "overridden by the scenario's steady start (its integral term)"
+       for k in MOTORS},
+    **{f"{s}.phi_rel0": "Eq. 10: the shaft torque is k times the twist" for s in
+       ("shaft_mc1", "shaft_c1c2", "shaft_sl", "shaft_c2L")},
+    **{f"{c}.peak": "Eq. 15: the static friction is mu_s (no separate breakaway peak)"
+       for c in ("clutch_low", "clutch_high")},
+    **{f"{c}.fn_max": "assumed: the nominal normal force of the event tolerances, near f_nmax "
+                      "(2410 N; see build)" for c in ("clutch_low", "clutch_high")},
+    **{f"coil_{side}.{n}": "Eq. 16 with the calibrated effective gap h_eff: no dynamic gap or "
+                           "separator spring" for side in ("low", "high")
+       for n in ("N_d", "h_d", "k_s")},
+}
+
 
 def build(overrides=None, schedule=None):
     """The Chariot gearbox model. ``overrides``: {table name: SI value}; ``schedule``: optional
@@ -76,11 +94,11 @@ def model_parameters(name, overrides=None, names=MODEL_PARAMETERS):
     return m, P
 
 
-def drive(m, P):
-    """Two motors with PID speed control, their pinions on the bull gear (set point
-    ``m.setpoint``)."""
+def drive(m, P, setpoint=None):
+    """Two motors with PID speed control, their pinions on the bull gear; the speed set point
+    ``m.setpoint`` is ``setpoint`` (a signal source) or the constant ``Omega_set``."""
     m.ground = Ground()
-    m.setpoint = Constant(k=P["Omega_set"])
+    m.setpoint = Constant(k=P["Omega_set"]) if setpoint is None else setpoint
     m.bull = Inertia(J=P["J_g2"])
     for k in MOTORS:
         motor = m.add(f"motor{k}", DCMotor(R=P["R_m"], L=P["L_m"], k_emf=P["k_mb"], k_t=P["k_mt"],
