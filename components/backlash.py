@@ -26,18 +26,21 @@ from gearlib import Invariant, Mode, ModeSet, Parameter, Variable
 from gearlib.errors import ParameterError
 
 from .rotational import PartialCompliant
+from .thermal import ConditionalHeatPort
 
 __all__ = ["BACKWARD_CONTACT", "GAP", "FORWARD_CONTACT", "ElastoBacklash"]
 
 BACKWARD_CONTACT, GAP, FORWARD_CONTACT = -1, 0, 1
 
 
-class ElastoBacklash(PartialCompliant):
+class ElastoBacklash(PartialCompliant, ConditionalHeatPort):
     """Backlash in series with a spring and damper (module docstring).
 
     Ports ``flange_a``, ``flange_b``. Parameters: ``c`` [N.m/rad] > 0, ``d`` [N.m.s/rad] >= 0,
     ``b`` [rad] >= 0 the total backlash, ``phi_rel0`` [rad] the unstretched angle. Modes
-    (signal ``contact``): -1 backward contact, 0 gap, 1 forward contact."""
+    (signal ``contact``): -1 backward contact, 0 gap, 1 forward contact. Option
+    ``use_heat_port``: the loss ``(tau - tau_c) w_rel`` [W] flows out of ``heat_port``
+    (:class:`~gearlib.components.thermal.ConditionalHeatPort`)."""
 
     c = Parameter(description="spring constant in contact", unit="N.m/rad", positive=True)
     d = Parameter(0.0, "N.m.s/rad", "damping constant in contact", nonnegative=True)
@@ -58,7 +61,7 @@ class ElastoBacklash(PartialCompliant):
         if self._gapless():
             phi = self.phi_rel - self.phi_rel0
             eqs += [self.tau_c == self.c * phi, self.tau == self.tau_c + self.tau_d]
-        return eqs
+        return eqs + self.heat_port_equations()
 
     def modes(self):
         if self._gapless():
@@ -88,5 +91,5 @@ class ElastoBacklash(PartialCompliant):
         over = ca.fmax(phi - half, 0) + ca.fmin(phi + half, 0)
         return 0.5 * self.c * over ** 2
 
-    def dissipated_power(self):
+    def loss(self):
         return (self.tau - self.tau_c) * self.w_rel

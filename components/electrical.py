@@ -15,6 +15,7 @@ from gearlib import (Component, Flange, Option, Parameter, Pin, RealInput, RealO
                      Variable, der)
 
 from .rotational import Inertia
+from .thermal import ConditionalHeatPort
 
 __all__ = [
     "Ground", "OnePort", "Resistor", "Inductor", "SignalVoltage", "VoltageSource",
@@ -46,15 +47,18 @@ class OnePort(Component):
                 self.i == self.p.i]
 
 
-class Resistor(OnePort):
-    """Ideal resistor: ``v = R i``, R [Ohm] > 0; dissipates ``R i^2`` [W]."""
+class Resistor(OnePort, ConditionalHeatPort):
+    """Ideal resistor: ``v = R i``, R [Ohm] > 0; dissipates ``R i^2`` [W] (with
+    ``use_heat_port=True`` the loss flows out of ``heat_port``, see
+    :class:`~gearlib.components.thermal.ConditionalHeatPort`; R does not depend on the
+    temperature)."""
 
     R = Parameter(description="resistance", unit="Ohm", positive=True)
 
     def equations(self):
-        return self.port_equations() + [self.v == self.R * self.i]
+        return self.port_equations() + [self.v == self.R * self.i] + self.heat_port_equations()
 
-    def dissipated_power(self):
+    def loss(self):
         return self.R * self.i ** 2
 
 

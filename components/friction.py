@@ -31,10 +31,12 @@ import warnings
 
 import casadi as ca
 
-from gearlib import (Component, Flange, Hold, Invariant, Mode, ModeSet, Option, Parameter,
+from gearlib import (Flange, Hold, Invariant, Mode, ModeSet, Option, Parameter,
                      Pinned, RealInput, Support, Variable, der)
 from gearlib.errors import ParameterError
 from gearlib.symbolic import linear_table
+
+from .thermal import ConditionalHeatPort
 
 __all__ = ["BACKWARD", "STUCK", "FORWARD", "FREE", "multidisk_cgeo", "FrictionElement", "Clutch",
            "Brake", "OneWayClutch", "BearingFriction"]
@@ -47,11 +49,13 @@ def multidisk_cgeo(n_disks, r_outer, r_inner):
     return n_disks * 4.0 * (r_outer ** 3 - r_inner ** 3) / (3.0 * (r_outer ** 2 - r_inner ** 2))
 
 
-class FrictionElement(Component):
+class FrictionElement(ConditionalHeatPort):
     """Shared state machine of clutches and brakes (see module docstring).
 
     Subclasses define the slip angle and speed (``slip_angle()``/``w_slip`` equations) and how
-    the friction torque ``tau`` acts on their flanges.
+    the friction torque ``tau`` acts on their flanges. Loss power ``tau w_rel`` [W] (>= 0 in
+    every mode; 0 stuck); with ``use_heat_port=True`` it leaves through ``heat_port``
+    (:class:`gearlib.components.thermal.ConditionalHeatPort`).
     """
 
     mu_k = Parameter(description="kinetic friction coefficient (at large slip)", nonnegative=True)
@@ -156,7 +160,8 @@ class FrictionElement(Component):
 
     def friction_equations(self):
         return [self.normal_force_equation(),
-                self.tau0_max == self.peak * self.mu0() * self.geometry() * self.fn]
+                self.tau0_max == self.peak * self.mu0() * self.geometry() * self.fn
+                ] + self.heat_port_equations()
 
     def modes(self):
         w, tau, fn = self.w_rel, self.tau, self.fn
@@ -188,7 +193,7 @@ class FrictionElement(Component):
         }, start_order=([self.start_mode] if self.start_mode is not None else [])
             + [m for m in (FREE, FORWARD, BACKWARD, STUCK) if m != self.start_mode])
 
-    def dissipated_power(self):
+    def loss(self):
         return self.tau * self.w_rel
 
     def slip_angle(self):
@@ -287,7 +292,7 @@ class OneWayClutch(Clutch):
             + [m for m in (FORWARD, STUCK) if m != self.start_mode])
 
 
-class BearingFriction(Component):
+class BearingFriction(ConditionalHeatPort):
     """Coulomb friction in a bearing (MSL ``BearingFriction``): ``flange_a`` and ``flange_b``
     turn together (``phi_rel`` relative to the support) and friction ``tau`` acts against the
     support, ``flange_a.tau + flange_b.tau = tau``.
@@ -297,7 +302,9 @@ class BearingFriction(Component):
     :class:`Clutch` where another element holds the shaft. ``tau_pos`` is a
     table of rows ``(w [rad/s], tau [N.m])`` from ``w = 0``, interpolated linearly and
     extrapolated from the last two rows. Parameters ``peak`` >= 1; options ``use_support``,
-    ``w_nominal`` [rad/s] (event tolerance scale). Dissipated power ``tau w_rel``."""
+    ``w_nominal`` [rad/s] (event tolerance scale), ``use_heat_port`` (the loss ``tau w_rel``
+    [W] flows out of ``heat_port``, see :class:`~gearlib.components.thermal.ConditionalHeatPort`;
+    otherwise it is dissipated power)."""
 
     slip_flanges = ("flange_a",)  # read by gearlib.checks; both flanges move together
     rigid_groups = (("flange_a", "flange_b"),)
@@ -343,7 +350,7 @@ class BearingFriction(Component):
         ]
         if self.use_support:
             eqs.append(self.support.tau == -self.tau)
-        return eqs
+        return eqs + self.heat_port_equations()
 
     def modes(self):
         w, tau = self.w_rel, self.tau
@@ -366,5 +373,5 @@ class BearingFriction(Component):
                         [FORWARD, BACKWARD]),
         }, start_order=[STUCK, FORWARD, BACKWARD])
 
-    def dissipated_power(self):
+    def loss(self):
         return self.tau * self.w_rel

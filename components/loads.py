@@ -16,6 +16,7 @@ import casadi as ca
 from gearlib import Parameter, Variable, der
 
 from .rotational import PartialOneFlangeAndSupport
+from .thermal import ConditionalHeatPort
 
 __all__ = ["SpeedDependentLoad", "TanhDynamometer", "EddyCurrentBrake", "eddy_current_torque"]
 
@@ -28,8 +29,10 @@ def eddy_current_torque(w, tau_peak, w_peak):
     return 2 * tau_peak * x / (1 + x ** 2)
 
 
-class SpeedDependentLoad(PartialOneFlangeAndSupport):
-    """A braking torque ``tau = braking_torque(w)`` on the flange (see module docstring)."""
+class SpeedDependentLoad(PartialOneFlangeAndSupport, ConditionalHeatPort):
+    """A braking torque ``tau = braking_torque(w)`` on the flange (see module docstring); loss
+    ``tau w`` [W], out of ``heat_port`` with ``use_heat_port=True``
+    (:class:`~gearlib.components.thermal.ConditionalHeatPort`)."""
 
     compliant = True  # a speed-dependent torque, like a damper (read by gearlib.checks)
     w = Variable("rad/s", "flange speed relative to the support")
@@ -43,9 +46,9 @@ class SpeedDependentLoad(PartialOneFlangeAndSupport):
             self.w == der(self.flange.phi) - der(self.phi_support()),
             self.tau == self.braking_torque(self.w),
             self.flange.tau == self.tau,
-        ] + self.support_equations(self.tau)
+        ] + self.support_equations(self.tau) + self.heat_port_equations()
 
-    def dissipated_power(self):
+    def loss(self):
         return self.tau * self.w
 
 

@@ -39,6 +39,7 @@ from gearlib.errors import ParameterError
 from gearlib.symbolic import linear_table
 
 from .rotational import PartialTwoFlanges
+from .thermal import ConditionalHeatPort
 
 __all__ = ["LossyGear"]
 
@@ -54,14 +55,16 @@ def _bearing_a(eta1, eta2, bf1, bf2):
     return ca.if_else(both_ideal, bf1 / 2, (bf1 - bf2) / safe)
 
 
-class LossyGear(PartialTwoFlanges):
+class LossyGear(PartialTwoFlanges, ConditionalHeatPort):
     """Gear with mesh efficiency and bearing friction (module docstring).
 
     Ports ``flange_a``, ``flange_b``, ``support`` (with ``use_support``). Parameter ``ratio``
     [1] = ``w_a / w_b``, non-zero. Options: ``loss_table`` (rows ``(w [rad/s], eta_mf1,
     eta_mf2, tau_bf1 [N.m], tau_bf2 [N.m])``, speeds from 0 increasing, efficiencies in (0, 1],
     friction torques >= 0), ``tau_nominal`` [N.m] and ``w_nominal`` [rad/s] (scales of the
-    event tolerances). Modes: -1, 0, 1 (signal ``mode``)."""
+    event tolerances), ``use_heat_port`` (the loss ``tau_loss w_a`` [W] flows out of
+    ``heat_port``: :class:`~gearlib.components.thermal.ConditionalHeatPort`). Modes: -1, 0, 1
+    (signal ``mode``)."""
 
     ratio = Parameter(description="transmission ratio flange_a.phi / flange_b.phi", unit="1",
                       nonzero=True)
@@ -116,7 +119,7 @@ class LossyGear(PartialTwoFlanges):
             eqs.append(self.support.tau == -fa.tau - fb.tau)
         if self.ideal():
             eqs.append(self.tau_loss == 0)
-        return eqs
+        return eqs + self.heat_port_equations()
 
     def _losses(self, w):
         """Loss for rolling forward and backward at the speed magnitude ``w``."""
@@ -169,5 +172,5 @@ class LossyGear(PartialTwoFlanges):
         tn = float(self.tau_nominal)
         return max((1 - eta1) * tn + bf1, 1e-12 * tn)
 
-    def dissipated_power(self):
+    def loss(self):
         return self.tau_loss * self.w_a

@@ -9,6 +9,8 @@ from __future__ import annotations
 from gearlib import (Component, Flange, Option, Parameter, RealInput, RealOutput, Support,
                      Variable, der)
 
+from .thermal import ConditionalHeatPort
+
 __all__ = ["PartialTwoFlanges", "PartialCompliant", "PartialOneFlangeAndSupport", "Fixed",
            "Inertia", "Spring", "Damper", "SpringDamper", "IdealGear", "IdealPlanetary", "Torque",
            "ConstantTorque", "AngleSensor", "SpeedSensor", "RelSpeedSensor", "RelAngleSensor",
@@ -106,20 +108,24 @@ class Spring(PartialCompliant):
         return 0.5 * self.c * (self.phi_rel - self.phi_rel0) ** 2
 
 
-class Damper(PartialCompliant):
-    """Linear torsional damper: ``tau = d w_rel``."""
+class Damper(PartialCompliant, ConditionalHeatPort):
+    """Linear torsional damper: ``tau = d w_rel``; loss ``d w_rel^2`` [W] (out of
+    ``heat_port`` with ``use_heat_port=True``, see
+    :class:`~gearlib.components.thermal.ConditionalHeatPort`)."""
 
     d = Parameter(description="damping constant", unit="N.m.s/rad", nonnegative=True)
 
     def equations(self):
-        return super().equations() + [self.tau == self.d * self.w_rel]
+        return super().equations() + [self.tau == self.d * self.w_rel] + \
+            self.heat_port_equations()
 
-    def dissipated_power(self):
+    def loss(self):
         return self.d * self.w_rel ** 2
 
 
-class SpringDamper(PartialCompliant):
-    """Spring and damper in parallel: ``tau = c (phi_rel - phi_rel0) + d w_rel``."""
+class SpringDamper(PartialCompliant, ConditionalHeatPort):
+    """Spring and damper in parallel: ``tau = c (phi_rel - phi_rel0) + d w_rel``; loss ``d
+    w_rel^2`` [W] (out of ``heat_port`` with ``use_heat_port=True``)."""
 
     c = Parameter(description="spring constant", unit="N.m/rad", positive=True)
     d = Parameter(0.0, "N.m.s/rad", "damping constant", nonnegative=True)
@@ -127,12 +133,13 @@ class SpringDamper(PartialCompliant):
 
     def equations(self):
         return super().equations() + [
-            self.tau == self.c * (self.phi_rel - self.phi_rel0) + self.d * self.w_rel]
+            self.tau == self.c * (self.phi_rel - self.phi_rel0) + self.d * self.w_rel
+        ] + self.heat_port_equations()
 
     def stored_energy(self):
         return 0.5 * self.c * (self.phi_rel - self.phi_rel0) ** 2
 
-    def dissipated_power(self):
+    def loss(self):
         return self.d * self.w_rel ** 2
 
 

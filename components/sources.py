@@ -13,8 +13,9 @@ Torque sources (they exchange ``supplied_power = tau w`` [W], negative where the
 - :class:`QuadraticSpeedDependentTorque`: ``tau = tau_nominal (w / w_nominal)^2`` (or signed);
 - :class:`SignTorque`: ``tau = tau_nominal sign(w)``, regularised below ``w0``;
 - :class:`EddyCurrentTorque`: the always-braking eddy-current law of
-  :class:`~gearlib.components.loads.EddyCurrentBrake` with MSL's parameter names (it declares
-  ``dissipated_power``).
+  :class:`~gearlib.components.loads.EddyCurrentBrake` with MSL's parameter names, excitation
+  input and temperature dependence (it declares ``dissipated_power``, or sends its loss out of a
+  heat port with ``use_heat_port=True``).
 
 Motion sources (they impose the flange's motion and supply ``-flange.tau w`` [W], whatever
 torque that takes):
@@ -164,20 +165,49 @@ class SignTorque(PartialTorque):
 
 
 class EddyCurrentTorque(SpeedDependentLoad):
-    """MSL EddyCurrentTorque (constant excitation 1, no temperature dependence): the braking
-    torque ``tau = 2 tau_nominal x / (1 + x^2)``, ``x = w / w_nominal``, with MSL's sign (``tau
-    = flange.tau``: it opposes ``w``); ``dissipated_power = tau w >= 0`` [W]. The law is
-    :func:`gearlib.components.loads.eddy_current_torque`, shared with
-    :class:`~gearlib.components.loads.EddyCurrentBrake` (``tau_nom``, ``w_nom``).
+    """MSL EddyCurrentTorque: the braking torque (Kloss' equation, with MSL's sign ``tau =
+    flange.tau``: it opposes ``w``)
 
-    Ports: ``flange``, ``support`` (with ``use_support``). Parameters: ``tau_nominal`` [N.m] >= 0
-    (the peak braking torque), ``w_nominal`` [rad/s] > 0 (the speed of the peak)."""
+        tau = 2 tau_nominal e^2 x / (1 + x^2),   x = w / (w_nominal (1 + alpha (T_hp - T_ref))),
+        alpha = alpha20 / (1 + alpha20 (T_ref - 293.15 K)),
+
+    with the excitation ``e`` (the input ``excitation`` with ``use_excitation_input=True``, else
+    the parameter ``constant_excitation``, default 1) and the disc temperature ``T_hp``
+    (``heat_port.T`` with ``use_heat_port=True``, else the parameter ``T``): a hotter disc has a
+    higher resistance, which shifts the speed of the peak torque up. ``dissipated_power = tau w
+    >= 0`` [W], or with ``use_heat_port=True`` the loss ``loss_power = tau w`` flows out of
+    ``heat_port`` (:class:`~gearlib.components.thermal.ConditionalHeatPort`). The law is
+    :func:`gearlib.components.loads.eddy_current_torque`, shared with
+    :class:`~gearlib.components.loads.EddyCurrentBrake` (``tau_nom``, ``w_nom``; no excitation
+    or temperature).
+
+    Ports: ``flange``, ``support`` (with ``use_support``), ``excitation`` (RealInput [1], with
+    ``use_excitation_input``), ``heat_port`` (with ``use_heat_port``). Parameters:
+    ``tau_nominal`` [N.m] >= 0 (the peak braking torque at excitation 1), ``w_nominal`` [rad/s]
+    > 0 (the speed of the peak at ``T_ref``), ``constant_excitation`` [1] (default 1),
+    ``T_ref`` [K] > 0 (default 293.15), ``alpha20`` [1/K] (the material's temperature
+    coefficient at 20 degC, default 0: no temperature dependence; copper 3.92e-3), ``T`` [K] > 0
+    (the fixed disc temperature without the heat port, default 293.15)."""
 
     tau_nominal = Parameter(description="peak braking torque", unit="N.m", nonnegative=True)
     w_nominal = Parameter(description="speed of the peak torque", unit="rad/s", positive=True)
+    use_excitation_input = Option(False, "True: the excitation is the input 'excitation'",
+                                  choices=(False, True))
+    constant_excitation = Parameter(1.0, "1", "excitation without the input (1: full torque)")
+    T_ref = Parameter(293.15, "K", "reference temperature of w_nominal", positive=True)
+    alpha20 = Parameter(0.0, "1/K", "temperature coefficient of the disc material at 20 degC")
+    T = Parameter(293.15, "K", "disc temperature without the heat port", positive=True)
+    excitation = RealInput("1", "excitation (1: full torque)", condition="use_excitation_input")
+
+    def disc_temperature(self):
+        """``heat_port.T`` with the heat port, else the parameter ``T`` [K]."""
+        return self.heat_port.T if self.use_heat_port else self.T
 
     def braking_torque(self, w):
-        return eddy_current_torque(w, self.tau_nominal, self.w_nominal)
+        alpha = self.alpha20 / (1 + self.alpha20 * (self.T_ref - 293.15))
+        w_peak = self.w_nominal * (1 + alpha * (self.disc_temperature() - self.T_ref))
+        e = self.excitation if self.use_excitation_input else self.constant_excitation
+        return eddy_current_torque(w, self.tau_nominal * e ** 2, w_peak)
 
 
 class PartialMotion(PartialOneFlangeAndSupport):

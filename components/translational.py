@@ -55,6 +55,8 @@ import casadi as ca
 from gearlib import (Component, Flange, Option, Parameter, RealInput, RealOutput, Support,
                      TransFlange, TransSupport, Variable, der)
 
+from .thermal import ConditionalHeatPort
+
 __all__ = ["PartialTwoFlanges", "PartialCompliant", "PartialOneFlangeAndSupport", "PartialForce",
            "PartialElementaryRotationalToTranslational", "Fixed", "Mass", "Spring", "Damper",
            "SpringDamper", "Force", "ConstantForce", "QuadraticSpeedDependentForce", "RoadLoad",
@@ -269,27 +271,29 @@ class Spring(PartialCompliant):
         return 0.5 * self.c * (self.s_rel - self.s_rel0) ** 2
 
 
-class Damper(PartialCompliant):
+class Damper(PartialCompliant, ConditionalHeatPort):
     """Linear translational damper: ``f = d v_rel``.
 
-    Ports: ``flange_a``, ``flange_b``. Parameter: ``d`` [N.s/m] >= 0. Dissipates ``d v_rel^2``
-    [W]."""
+    Ports: ``flange_a``, ``flange_b``, ``heat_port`` (with ``use_heat_port``). Parameter: ``d``
+    [N.s/m] >= 0. Dissipates ``d v_rel^2`` [W], which with ``use_heat_port=True`` flows out of
+    ``heat_port`` (:class:`~gearlib.components.thermal.ConditionalHeatPort`)."""
 
     d = Parameter(description="damping constant", unit="N.s/m", nonnegative=True)
 
     def equations(self):
-        return super().equations() + [self.f == self.d * self.v_rel]
+        return super().equations() + [self.f == self.d * self.v_rel] + \
+            self.heat_port_equations()
 
-    def dissipated_power(self):
+    def loss(self):
         return self.d * self.v_rel ** 2
 
 
-class SpringDamper(PartialCompliant):
+class SpringDamper(PartialCompliant, ConditionalHeatPort):
     """Spring and damper in parallel: ``f = c (s_rel - s_rel0) + d v_rel``.
 
     Ports: ``flange_a``, ``flange_b``. Parameters: ``c`` [N/m] > 0, ``d`` [N.s/m] >= 0
     (default 0), ``s_rel0`` [m] (default 0). Stores ``c (s_rel - s_rel0)^2 / 2`` [J],
-    dissipates ``d v_rel^2`` [W]."""
+    dissipates ``d v_rel^2`` [W] (out of ``heat_port`` with ``use_heat_port=True``)."""
 
     c = Parameter(description="spring constant", unit="N/m", positive=True)
     d = Parameter(0.0, "N.s/m", "damping constant", nonnegative=True)
@@ -297,12 +301,13 @@ class SpringDamper(PartialCompliant):
 
     def equations(self):
         return super().equations() + [
-            self.f == self.c * (self.s_rel - self.s_rel0) + self.d * self.v_rel]
+            self.f == self.c * (self.s_rel - self.s_rel0) + self.d * self.v_rel
+        ] + self.heat_port_equations()
 
     def stored_energy(self):
         return 0.5 * self.c * (self.s_rel - self.s_rel0) ** 2
 
-    def dissipated_power(self):
+    def loss(self):
         return self.d * self.v_rel ** 2
 
 
@@ -366,7 +371,7 @@ def _grade_check(value):
     return None
 
 
-class RoadLoad(PartialOneFlangeAndSupport):
+class RoadLoad(PartialOneFlangeAndSupport, ConditionalHeatPort):
     """Driving resistance of a road vehicle, acting against its motion on the flange:
 
     ``F = m_vehicle g (c_r cos(grade) tanh(v / v_eps) + sin(grade)) + rho_air c_d area v |v| / 2``,
@@ -390,7 +395,8 @@ class RoadLoad(PartialOneFlangeAndSupport):
     Energy: the grade term is conservative, ``stored_energy = m g sin(grade) (flange.s -
     support.s)`` [J] (the potential energy, zero at ``s = 0``); rolling resistance and drag
     dissipate ``dissipated_power = (m g c_r cos(grade) tanh(v / v_eps) + rho c_d area |v| v / 2)
-    v >= 0`` [W].
+    v >= 0`` [W], which with ``use_heat_port=True`` flows out of ``heat_port``
+    (:class:`~gearlib.components.thermal.ConditionalHeatPort`; the grade term stays stored).
     """
 
     compliant = True  # a speed-dependent force, like a damper (read by gearlib.checks)
@@ -419,12 +425,12 @@ class RoadLoad(PartialOneFlangeAndSupport):
             self.f_drag == 0.5 * self.rho_air * self.c_d * self.area * self.v * ca.fabs(self.v),
             self.f == self.f_roll + self.f_grade + self.f_drag,
             self.flange.f == self.f,
-        ] + self.support_equations(self.f)
+        ] + self.support_equations(self.f) + self.heat_port_equations()
 
     def stored_energy(self):
         return self.m_vehicle * self.g * ca.sin(self.grade) * (self.flange.s - self.s_support())
 
-    def dissipated_power(self):
+    def loss(self):
         return (self.f_roll + self.f_drag) * self.v
 
 

@@ -7,7 +7,8 @@ stick-slip hybrid system. See README.md.
 from .errors import (ConnectorError, EventBudgetError, GearlibError, ModelError, ParameterError,
                      SimulationError, StructureError)
 from .symbolic import (Option, Parameter, Variable, der, piecewise, segment_time, time)
-from .connectors import Flange, Pin, RealInput, RealOutput, Support, TransFlange, TransSupport
+from .connectors import (Flange, HeatPort, Pin, RealInput, RealOutput, Support, TransFlange,
+                         TransSupport)
 from .component import Component, Hold, Invariant, Mode, ModeSet, Model, Pinned
 from .units import Q, Quantity, convert
 from .flatten import FlatSystem
@@ -18,8 +19,8 @@ __version__ = "0.1.0"
 
 __all__ = [
     "Component", "Model", "Parameter", "Variable", "Option", "der", "time", "segment_time",
-    "piecewise", "Flange", "Support", "TransFlange", "TransSupport", "Pin", "RealInput",
-    "RealOutput", "Hold", "Invariant", "Mode", "ModeSet", "Pinned", "Q", "Quantity", "convert",
+    "piecewise", "Flange", "Support", "TransFlange", "TransSupport", "Pin", "HeatPort",
+    "RealInput", "RealOutput", "Hold", "Invariant", "Mode", "ModeSet", "Pinned", "Q", "Quantity", "convert",
     "FlatSystem", "Simulator", "simulate", "Results", "Event", "GearlibError", "ModelError",
     "ParameterError", "ConnectorError", "StructureError", "SimulationError", "EventBudgetError",
 ]

@@ -1,10 +1,13 @@
 """Structural checks on a component tree that are clearer before the equations are reduced.
 
 :func:`check_references`: every network of connectors whose class declares
-``needs_reference = True`` (electrical pins) must contain a port of a component whose class
-declares ``provides_reference = True`` (a ground). A floating circuit determines its potentials
-only up to a constant; the reduction would report that as an anonymous redundant equation, this
-check names the circuit instead.
+``needs_reference = True`` (electrical pins, heat ports) must contain a port of a component whose
+class declares ``provides_reference = True`` (a ground; a HeatCapacitor or a fixed temperature).
+A floating circuit determines its potentials only up to a constant; the reduction would report
+that as an anonymous redundant equation, this check names the circuit instead. A thermal network
+of conductors alone is ill-posed in the same way (its temperatures are free up to a constant, and
+heat put into it has nowhere to go); one with a capacitor has its temperature as a state (as in
+MSL, it needs no other reference).
 
 Networks are built from the connection sets, linked through components: by default all
 reference-needing ports of one domain of a leaf component are conductively joined; a component
@@ -106,7 +109,7 @@ def check_references(flat):
             floating.setdefault(r, []).append(port)
     if not floating:
         return
-    lines = []
+    lines, domains = [], []
     for members in floating.values():
         comps = []
         for p in members:
@@ -117,12 +120,25 @@ def check_references(flat):
         domain = members[0].domain or "connector"
         names = ", ".join(c.describe() for c in comps[:12]) + (", ..." if len(comps) > 12 else "")
         pins = ", ".join(p.full_name for p in members[:8]) + (", ..." if len(members) > 8 else "")
-        lines.append(f"{domain} circuit of {names} (pins {pins}) has no reference potential")
+        if domain == "thermal":
+            lines.append(f"thermal network of {names} (heat ports {pins}) has neither a "
+                         f"HeatCapacitor nor a fixed temperature")
+        else:
+            lines.append(f"{domain} circuit of {names} (pins {pins}) has no reference potential")
+        if domain not in domains:
+            domains.append(domain)
+    advice = []
+    if any(d != "thermal" for d in domains):
+        advice.append("Its potentials are determined only up to a constant: connect a Ground (or "
+                      "another component providing a reference) to one of its pins.")
+    if "thermal" in domains:
+        advice.append("Its temperatures are not determined (a network of conductors fixes only "
+                      "temperature differences, and no heat can be stored or taken away): "
+                      "connect a HeatCapacitor, a FixedTemperature or a PrescribedTemperature "
+                      "(gearlib.components.thermal) to one of its heat ports.")
     raise StructureError(
         f"{flat.model.describe() if hasattr(flat, 'model') else flat.describe()}: "
-        + "; ".join(lines)
-        + ". Its potentials are determined only up to a constant: connect a Ground (or another "
-          "component providing a reference) to one of its pins.")
+        + "; ".join(lines) + ". " + " ".join(advice))
 
 
 def check_massless_friction(flat, warn=True):

@@ -186,7 +186,8 @@ class Component:
                     value = spec.default
                 self._params[key] = Param(key, self, spec, value)
             elif isinstance(spec, VariableSpec):
-                self._vars[key] = Var(key, self, spec)
+                if _condition_holds(spec.condition, self._options):
+                    self._vars[key] = Var(key, self, spec)
             elif isinstance(spec, ConnectorSpec):
                 if _condition_holds(spec.condition, self._options):
                     self._ports[key] = spec.make(self, key)

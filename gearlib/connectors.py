@@ -1,5 +1,5 @@
 """Connectors (ports): Flange/Support (rotational), TransFlange/TransSupport (translational), Pin
-(electrical), RealInput/RealOutput (signals).
+(electrical), HeatPort (thermal), RealInput/RealOutput (signals).
 
 Connection semantics are Modelica's: in a connection set the potential variables are equal and the
 flow variables sum to zero; an unconnected connector carries zero flow. Signals: an input takes the
@@ -122,6 +122,14 @@ class PinConnector(Connector):
     flows = (("i", "A", "current, positive into the component"),)
 
 
+class HeatPortConnector(Connector):
+    domain = "thermal"
+    # a network of heat ports needs a HeatCapacitor or a fixed temperature (gearlib.checks)
+    needs_reference = True
+    potentials = (("T", "K", "port temperature"),)
+    flows = (("Q_flow", "W", "heat flow rate, positive into the component"),)
+
+
 class _Signal(Connector):
     domain = "signal"
     is_signal = True
@@ -166,6 +174,12 @@ class Pin(ConnectorSpec):
     kind = PinConnector
 
 
+class HeatPort(ConnectorSpec):
+    """Thermal port (MSL ``HeatTransfer.Interfaces.HeatPort``): temperature ``T`` [K]
+    (potential), heat flow rate ``Q_flow`` [W] (flow, positive into the component)."""
+    kind = HeatPortConnector
+
+
 class _SignalSpec(ConnectorSpec):
     def __init__(self, unit="1", description="", *, required=True, condition=None):
         super().__init__(description, required=required, condition=condition)
@@ -193,12 +207,21 @@ _COUPLERS = {
                                          "flanges",
     frozenset(("signal", "translational")): "a translational sensor or a Force source couples "
                                             "signals and flanges",
+    frozenset(("signal", "thermal")): "a TemperatureSensor, HeatFlowSensor, PrescribedHeatFlow or "
+                                      "Convection (gearlib.components.thermal) couples signals "
+                                      "and heat ports",
 }
+_THERMAL = ("a lossy element built with use_heat_port=True (a Clutch, Damper, Resistor, ...) "
+            "sends its loss out of its heat_port, which connects only to heat ports (a "
+            "HeatCapacitor, ThermalConductor, FixedTemperature, ... of "
+            "gearlib.components.thermal)")
 
 
 def coupling_hint(domain_a: str, domain_b: str) -> str:
     """What joins ``domain_a`` and ``domain_b`` (for the error of a connection between them)."""
     hint = _COUPLERS.get(frozenset((domain_a, domain_b)))
+    if hint is None and "thermal" in (domain_a, domain_b):
+        hint = _THERMAL
     if hint is None:
         hint = ("an EMF or DCMotor couples the electrical and rotational domains, an "
                 "IdealRollingWheel or IdealGearR2T the rotational and translational ones, a "

@@ -43,15 +43,18 @@ class VariableSpec:
     ``start`` is a number or the name of a parameter of the same component; in the latter case
     the start value is *fixed* (an initial condition) whenever that parameter is given (not None).
     ``state`` > 0 prefers the variable as a state when aliases are merged (as Modelica's
-    ``stateSelect.prefer``).
+    ``stateSelect.prefer``). ``condition`` (the name of an Option) declares a conditional
+    variable, which exists only where that option is true (like a conditional port).
     """
 
-    def __init__(self, unit="1", description="", *, start=0.0, state=0, nominal=1.0):
+    def __init__(self, unit="1", description="", *, start=0.0, state=0, nominal=1.0,
+                 condition=None):
         self.unit = unit
         self.description = description
         self.start = start
         self.state = state
         self.nominal = nominal
+        self.condition = condition
         self.name = None  # set by __set_name__
 
     def __set_name__(self, owner, name):
@@ -60,7 +63,11 @@ class VariableSpec:
     def __get__(self, obj, objtype=None):
         if obj is None:
             return self
-        return obj._vars[self.name].sym
+        var = obj._vars.get(self.name)
+        if var is None:
+            raise ModelError(f"{obj.describe()} has no variable {self.name!r}: it exists only "
+                             f"with {self.condition}=True")
+        return var.sym
 
 
 Variable = VariableSpec
