@@ -26,5 +26,15 @@ Modules, one per family, in the spirit of the Modelica Standard Library:
   with modes; Stribeck or table friction, multi-disk geometry);
 - :mod:`~gearlib.components.electrical`: circuits, EMF and DCMotor;
 - :mod:`~gearlib.components.actuators`, :mod:`~gearlib.components.loads`: clutch coils and
-  dynamometers.
+  dynamometers;
+- :mod:`~gearlib.components.thermal`: lumped heat transfer (MSL Thermal.HeatTransfer):
+  HeatCapacitor, ThermalConductor, Convection, FixedTemperature, PrescribedTemperature,
+  PrescribedHeatFlow, TemperatureSensor, HeatFlowSensor, and ``ConditionalHeatPort``, the
+  partial class behind ``use_heat_port``.
+
+Heat ports: every lossy element (the friction elements, LossyGear, the rotational and
+translational Damper and SpringDamper, ElastoBacklash, Resistor, the speed-dependent loads and
+EddyCurrentTorque, RoadLoad) takes ``use_heat_port=True``, which adds a required ``heat_port``
+out of which its loss ``loss_power`` flows as heat (``heat_port.Q_flow = -loss_power``); the
+energy audit then counts that heat in the thermal network instead of as dissipated.
 """
