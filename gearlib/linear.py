@@ -159,6 +159,8 @@ def _terms(flat, dae, kind):
     out = []
     for comp in flat.components:
         e = comp.stored_energy() if kind == "stored" else comp.dissipated_power()
+        if kind != "stored" and getattr(comp, "use_heat_port", False) and hasattr(comp, "loss"):
+            e = comp.loss()  # the loss leaves as heat (a heat port): it still damps the motion
         if isinstance(e, (int, float)) and e == 0:
             continue
         expr = dae.to_mode(flat.substitute_bound(e))

@@ -560,3 +560,27 @@ def test_a_heat_port_that_the_options_do_not_create():
         d.heat_port
     with pytest.raises(gearlib.ModelError, match=r"no variable 'loss_power'.*use_heat_port=True"):
         d.loss_power
+
+
+def test_a_damper_with_a_heat_port_still_damps_in_the_linear_model():
+    """``gearlib.linear.mechanical_matrices``: the damping matrix comes from the element's loss
+    (``d w_rel^2``, Rayleigh), which with ``use_heat_port=True`` leaves as heat instead of being
+    declared dissipated; the matrices are the same with and without the port."""
+    from gearlib.components.rotational import Fixed
+    from gearlib.linear import mechanical_matrices
+    mats = []
+    for hp in (False, True):
+        m = Model("oscillator")
+        m.f = Fixed()
+        m.sd = SpringDamper(c=100.0, d=3.0, use_heat_port=hp)
+        m.J = Inertia(J=2.0, phi0=0.0, w0=0.0)
+        m.connect(m.f.flange, m.sd.flange_a)
+        m.connect(m.sd.flange_b, m.J.flange_a)
+        if hp:
+            m.cap = HeatCapacitor(C=1.0)
+            m.connect(m.sd.heat_port, m.cap.port)
+        mm = mechanical_matrices(m, {}, ["J.phi"])
+        mats.append((mm.M, mm.C, mm.K))
+    for a, b in zip(*mats):
+        np.testing.assert_array_equal(a, b)
+    np.testing.assert_array_equal(mats[1][1], [[3.0]])
