@@ -9,6 +9,9 @@ paper: "Each pod is driven by a motor/gearbox assembly"; the low gear gives "a v
 about 3 mph", the high gear "a vehicle top speed of 12 mph"; the rover carries astronauts and
 cargo on the Moon.
 
+Each clutch's loss heats its disk pack (a heat capacity), which conducts to the housing, so the
+packs' temperatures through the shift are results (``clutch_high_pack.T``).
+
 Scenario ``launch_upshift``: from rest in low gear, the motors' speed set point ramps to the
 Chariot's 800 rpm over ``t_launch`` (the rover accelerates to about 3 mph), then the paper's
 1-s cross-ramp upshift at ``t_shift`` (to about 12 mph).
@@ -20,6 +23,7 @@ import math
 from gearlib.components.blocks import Ramp
 from gearlib.components.friction import FREE, STUCK
 from gearlib.components.rotational import IdealGear, Inertia
+from gearlib.components.thermal import FixedTemperature, HeatCapacitor, ThermalConductor
 from gearlib.components.translational import IdealRollingWheel, Mass, RoadLoad
 from gearlib.registry import Scenario, SystemSpec, register
 from gearlib.steady import steady_state
@@ -48,6 +52,15 @@ POD = {
     "road.g": (1.625, "m/s2", "lunar surface gravity"),
     "road.grade": (0.0, "rad", "assumed: level ground"),
     "t_launch": (3.0, "s", "assumed: the set point's ramp from rest to 800 rpm"),
+    **{f"{c}_pack.C": (250.0, "J/K", "assumed: about 0.55 kg of steel disks and plates "
+                                     "(c_p 460 J/(kg K)) per clutch pack")
+       for c in ("clutch_low", "clutch_high")},
+    **{f"{c}_pack.T0": (293.15, "K", "assumed: the gearbox at 20 degC at the start")
+       for c in ("clutch_low", "clutch_high")},
+    **{f"{c}_cooling.G": (1.5, "W/K", "assumed: conduction from a pack to the gearbox housing "
+                                      "(no air on the Moon)")
+       for c in ("clutch_low", "clutch_high")},
+    "housing_T.T": (293.15, "K", "assumed: the gearbox housing held at 20 degC"),
 }
 T_SHIFT = 6.0
 T_END = 26.0
@@ -61,8 +74,9 @@ def build(overrides=None):
     chariot.drive(m, P, Ramp(height=P["Omega_set"], duration=P["t_launch"], offset=0.0,
                              start_time=0.0))
     chariot.gearbox(m, P)
-    chariot.clutches(m, P)
+    chariot.clutches(m, P, heat_ports=True)
     chariot.coils(m, P)
+    _clutch_heat(m)
     v = {k: val for k, (val, _, _) in POD.items()}
     m.pod = IdealGear(ratio=v["pod.ratio"])
     m.wheels = Inertia(J=v["wheels.J"])
@@ -76,6 +90,18 @@ def build(overrides=None):
     m.connect(m.wheel.flangeT, m.rover.flange_a)
     m.connect(m.rover.flange_b, m.road.flange)
     return m
+
+
+def _clutch_heat(m):
+    """Each clutch's loss heats its pack (a heat capacity), which conducts to the housing."""
+    v = {k: val for k, (val, _, _) in POD.items()}
+    m.housing_T = FixedTemperature(T=v["housing_T.T"])
+    for c in ("clutch_low", "clutch_high"):
+        pack = m.add(f"{c}_pack", HeatCapacitor(C=v[f"{c}_pack.C"], T0=v[f"{c}_pack.T0"]))
+        cooling = m.add(f"{c}_cooling", ThermalConductor(G=v[f"{c}_cooling.G"]))
+        m.connect(getattr(m, c).heat_port, pack.port)
+        m.connect(pack.port, cooling.port_a)
+        m.connect(cooling.port_b, m.housing_T.port)
 
 
 START_MODE = {"clutch_low": STUCK, "clutch_high": FREE}
@@ -104,7 +130,7 @@ def run(sim, params=None, t_end=T_END, tape=False, **_):
     return sim.run(t_end, params=params, initial_mode=START_MODE, initial_state=ss, tape=tape)
 
 
-COLUMNS = ["rover.v", "motor1.rotor.w", "clutch_low.mode", "clutch_high.mode",
+COLUMNS = ["rover.v", "motor1.rotor.w", "clutch_low_pack.T", "clutch_high_pack.T", "clutch_low.mode", "clutch_high.mode",
            "clutch_low.tau", "clutch_high.tau", "shaft_c2L.tau", "motor1.inductor.i"]
 
 
@@ -112,6 +138,29 @@ def _columns(res):
     out = {c: res[c] for c in COLUMNS}
     out["rover_speed_mph"] = res["rover.v"] / MPH
     return out
+
+
+def _figure(res, path):
+    import matplotlib
+    matplotlib.use("Agg")
+    import matplotlib.pyplot as plt
+    fig, ax = plt.subplots(3, 1, figsize=(8, 8), sharex=True)
+    t = res.time
+    ax[0].plot(t, res["rover.v"] / MPH)
+    ax[0].set_ylabel("rover [mph]")
+    ax[1].plot(t, res["clutch_low.tau"], label="low clutch")
+    ax[1].plot(t, res["clutch_high.tau"], label="high clutch")
+    ax[1].set_ylabel("clutch torque [N.m]")
+    ax[1].legend()
+    for c in ("clutch_low", "clutch_high"):
+        ax[2].plot(t, res[f"{c}_pack.T"] - 273.15, label=c.replace("_", " "))
+    ax[2].set_ylabel("pack temperature [degC]")
+    ax[2].set_xlabel("time [s]")
+    ax[2].legend()
+    fig.suptitle("Chariot gearbox in a rover pod: launch and upshift (gearlib)")
+    fig.tight_layout()
+    fig.savefig(path, dpi=100)
+    plt.close(fig)
 
 
 SIM_OPTIONS = {"rtol": 1e-7, "atol": 1e-9, "dt": 1e-3}
@@ -123,7 +172,7 @@ register(SystemSpec(
     build=build,
     scenarios={"launch_upshift": Scenario(
         "launch_upshift", f"from rest in low gear to 800 rpm motor speed, upshift at {T_SHIFT} s",
-        run, _columns)},
+        run, _columns, _figure)},
     default_scenario="launch_upshift",
     simulator_options=SIM_OPTIONS,
     units={**{n: e.unit for n, e in PARAMETERS.items()},

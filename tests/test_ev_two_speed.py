@@ -74,3 +74,21 @@ def test_ev_two_speed_runs_from_the_command_line(tmp_path):
     assert cli_main(["run", "ev_two_speed", "--out", str(tmp_path)]) == 0
     for suffix in (".csv", ".png", "_events.csv"):
         assert (tmp_path / f"launch_upshift{suffix}").stat().st_size > 0
+
+
+def test_the_slipping_high_clutch_heats_its_pack(launch):
+    """The pack's heat balance: C (T - T0) = int loss dt - int G (T - T_housing) dt, the loss
+    being the clutch's slip power tau w_rel (trapezoids on the 1-ms output grid: 1e-4 of the
+    heat, and 5e-3 J, 1e-6 of the high clutch's 5 kJ, for the low clutch's brief stick-slip at
+    the shift). The high clutch slips for most of the upshift and heats by tens of K; the low
+    one, stuck until the shift and then released, hardly heats."""
+    res = launch
+    t = res.time
+    for c, rise in (("clutch_high", (5.0, 60.0)), ("clutch_low", (0.0, 1.0))):
+        C, T0 = ev.POD[f"{c}_pack.C"][0], ev.POD[f"{c}_pack.T0"][0]
+        G, Th = ev.POD[f"{c}_cooling.G"][0], ev.POD["housing_T.T"][0]
+        T = res[f"{c}_pack.T"]
+        loss = res[f"{c}.tau"] * res[f"{c}.w_rel"]
+        heat_in = np.trapezoid(loss, t) - np.trapezoid(G * (T - Th), t)
+        assert C * (T[-1] - T0) == pytest.approx(heat_in, rel=1e-4, abs=5e-3)
+        assert rise[0] <= T.max() - T0 <= rise[1], c

@@ -143,8 +143,9 @@ def gearbox(m, P):
     shaft("shaft_c2L", "k_c2L")
 
 
-def clutches(m, P):
-    """The two Stribeck clutches and the gearbox's connections."""
+def clutches(m, P, heat_ports=False):
+    """The two Stribeck clutches and the gearbox's connections; with ``heat_ports`` each
+    clutch's loss leaves through its ``heat_port`` (the caller connects them)."""
     # fn_max is only the nominal normal force of the event tolerances here (the force is the
     # coil's, "absolute"). 2500 N: assumed, a round value near f_nmax (2410 N, the force at
     # V_cmax derived from Table IV). It sets when the engagement is detected (f_n ~ t^4 crossing
@@ -153,7 +154,8 @@ def clutches(m, P):
     for name in ("clutch_low", "clutch_high"):
         m.add(name, Clutch(mu_k=P["mu_k"], mu_s=P["mu_s"], w_stb=P["Omega_stb"], delta=P["delta"],
                            n_disks=P["N_d"], r_outer=P["R_o"], r_inner=P["R_d"],
-                           normal_force="absolute", fn_max=2500.0, w_nominal=1.0))
+                           normal_force="absolute", fn_max=2500.0, w_nominal=1.0,
+                           **({"use_heat_port": True} if heat_ports else {})))
     c = m.connect
     c(m.bull.flange_b, m.shaft_mc1.flange_a)
     c(m.shaft_mc1.flange_b, m.cd1.flange_a)
