@@ -6,8 +6,9 @@ True stick-slip with discrete modes (MSL codes): -1 sliding backward, 0 stuck, 1
 flattener merges both sides into one state and computes the transmitted torque from the reduced
 equations. Invariants (conditions that must stay true in a mode):
 
-- forward: ``w_rel >= 0``, ``fn >= 0``; backward: ``w_rel <= 0``, ``fn >= 0``;
-- stuck: ``|tau| <= tau0_max = peak mu(0) cgeo fn``, ``fn >= 0``; free: ``fn <= 0``;
+- forward: ``w_rel >= 0``, ``fn > 0``; backward: ``w_rel <= 0``, ``fn > 0``;
+- stuck: ``|tau| <= tau0_max = peak mu(0) cgeo fn``, ``fn > 0``; free: ``fn <= 0`` (MSL's
+  ``free = fn <= 0``: a force that comes to rest at zero frees the element);
 - pinned (forward or backward in a combination whose other constraints hold the slip at zero,
   e.g. a clutch of a loop across gears that another stuck clutch holds): the slip sign is waived
   (``gearlib.component.Pinned``) and ``tau_s >= tau0_max`` (forward) or ``tau_s <= -tau0_max``
@@ -170,7 +171,9 @@ class FrictionElement(ConditionalHeatPort):
         fnom = self._nominal("fn_max") if self._params["fn_max"].value else 1.0
         tnom = max(fnom * self._nominal("mu_k") * (self._nominal("cgeo") if self._params["cgeo"].given
                                                    else self._nominal("r_outer", "n_disks")), 1e-9)
-        fn_ok = Invariant(fn, "fn >= 0", fnom)
+        # engaged only while pressed: at fn = 0 it is free (MSL: free = fn <= 0), also when
+        # the force comes to rest at zero (the end of a release ramp)
+        fn_ok = Invariant(fn, "fn > 0", fnom, strict=True, slip=False)
         # pinned (slip held at zero by the other constraints): slides while the torque it would
         # carry stuck is beyond its capacity in the sliding direction
         over = Pinned(STUCK, Invariant(tau - self.tau0_max, "pinned: stuck tau >= tau0_max", tnom))

@@ -54,28 +54,32 @@ class Invariant:
     When it is about to fail, the simulator stops and looks for the next consistent mode.
     ``nominal`` is the size of ``expr`` in normal operation (for event tolerances). A mode is
     consistent on the boundary ``expr = 0`` if ``der(expr) >= 0``; with ``strict`` only if
-    ``der(expr) > 0`` (a sliding element at zero slip must actually start to slide).
+    ``der(expr) > 0`` (a sliding element at zero slip must actually start to slide). ``slip``
+    (default: ``strict``) marks the sign of a slip speed: the invariants that pinned sliding
+    waives (:class:`Pinned`) and whose nominal scales the at-rest check of locking; a strict
+    invariant that is no slip (a clutch's ``fn > 0``) passes ``slip=False``.
     """
 
-    def __init__(self, expr, label, nominal=1.0, strict=False):
+    def __init__(self, expr, label, nominal=1.0, strict=False, slip=None):
         self.expr = ca.SX(expr)
         self.label = label
         self.nominal = nominal
         self.strict = strict
+        self.slip = strict if slip is None else bool(slip)
 
 
 class Pinned:
     """What a sliding mode does where the other constraints of a combination pin its slip.
 
-    In a combination whose reduced equations make every strict invariant of the mode (a slip's
+    In a combination whose reduced equations make every slip invariant of the mode (a slip's
     sign, ``w_rel >= 0``) identically 0, with its rate (a clutch in a loop that another stuck
     element holds rigid), the element cannot slip however hard it is driven: it keeps the mode's
-    equations (its friction torque at zero slip) and its other invariants, its strict invariants
+    equations (its friction torque at zero slip) and its other invariants, its slip invariants
     are waived, and ``invariant`` holds in their place. ``invariant.expr`` is evaluated as in the
     combination with this element in mode ``rigid`` (a mode with a :class:`Hold`), in which the
     element's kinematics are the same: e.g. ``tau - tau0_max >= 0``, the torque that the stuck
     element would carry beyond its capacity in the sliding direction. When it fails the element
-    sticks back; when the element that pins it releases, the strict invariants apply again.
+    sticks back; when the element that pins it releases, the slip invariants apply again.
     """
 
     def __init__(self, rigid, invariant):

@@ -5,9 +5,9 @@ derived on first use by adding the elements' mode equations to the flat equation
 same reduction (:mod:`gearlib.reduce`); a stuck element's ``Hold`` becomes a rigid constraint and
 removes a state. Results are cached per combination.
 
-A sliding element whose slip sign (its strict invariants) reduces to 0 identically in a
+A sliding element whose slip sign (its slip invariants) reduces to 0 identically in a
 combination, with its rate, is pinned by the other constraints: with a
-:class:`gearlib.component.Pinned`, its strict invariants are replaced by the Pinned invariant,
+:class:`gearlib.component.Pinned`, its slip invariants are replaced by the Pinned invariant,
 evaluated as in the combination with the element rigid (same kinematics, its hold redundant).
 
 Every mode DAE is written in the same symbols:
@@ -81,17 +81,17 @@ class ModeDAE:
 
     def _invariants(self, k, mode):
         """``(expression in this combination, Invariant)`` of element ``k`` in ``mode``: its
-        invariants; where the mode has a :class:`gearlib.component.Pinned` and each of its strict
-        invariants (a slip's sign) is identically 0 here, with its rate, the element's slip is
+        invariants; where the mode has a :class:`gearlib.component.Pinned` and each of its slip
+        invariants (a slip's sign, ``Invariant.slip``) is identically 0 here, with its rate, the element's slip is
         pinned: those are replaced by the Pinned invariant, evaluated as in the combination with
         the element rigid (:meth:`_as_rigid`)."""
         own = [(self.to_mode(iv.expr), iv) for iv in mode.invariants]
         pin = mode.pinned
-        strict = [e for e, iv in own if iv.strict]
-        if pin is None or not strict or not all(self._identically_zero(e) for e in strict):
+        slips = [e for e, iv in own if iv.slip]
+        if pin is None or not slips or not all(self._identically_zero(e) for e in slips):
             return own
         self.pinned.append(k)
-        return [(e, iv) for e, iv in own if not iv.strict] + \
+        return [(e, iv) for e, iv in own if not iv.slip] + \
             [(self._as_rigid(k, pin.rigid, pin.invariant.expr), pin.invariant)]
 
     def _identically_zero(self, e):
@@ -351,14 +351,14 @@ class ModeManager:
             self.hold_slices.append(slice(self.np + k, self.np + k + n))
             k += n
         # per element: which codes hold something rigid, and the scale of its slip speed (the
-        # nominal of its strict invariants, e.g. a clutch's w_rel >= 0), for the check that an
+        # nominal of its slip invariants, e.g. a clutch's w_rel >= 0), for the check that an
         # element only becomes rigid when its held quantity is at rest
         self.holding = [{code for code, mode in el.modeset.modes.items()
                          if any(isinstance(e, Hold) for e in mode.equations)} for el in self.elements]
         self.rate_nominal = []
         for el in self.elements:
             noms = [float(iv.nominal) for mode in el.modeset.modes.values()
-                    for iv in mode.invariants if iv.strict]
+                    for iv in mode.invariants if iv.slip]
             self.rate_nominal.append(min(noms) if noms else 1.0)
 
     def base(self):

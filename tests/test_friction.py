@@ -828,3 +828,31 @@ def test_many_brakes_holding_their_inertias_start_stuck():
     res = gearlib.simulate(m, 0.1)
     assert not res.events
     assert all(np.all(res[f"b{i}.mode"] == STUCK) and np.all(res[f"J{i}.w"] == 0.0) for i in range(8))
+
+
+@pytest.mark.parametrize("kind", ["clutch", "brake"])
+def test_a_released_element_is_free_when_its_force_comes_to_rest_at_zero(kind):
+    """MSL's ``free = fn <= 0``: a release ramp that ends at fn = 0 (t = 1 s) and stays there
+    frees the element at that instant, though its sides still turn; from then on it transmits
+    nothing, so the speeds stay constant. The slip before is the closed form of Coulomb friction
+    with the ramp's force: dw1/dt = -mu cgeo fn(t) / J (each inertia, opposite for the clutch)."""
+    from gearlib.components.blocks import TimeTable
+    m = gearlib.Model("release")
+    m.J1 = Inertia(J=1.0, phi0=0.0, w0=10.0)
+    m.cmd = TimeTable(times=[0.0, 0.5, 1.0], values=[1.0, 1.0, 0.0])
+    if kind == "clutch":
+        m.J2 = Inertia(J=1.0, phi0=0.0, w0=0.0)
+        m.c = Clutch(mu_k=0.1, cgeo=0.1, fn_max=10.0)
+        m.connect(m.J1.flange_b, m.c.flange_a)
+        m.connect(m.c.flange_b, m.J2.flange_a)
+    else:
+        m.c = Brake(mu_k=0.1, cgeo=0.1, fn_max=10.0)
+        m.connect(m.J1.flange_b, m.c.flange_a)
+    m.connect(m.cmd.y, m.c.f_normalized)
+    res = gearlib.Simulator(m, rtol=1e-10, atol=1e-12).run(2.0)
+    assert [(e.time, e.to_mode) for e in res.events] == [(1.0, FREE)]
+    after = res.time > 1.0
+    assert np.all(res["c.mode"][after] == FREE) and np.all(res["c.tau"][after] == 0.0)
+    # impulse of the friction torque 0.1 N.m over [0, 0.5] plus the ramp's half over [0.5, 1]
+    w1_end = 10.0 - 0.1 * (0.5 + 0.25)
+    np.testing.assert_allclose(res["J1.w"][after], w1_end, rtol=1e-9)
