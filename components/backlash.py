@@ -2,7 +2,7 @@
 
 With ``phi_diff = phi_rel - phi_rel0`` and the half gap ``b_max = b / 2``, the element is in one
 of three contact modes, switched by state events where ``phi_diff`` crosses ``+-b_max`` (signal
-``contact``): -1 in contact backward (``phi_diff <= -b_max``), 0 in the gap, 1 in contact
+``mode``): -1 in contact backward (``phi_diff <= -b_max``), 0 in the gap, 1 in contact
 forward (``phi_diff >= b_max``).
 
 - gap: ``tau_c = 0``, ``tau = 0``;
@@ -22,7 +22,7 @@ from __future__ import annotations
 
 import casadi as ca
 
-from gearlib import Invariant, Mode, ModeSet, Parameter, Variable
+from gearlib import Invariant, Mode, ModeSet, Option, Parameter, Variable
 from gearlib.errors import ParameterError
 
 from .rotational import PartialCompliant
@@ -38,7 +38,7 @@ class ElastoBacklash(PartialCompliant, ConditionalHeatPort):
 
     Ports ``flange_a``, ``flange_b``. Parameters: ``c`` [N.m/rad] > 0, ``d`` [N.m.s/rad] >= 0,
     ``b`` [rad] >= 0 the total backlash, ``phi_rel0`` [rad] the unstretched angle. Modes
-    (signal ``contact``): -1 backward contact, 0 gap, 1 forward contact. Option
+    (signal ``mode``): -1 backward contact, 0 gap, 1 forward contact. Option
     ``use_heat_port``: the loss ``(tau - tau_c) w_rel`` [W] flows out of ``heat_port``
     (:class:`~gearlib.components.thermal.ConditionalHeatPort`)."""
 
@@ -49,12 +49,41 @@ class ElastoBacklash(PartialCompliant, ConditionalHeatPort):
     tau_c = Variable("N.m", "spring torque")
     tau_d = Variable("N.m", "damper torque")
 
+    with_gap = Option(None, "whether b > 0 (decides the modes): None from b's value when the "
+                      "model is built; True/False where b is an expression (an outer parameter)",
+                      choices=(None, True, False))
+
+    phi_nominal = Option(None, "nominal angle [rad] of the contact invariants' tolerances "
+                         "(default b/2 where b is a number, else 1e-3)")
+
+    def _phi_nominal(self):
+        if self.phi_nominal is not None:
+            return float(self.phi_nominal)
+        b = self._params["b"].value
+        return max(b / 2, 1e-9) if isinstance(b, float) else 1e-3
+
     def _gapless(self):
+        if self.with_gap is not None:
+            return not self.with_gap
         v = self._params["b"].value
         if v is None or not isinstance(v, float):
             raise ParameterError(f"{self.describe()}: b must be a number when the model is built "
-                                 f"(whether there is a gap decides the element's modes)")
+                                 f"(whether there is a gap decides the element's modes), or give "
+                                 f"with_gap=True/False")
         return v == 0.0
+
+    def check_values(self, values):
+        b = values.get("b")
+        if b is None:
+            return
+        if self._gapless() and b != 0.0:
+            raise ParameterError(f"{self.describe()}: b = {b:g} rad, but the element was built "
+                                 f"without a gap (b = 0: a plain spring-damper, no contact "
+                                 f"modes); build the model with b > 0")
+        if not self._gapless() and b == 0.0:
+            raise ParameterError(f"{self.describe()}: b = 0, but the element was built with a gap "
+                                 f"(contact modes, flanges that only push); build the model with "
+                                 f"b = 0 for a plain spring-damper")
 
     def equations(self):
         eqs = super().equations() + [self.tau_d == self.d * self.w_rel]
@@ -69,7 +98,7 @@ class ElastoBacklash(PartialCompliant, ConditionalHeatPort):
         phi = self.phi_rel - self.phi_rel0
         half = self.b / 2
         tc, td, tau = self.tau_c, self.tau_d, self.tau
-        nom = max(float(self._params["b"].value) / 2, 1e-9)
+        nom = self._phi_nominal()
         push = ca.if_else(tc + td <= 0, 0, tc + ca.fmin(tc, td))
         pull = ca.if_else(tc + td >= 0, 0, tc + ca.fmax(tc, td))
         return ModeSet({
@@ -81,7 +110,7 @@ class ElastoBacklash(PartialCompliant, ConditionalHeatPort):
                       [FORWARD_CONTACT, BACKWARD_CONTACT]),
             BACKWARD_CONTACT: Mode("backward contact", [tc == self.c * (phi + half), tau == pull],
                                    [Invariant(-half - phi, "phi_diff <= -b/2", nom)], [GAP]),
-        }, start_order=[GAP, FORWARD_CONTACT, BACKWARD_CONTACT], variable="contact")
+        }, start_order=[GAP, FORWARD_CONTACT, BACKWARD_CONTACT])
 
     def stored_energy(self):
         phi = self.phi_rel - self.phi_rel0

@@ -7,8 +7,9 @@ flattener merges both sides into one state and computes the transmitted torque f
 equations. Invariants (conditions that must stay true in a mode):
 
 - forward: ``w_rel >= 0``, ``fn > 0``; backward: ``w_rel <= 0``, ``fn > 0``;
-- stuck: ``|tau| <= tau0_max = peak mu(0) cgeo fn``, ``fn > 0``; free: ``fn <= 0`` (MSL's
-  ``free = fn <= 0``: a force that comes to rest at zero frees the element);
+- stuck: ``|tau| <= tau0_max = peak mu(0) cgeo fn``, ``fn >= 0``; free: ``fn <= 0`` (MSL's
+  ``free = fn <= 0``: a force that comes to rest at zero frees a sliding element at once, a
+  stuck one when it is loaded);
 - pinned (forward or backward in a combination whose other constraints hold the slip at zero,
   e.g. a clutch of a loop across gears that another stuck clutch holds): the slip sign is waived
   (``gearlib.component.Pinned``) and ``tau_s >= tau0_max`` (forward) or ``tau_s <= -tau0_max``
@@ -171,9 +172,12 @@ class FrictionElement(ConditionalHeatPort):
         fnom = self._nominal("fn_max") if self._params["fn_max"].value else 1.0
         tnom = max(fnom * self._nominal("mu_k") * (self._nominal("cgeo") if self._params["cgeo"].given
                                                    else self._nominal("r_outer", "n_disks")), 1e-9)
-        # engaged only while pressed: at fn = 0 it is free (MSL: free = fn <= 0), also when
-        # the force comes to rest at zero (the end of a release ramp)
+        # sliding only while pressed: at fn = 0 a sliding element is free (MSL: free = fn <=
+        # 0), also when the force comes to rest at zero (the end of a release ramp); a stuck
+        # one stays stuck at fn = 0 until it is loaded (it carries nothing either way, and an
+        # element with an open flange can only be stuck)
         fn_ok = Invariant(fn, "fn > 0", fnom, strict=True, slip=False)
+        fn_stuck = Invariant(fn, "fn >= 0", fnom)
         # pinned (slip held at zero by the other constraints): slides while the torque it would
         # carry stuck is beyond its capacity in the sliding direction
         over = Pinned(STUCK, Invariant(tau - self.tau0_max, "pinned: stuck tau >= tau0_max", tnom))
@@ -189,7 +193,7 @@ class FrictionElement(ConditionalHeatPort):
             STUCK: Mode("stuck", [Hold(self.slip_angle(), "phi_lock", reaction=tau,
                                        capacity=ca.fmax(self.tau0_max, 1e-12 * tnom))],
                         [Invariant(self.tau0_max - tau, "tau <= tau0_max", tnom),
-                         Invariant(self.tau0_max + tau, "tau >= -tau0_max", tnom), fn_ok],
+                         Invariant(self.tau0_max + tau, "tau >= -tau0_max", tnom), fn_stuck],
                         [FORWARD, BACKWARD, FREE]),
             FREE: Mode("free", [tau == 0], [Invariant(-fn, "fn <= 0", fnom)],
                        [FORWARD, BACKWARD, STUCK]),

@@ -33,17 +33,18 @@ from __future__ import annotations
 
 import casadi as ca
 
-from gearlib import (Hold, Invariant, Mode, ModeSet, Option, Parameter, Pinned, Support,
-                     Variable, der)
+from gearlib import (Component, Flange, Hold, Invariant, Mode, ModeSet, Option, Parameter,
+                     Pinned, Support, Variable, der)
 from gearlib.errors import ParameterError
 from gearlib.symbolic import linear_table
 
 from .rotational import PartialTwoFlanges
 from .thermal import ConditionalHeatPort
 
-__all__ = ["LossyGear"]
+__all__ = ["LossyGear", "Gearbox"]
 
 BACKWARD, STUCK, FORWARD = -1, 0, 1
+A_DRIVES, B_DRIVES = 1, -1
 _IDEAL = ((0.0, 1.0, 1.0, 0.0, 0.0),)
 
 
@@ -76,9 +77,19 @@ class LossyGear(PartialTwoFlanges, ConditionalHeatPort):
     w_a = Variable("rad/s", "speed of flange_a relative to the support")
     tau_loss = Variable("N.m", "torque loss referred to flange_a")
 
-    def __init__(self, name=None, **kw):
-        super().__init__(name, **kw)
+    def build(self):
         self._rows = self._checked_table()
+        if self.ideal():
+            return
+        # which flange drives, for each rolling direction: sub-elements with their own modes,
+        # so that a change of the driving side is a located event, not a kink in the equations
+        # (a kinked loss in an implicit block stalls the solver where the side flips)
+        (qp_a, qp_b, eta_p), (qm_a, qm_b, eta_m) = self._quadrants(ca.fabs(self.w_a))
+        tn = float(self.tau_nominal)
+        self.drive_pos = _DrivingSide(tau_nominal=tn)
+        self.drive_pos.set_law(eta_p, qp_a, qp_b)
+        self.drive_neg = _DrivingSide(tau_nominal=tn)
+        self.drive_neg.set_law(eta_m, qm_a, qm_b)
 
     def _checked_table(self):
         try:
@@ -121,8 +132,10 @@ class LossyGear(PartialTwoFlanges, ConditionalHeatPort):
             eqs.append(self.tau_loss == 0)
         return eqs + self.heat_port_equations()
 
-    def _losses(self, w):
-        """Loss for rolling forward and backward at the speed magnitude ``w``."""
+    def _quadrants(self, w):
+        """At the speed magnitude ``w``: for rolling forward ``(q1, q2, tau_eta)`` (the loss
+        where flange_a drives, where flange_b drives, and ``tau_eta = flange_a.tau - tau_bf_a``
+        whose sign says which), for rolling backward ``(q4, q3, flange_a.tau + tau_bf_a)``."""
         rows, tau_a = self._rows, self.flange_a.tau
         ws = [r[0] for r in rows]
         eta1, eta2, bf1, bf2 = (linear_table(ws, [r[k] for r in rows], w)
@@ -132,17 +145,20 @@ class LossyGear(PartialTwoFlanges, ConditionalHeatPort):
         q2 = (1 - 1 / eta2) * tau_a + bf2
         q3 = (1 - eta1) * tau_a - bf1
         q4 = (1 - 1 / eta2) * tau_a - bf2
-        loss_max = ca.if_else(tau_a - bf_a >= 0, q1, q2)
-        loss_min = ca.if_else(tau_a + bf_a >= 0, q4, q3)
-        return loss_max, loss_min
+        return (q1, q2, tau_a - bf_a), (q4, q3, tau_a + bf_a)
+
+    def _losses(self, w):
+        """Loss for rolling forward and backward at the speed magnitude ``w`` (the driving side
+        chosen by the sign of ``tau_eta``), for the invariants at zero speed."""
+        (q1, q2, eta_p), (q4, q3, eta_m) = self._quadrants(w)
+        return ca.if_else(eta_p >= 0, q1, q2), ca.if_else(eta_m >= 0, q4, q3)
 
     def modes(self):
         if self.ideal():
             return None
         w, loss = self.w_a, self.tau_loss
         wn, tn = float(self.w_nominal), float(self.tau_nominal)
-        fwd_max, _ = self._losses(ca.fabs(w))
-        _, bwd_min = self._losses(ca.fabs(w))
+        fwd_max, bwd_min = self.drive_pos.q, self.drive_neg.q
         max_0, min_0 = self._losses(ca.SX(0))
         ps = self.phi_support()
         # pinned (the rolling held at zero by another element, a stuck bearing on the same
@@ -174,3 +190,75 @@ class LossyGear(PartialTwoFlanges, ConditionalHeatPort):
 
     def loss(self):
         return self.tau_loss * self.w_a
+
+
+class _DrivingSide(Component):
+    """Which flange of a :class:`LossyGear` drives, in one rolling direction (internal): the
+    loss ``q`` is ``q_a`` (flange_a drives) while ``tau_eta >= 0``, ``q_b`` while ``tau_eta <=
+    0``; both are equal where ``tau_eta = 0``, so the switch is continuous. Modes 1 (flange_a
+    drives), -1 (flange_b drives)."""
+
+    tau_nominal = Option(1.0, "nominal torque [N.m] for event tolerances")
+    q = Variable("N.m", "torque loss for this rolling direction")
+
+    def set_law(self, tau_eta, q_a, q_b):
+        """The gear's expressions (set by the gear when it builds this element)."""
+        self.__dict__["_law"] = (tau_eta, q_a, q_b)
+
+    def modes(self):
+        tau_eta, q_a, q_b = self._law
+        tn = float(self.tau_nominal)
+        return ModeSet({
+            A_DRIVES: Mode("flange_a drives", [self.q == q_a],
+                           [Invariant(tau_eta, "tau_eta >= 0", tn)], [B_DRIVES]),
+            B_DRIVES: Mode("flange_b drives", [self.q == q_b],
+                           [Invariant(-tau_eta, "tau_eta <= 0", tn)], [A_DRIVES]),
+        }, start_order=[A_DRIVES, B_DRIVES])
+
+
+class Gearbox(Component):
+    """A realistic gearbox (MSL ``Gearbox``): a :class:`LossyGear` (mesh efficiency and bearing
+    friction, stuck or rolling) in series with an
+    :class:`~gearlib.components.backlash.ElastoBacklash` (the teeth's elasticity, damping and
+    backlash) on the output side.
+
+    Ports ``flange_a``, ``flange_b``, ``support`` (with ``use_support``; otherwise the housing
+    is the fixed frame). Parameters: ``ratio`` [1] (``flange_a.phi / flange_b.phi`` of the
+    gear), ``c`` [N.m/rad] > 0, ``d`` [N.m.s/rad] >= 0, ``b`` [rad] >= 0 (total backlash);
+    options ``loss_table`` (as :class:`LossyGear`), ``tau_nominal``, ``w_nominal``. Children
+    ``lossy_gear`` and ``elasto_backlash`` carry the modes (``lossy_gear.mode``,
+    ``elasto_backlash.mode``)."""
+
+    ratio = Parameter(description="transmission ratio flange_a.phi / flange_b.phi", unit="1",
+                      nonzero=True)
+    c = Parameter(description="gear elasticity (spring constant)", unit="N.m/rad", positive=True)
+    d = Parameter(0.0, "N.m.s/rad", "gear damping", nonnegative=True)
+    b = Parameter(0.0, "rad", "total backlash", nonnegative=True)
+    loss_table = Option(_IDEAL, "rows (w, eta_mf1, eta_mf2, tau_bf1, tau_bf2)")
+    tau_nominal = Option(1.0, "nominal torque [N.m] for event tolerances")
+    w_nominal = Option(1.0, "nominal speed [rad/s] for event tolerances")
+    use_support = Option(False, "True: a support flange carries the reaction torque")
+    flange_a = Flange("input flange")
+    flange_b = Flange("output flange")
+    support = Support("housing", required=True, condition="use_support")
+
+    def build(self):
+        from .backlash import ElastoBacklash
+        from .rotational import Fixed
+        self.lossy_gear = LossyGear(ratio=self.ratio, loss_table=self.loss_table,
+                                    tau_nominal=self.tau_nominal, w_nominal=self.w_nominal,
+                                    use_support=True)
+        b = self._params["b"].value
+        if not isinstance(b, float):
+            raise ParameterError(f"{self.describe()}: b must be a number when the model is built "
+                                 f"(whether there is a gap decides the backlash's modes)")
+        self.elasto_backlash = ElastoBacklash(c=self.c, d=self.d, b=self.b, with_gap=b > 0,
+                                              phi_nominal=max(b / 2, 1e-9))
+        self.connect(self.flange_a, self.lossy_gear.flange_a)
+        self.connect(self.lossy_gear.flange_b, self.elasto_backlash.flange_a)
+        self.connect(self.elasto_backlash.flange_b, self.flange_b)
+        if self.use_support:
+            self.connect(self.lossy_gear.support, self.support)
+        else:
+            self.housing = Fixed()
+            self.connect(self.lossy_gear.support, self.housing.flange)

@@ -12,7 +12,7 @@ from gearlib import (Component, Flange, Option, Parameter, RealInput, RealOutput
 from .thermal import ConditionalHeatPort
 
 __all__ = ["PartialTwoFlanges", "PartialCompliant", "PartialOneFlangeAndSupport", "Fixed",
-           "Inertia", "Spring", "Damper", "SpringDamper", "IdealGear", "IdealPlanetary", "Torque",
+           "Inertia", "Disc", "Spring", "Damper", "SpringDamper", "IdealGear", "IdealPlanetary", "Torque",
            "ConstantTorque", "AngleSensor", "SpeedSensor", "RelSpeedSensor", "RelAngleSensor",
            "TorqueSensor", "AccSensor", "RelAccSensor", "PowerSensor", "MultiSensor"]
 
@@ -163,6 +163,19 @@ class IdealGear(PartialTwoFlanges):
         if self.use_support:
             eqs.append(self.support.tau == -self.flange_a.tau - self.flange_b.tau)
         return eqs
+
+
+class Disc(PartialTwoFlanges):
+    """Rigid massless disc whose flange_b is turned by ``delta_phi`` [rad] against flange_a
+    (MSL ``Disc``): ``flange_b.phi = flange_a.phi + delta_phi``, ``flange_a.tau + flange_b.tau
+    = 0``."""
+
+    rigid_groups = (("flange_a", "flange_b"),)  # read by gearlib.checks
+    delta_phi = Parameter(0.0, "rad", "rotation of flange_b against flange_a")
+
+    def equations(self):
+        return [self.flange_b.phi == self.flange_a.phi + self.delta_phi,
+                self.flange_a.tau + self.flange_b.tau == 0]
 
 
 class IdealPlanetary(Component):

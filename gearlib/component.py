@@ -107,10 +107,9 @@ class Mode:
 class ModeSet:
     """The discrete modes of one component, keyed by integer code (MSL: -1, 0, 1, 2)."""
 
-    def __init__(self, modes: dict, start_order=None, variable="mode"):
+    def __init__(self, modes: dict, start_order=None):
         self.modes = dict(modes)
         self.start_order = list(start_order) if start_order is not None else list(self.modes)
-        self.variable = variable
 
 
 def _collect_declarations(cls):

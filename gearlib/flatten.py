@@ -97,11 +97,11 @@ class FlatSystem:
         check_references(self)
         self.massless_notes = check_massless_friction(self)  # [(element, message)]
         self._parameters()
+        self._substitute_bound()
         for el in self.mode_elements:
             for mode in el.modeset.modes.values():
                 for inv in mode.invariants + ([mode.pinned.invariant] if mode.pinned else []):
                     _check_nominal(el.component, mode, inv, self.parameter_values)
-        self._substitute_bound()
 
     # ------------------------------------------------------------------------------------------
     def _collect(self):

@@ -13,12 +13,12 @@ import gearlib
 from gearlib.components.backlash import BACKWARD_CONTACT, GAP, ElastoBacklash
 from gearlib.components.blocks import Add, Ramp, Sine, Step
 from gearlib.components.friction import FORWARD, STUCK, BearingFriction, OneWayClutch
-from gearlib.components.lossy_gear import LossyGear
+from gearlib.components.lossy_gear import Gearbox, LossyGear
 from gearlib.components.sources import TorqueStep
 from gearlib.components.translational import (IdealRollingWheel, Mass,
                                               QuadraticSpeedDependentForce)
-from gearlib.components.rotational import (ConstantTorque, Damper, Fixed, IdealGear, Inertia,
-                                           Spring, SpringDamper, Torque)
+from gearlib.components.rotational import (ConstantTorque, Damper, Disc, Fixed, IdealGear,
+                                           Inertia, Spring, SpringDamper, Torque)
 
 sys.path.insert(0, os.path.dirname(__file__))  # tests/reference.py
 import reference  # noqa: E402
@@ -341,3 +341,67 @@ def test_msl_rolling_wheel_within_the_msl_tube():
     v_inf = np.sqrt(10.0 / k)
     v = v_inf * np.tanh(np.sqrt(10.0 * k) * t / M)
     np.testing.assert_allclose(res["mass.v"][res.time > 0.1], v, rtol=1e-7, atol=1e-9)
+
+
+# ---- Disc and Gearbox ------------------------------------------------------------------------
+def _gearbox_model(gearbox):
+    """A sine torque on J1 -> ``gearbox`` -> a Disc turned by 0.1 rad -> J2 (started turned with
+    it, so the spring starts unstretched)."""
+    m = gearlib.Model("gearbox")
+    m.J1 = Inertia(J=0.1, phi0=0.0, w0=0.0)
+    m.gb = gearbox
+    m.disc = Disc(delta_phi=0.1)
+    m.J2 = Inertia(J=1.0, phi0=0.1)
+    m.src = Torque()
+    m.sine = Sine(amplitude=5.0, f=1.0)
+    m.connect(m.sine.y, m.src.tau)
+    m.connect(m.src.flange, m.J1.flange_a)
+    m.connect(m.J1.flange_b, m.gb.flange_a)
+    m.connect(m.gb.flange_b, m.disc.flange_a)
+    m.connect(m.disc.flange_b, m.J2.flange_a)
+    return m
+
+
+def test_gearbox_without_losses_or_backlash_is_a_gear_and_a_spring():
+    """Gearbox(ratio, c, d) with the ideal loss table and b = 0 moves exactly as an IdealGear
+    followed by a SpringDamper (to 1e-9 of the speeds); the Disc keeps its offset exactly."""
+    res = gearlib.Simulator(_gearbox_model(Gearbox(ratio=3.0, c=1e4, d=20.0)), rtol=RTOL,
+                            atol=ATOL).run(2.0)
+    m = gearlib.Model("reference")
+    m.J1 = Inertia(J=0.1, phi0=0.0, w0=0.0)
+    m.gear = IdealGear(ratio=3.0)
+    m.spring = SpringDamper(c=1e4, d=20.0)
+    m.disc = Disc(delta_phi=0.1)
+    m.J2 = Inertia(J=1.0, phi0=0.1)
+    m.src = Torque()
+    m.sine = Sine(amplitude=5.0, f=1.0)
+    m.connect(m.sine.y, m.src.tau)
+    m.connect(m.src.flange, m.J1.flange_a)
+    m.connect(m.J1.flange_b, m.gear.flange_a)
+    m.connect(m.gear.flange_b, m.spring.flange_a)
+    m.connect(m.spring.flange_b, m.disc.flange_a)
+    m.connect(m.disc.flange_b, m.J2.flange_a)
+    ref = gearlib.Simulator(m, rtol=RTOL, atol=ATOL).run(2.0)
+    for name in ("J1.w", "J2.w"):
+        ours = np.array([res.at(name, t) for t in ref.time])
+        np.testing.assert_allclose(ours, ref[name], rtol=0, atol=1e-9 * np.max(np.abs(ref[name])))
+    np.testing.assert_allclose(res["disc.flange_b.phi"] - res["disc.flange_a.phi"], 0.1,
+                               rtol=0, atol=1e-15)
+
+
+def test_lossy_gearbox_with_backlash_through_driving_side_flips():
+    """A lossy gear (efficiency 0.9 / 0.8) with a stiff backlash (c = 1e4, b = 0.02 rad) under
+    a reversing sine torque: the driving side flips at every contact change, each flip a
+    located event of the gear's driving-side elements (a kinked loss in the implicit equations
+    stalled IDAS here, IDA_LINESEARCH_FAIL at 0.083 s); the energy audit closes to 1e-6 of the
+    throughput across all of them."""
+    gb = Gearbox(ratio=3.0, c=1e4, d=20.0, b=0.02, loss_table=[(0, 0.9, 0.8, 0, 0)])
+    res = gearlib.Simulator(_gearbox_model(gb), rtol=RTOL, atol=ATOL, energy=True).run(2.0)
+    assert res.complete
+    flips = [e for e in res.events if e.component.startswith("gb.lossy_gear.drive")]
+    contacts = [e for e in res.events if e.component == "gb.elasto_backlash"]
+    assert len(flips) >= 4 and len(contacts) >= 4
+    E, S, D = res["energy.stored"], res["energy.supplied"], res["energy.dissipated"]
+    scale = np.max(np.abs(E)) + np.max(np.abs(S)) + np.max(np.abs(D))
+    assert np.max(np.abs(E - E[0] - (S - D))) <= 1e-6 * scale
+    assert np.all(np.diff(D) >= -1e-6 * scale)
