@@ -5,7 +5,8 @@ Modules, one per family, in the spirit of the Modelica Standard Library:
 - :mod:`~gearlib.components.rotational`: Fixed, Inertia, Disc, Spring, Damper, SpringDamper,
   IdealGear, IdealPlanetary, torque sources and sensors (angle, speed, acceleration, torque,
   power, multi);
-- :mod:`~gearlib.components.backlash`: ElastoBacklash (contact modes with state events);
+- :mod:`~gearlib.components.backlash`: ElastoBacklash, ElastoBacklash2 (contact modes with state
+  events);
 - :mod:`~gearlib.components.lossy_gear`: LossyGear (mesh efficiency and bearing friction, stuck
   or rolling, the driving side as located events), Gearbox (a LossyGear with an
   ElastoBacklash);

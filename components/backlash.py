@@ -1,4 +1,5 @@
-"""Backlash: a spring-damper whose flanges touch only outside a gap (MSL ``ElastoBacklash``).
+"""Backlash: a spring-damper whose flanges touch only outside a gap (MSL ``ElastoBacklash`` and
+``ElastoBacklash2``, which differ only in the damping at the contact).
 
 With ``phi_diff = phi_rel - phi_rel0`` and the half gap ``b_max = b / 2``, the element is in one
 of three contact modes, switched by state events where ``phi_diff`` crosses ``+-b_max`` (signal
@@ -28,7 +29,7 @@ from gearlib.errors import ParameterError
 from .rotational import PartialCompliant
 from .thermal import ConditionalHeatPort
 
-__all__ = ["BACKWARD_CONTACT", "GAP", "FORWARD_CONTACT", "ElastoBacklash"]
+__all__ = ["BACKWARD_CONTACT", "GAP", "FORWARD_CONTACT", "ElastoBacklash", "ElastoBacklash2"]
 
 BACKWARD_CONTACT, GAP, FORWARD_CONTACT = -1, 0, 1
 
@@ -99,8 +100,7 @@ class ElastoBacklash(PartialCompliant, ConditionalHeatPort):
         half = self.b / 2
         tc, td, tau = self.tau_c, self.tau_d, self.tau
         nom = self._phi_nominal()
-        push = ca.if_else(tc + td <= 0, 0, tc + ca.fmin(tc, td))
-        pull = ca.if_else(tc + td >= 0, 0, tc + ca.fmax(tc, td))
+        push, pull = self.contact_torques(tc, td)
         return ModeSet({
             FORWARD_CONTACT: Mode("forward contact", [tc == self.c * (phi - half), tau == push],
                                   [Invariant(phi - half, "phi_diff >= b/2", nom)], [GAP]),
@@ -112,6 +112,12 @@ class ElastoBacklash(PartialCompliant, ConditionalHeatPort):
                                    [Invariant(-half - phi, "phi_diff <= -b/2", nom)], [GAP]),
         }, start_order=[GAP, FORWARD_CONTACT, BACKWARD_CONTACT])
 
+    def contact_torques(self, tc, td):
+        """The transmitted torque in forward and in backward contact: the flanges only push,
+        and the damping torque is limited to the spring torque (continuous at the contact)."""
+        return (ca.if_else(tc + td <= 0, 0, tc + ca.fmin(tc, td)),
+                ca.if_else(tc + td >= 0, 0, tc + ca.fmax(tc, td)))
+
     def stored_energy(self):
         phi = self.phi_rel - self.phi_rel0
         if self._gapless():
@@ -122,3 +128,13 @@ class ElastoBacklash(PartialCompliant, ConditionalHeatPort):
 
     def loss(self):
         return (self.tau - self.tau_c) * self.w_rel
+
+
+class ElastoBacklash2(ElastoBacklash):
+    """Backlash with the full damping in contact (MSL ``ElastoBacklash2``): as
+    :class:`ElastoBacklash`, but in forward contact ``tau = tau_c + tau_d`` where that is
+    positive (else 0), in backward contact where negative: the torque jumps by ``d w_rel`` when
+    the flanges touch. Ports, parameters and modes as :class:`ElastoBacklash`."""
+
+    def contact_torques(self, tc, td):
+        return (ca.if_else(tc + td <= 0, 0, tc + td), ca.if_else(tc + td >= 0, 0, tc + td))

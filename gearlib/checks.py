@@ -55,9 +55,17 @@ def check_references(flat):
     components = getattr(flat, "components", None)
     if components is None:
         components = list(flat.walk())
-    parent = {}
-    notes = []
-    ports = {}
+    floating = _floating_networks(components)
+    if floating:
+        what = flat.model.describe() if hasattr(flat, "model") else flat.describe()
+        raise StructureError(f"{what}: " + _floating_message(floating))
+    return []
+
+
+def _floating_networks(components):
+    """The networks of reference-needing ports that no ``provides_reference`` component
+    reaches: lists of their ports."""
+    parent, ports = {}, {}
 
     def find(k):
         while parent[k] != k:
@@ -75,8 +83,6 @@ def check_references(flat):
             if _needs_reference(port):
                 parent[id(port)] = id(port)
                 ports[id(port)] = port
-    if not ports:
-        return notes
     for comp in components:
         for a, b in comp._connections:
             if id(a) in ports and id(b) in ports:
@@ -86,17 +92,7 @@ def check_references(flat):
         own = [p for p in comp._ports.values() if id(p) in ports]
         if not own:
             continue
-        groups = comp.pin_groups
-        if groups is not None:
-            groups = [[comp._ports[n] for n in g if n in comp._ports] for g in groups]
-        elif not comp._children:
-            by_domain = {}
-            for p in own:
-                by_domain.setdefault(p.domain, []).append(p)
-            groups = list(by_domain.values())
-        else:
-            groups = []
-        for g in groups:
+        for g in _conductive_groups(comp, own):
             for p in g[1:]:
                 union(id(g[0]), id(p))
         if comp.provides_reference:
@@ -104,13 +100,28 @@ def check_references(flat):
     ok_roots = {find(k) for k in referenced}
     floating = {}
     for k, port in ports.items():
-        r = find(k)
-        if r not in ok_roots:
-            floating.setdefault(r, []).append(port)
-    if not floating:
-        return
+        if find(k) not in ok_roots:
+            floating.setdefault(find(k), []).append(port)
+    return list(floating.values())
+
+
+def _conductive_groups(comp, own):
+    """The groups of ``comp``'s ports ``own`` that it joins internally (``pin_groups``; by
+    default all ports of one domain of a leaf component, none of a composite)."""
+    if comp.pin_groups is not None:
+        return [[comp._ports[n] for n in g if n in comp._ports] for g in comp.pin_groups]
+    if comp._children:
+        return []
+    by_domain = {}
+    for p in own:
+        by_domain.setdefault(p.domain, []).append(p)
+    return list(by_domain.values())
+
+
+def _floating_message(floating):
+    """What is floating, and what to connect."""
     lines, domains = [], []
-    for members in floating.values():
+    for members in floating:
         comps = []
         for p in members:
             if p.owner not in comps and not p.owner._children:
@@ -136,9 +147,7 @@ def check_references(flat):
                       "temperature differences, and no heat can be stored or taken away): "
                       "connect a HeatCapacitor, a FixedTemperature or a PrescribedTemperature "
                       "(gearlib.components.thermal) to one of its heat ports.")
-    raise StructureError(
-        f"{flat.model.describe() if hasattr(flat, 'model') else flat.describe()}: "
-        + "; ".join(lines) + ". " + " ".join(advice))
+    return "; ".join(lines) + ". " + " ".join(advice)
 
 
 def check_massless_friction(flat, warn=True):

@@ -405,3 +405,35 @@ def test_lossy_gearbox_with_backlash_through_driving_side_flips():
     scale = np.max(np.abs(E)) + np.max(np.abs(S)) + np.max(np.abs(D))
     assert np.max(np.abs(E - E[0] - (S - D))) <= 1e-6 * scale
     assert np.all(np.diff(D) >= -1e-6 * scale)
+
+
+def sim_tol(nominal):
+    """The event tolerance of an invariant of size ``nominal`` (Simulator's default)."""
+    import inspect
+    return inspect.signature(gearlib.Simulator).parameters["event_tol"].default * nominal
+
+
+def test_elasto_backlash2_torque_jumps_by_the_damping_at_contact():
+    """A mass flying at w0 through the gap of an ElastoBacklash2 (c, d) hits the far side at
+    t = (b/2 - phi0) / w0; there its torque jumps from 0 to d w0 (ElastoBacklash's stays
+    continuous: min(tau_c, tau_d) = 0 at the contact); the energy audit closes."""
+    from gearlib.components.backlash import ElastoBacklash2
+    J, c, d, b, w0 = 1.0, 500.0, 5.0, 0.2, 2.0
+    for cls, jump in ((ElastoBacklash2, d * w0), (ElastoBacklash, 0.0)):
+        m = gearlib.Model("hit")
+        m.ground = Fixed()
+        m.bl = cls(c=c, d=d, b=b)
+        m.J = Inertia(J=J, phi0=0.0, w0=w0)
+        m.connect(m.ground.flange, m.bl.flange_a)
+        m.connect(m.bl.flange_b, m.J.flange_a)
+        res = gearlib.Simulator(m, rtol=RTOL, atol=ATOL, energy=True).run(0.2)
+        t_hit = (b / 2) / w0
+        hit = next(e for e in res.events if e.to_mode == 1)
+        assert hit.time == pytest.approx(t_hit, rel=1e-9)
+        # the sample after the switch; the contact is located within 3 event tolerances of
+        # phi_diff = b/2, where the spring adds at most 2 c 3 tol (ElastoBacklash: tau_c +
+        # min(tau_c, tau_d) = 2 tau_c)
+        tau_after = res["bl.tau"][np.nonzero(res.time == hit.time)[0][-1]]
+        assert tau_after == pytest.approx(jump, abs=2 * c * 3 * sim_tol(b / 2))
+        E, S, D = res["energy.stored"], res["energy.supplied"], res["energy.dissipated"]
+        assert np.max(np.abs(E - E[0] - (S - D))) <= 1e-6 * np.max(np.abs(E))
