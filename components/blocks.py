@@ -3,9 +3,9 @@
 Sources (``SignalSource``, output ``y``) are explicit functions of time (``signal()``):
 ``Constant``, ``Step``, ``Ramp``, ``Sine``, ``TimeTable``, ``Pulse``, ``Trapezoid``.
 Discontinuities and kinks sit at declared breakpoints (``time_events``), where the simulator
-ends a segment, so every segment is smooth. ``Pulse`` and ``Trapezoid`` need a finite
-``n_period`` (MSL's unlimited ``-1`` is refused with a ParameterError: every edge is declared
-when the model is built).
+ends a segment, so every segment is smooth. ``Pulse`` and ``Trapezoid`` repeat ``n_period``
+times, or without end (``-1``, MSL's default: their edges are periodic time events, declared
+for the span of each run).
 
 Control blocks: ``Feedback``, ``Add``, ``Product``, ``Gain``, ``Integrator``, ``FirstOrder``,
 ``Derivative``, ``Limiter`` and the speed controller ``PID`` (paper Eq. 12b with limits,
@@ -23,9 +23,9 @@ import math
 
 import casadi as ca
 
-from gearlib import (Component, Option, Parameter, RealInput, RealOutput, Variable, der,
+from gearlib import (Component, Option, Parameter, Periodic, RealInput, RealOutput, Variable, der,
                      piecewise, time)
-from gearlib.symbolic import REQUIRED, segment_time, substitute
+from gearlib.symbolic import segment_time, substitute
 from gearlib.errors import ParameterError
 
 __all__ = [
@@ -150,24 +150,25 @@ class TimeTable(SignalSource):
 
 
 def _check_n_period(v):
-    """``n_period``: a finite number of periods (each edge is a declared time event)."""
-    if isinstance(v, bool) or not isinstance(v, int) or v < 0:
-        if v == -1:
-            return ("an unlimited number of periods (MSL's -1) is not supported: gearlib declares "
-                    "every edge as a time event when the model is built, so the count must be "
-                    "finite; give n_period >= the periods in your runs, e.g. "
-                    "ceil((t_end - start_time) / period)")
-        return "must be an integer >= 0 (the number of periods)"
+    """``n_period``: the number of periods, or -1 for unlimited (MSL)."""
+    if isinstance(v, bool) or not isinstance(v, int) or v < -1:
+        return "must be an integer >= 0 (the number of periods) or -1 (unlimited)"
     return None
 
 
+#: the period in force at a segment's start is found with this margin (of a period) after it,
+#: so that a segment that starts on an edge takes the period the edge begins
+_PHASE_MARGIN = 1e-9
+
+
 class _PeriodicSource(SignalSource):
-    """Shared part of Pulse and Trapezoid: ``n_period`` periods of a shape from ``start_time``,
-    ``offset`` before, between the shapes and after the last period."""
+    """Shared part of Pulse and Trapezoid: ``n_period`` periods (-1: unlimited, MSL's
+    default) of a shape from ``start_time``, ``offset`` before, between the shapes and after
+    the last period. Every edge is a time event: a finite train declares each, an unlimited
+    one a :class:`gearlib.Periodic` series per edge of a period."""
 
     period = Parameter(description="time for one period", unit="s", positive=True)
-    n_period = Option(REQUIRED, "number of periods (finite; each edge is a time event)",
-                      check=_check_n_period)
+    n_period = Option(-1, "number of periods (-1: unlimited)", check=_check_n_period)
     offset = Parameter(0.0, description="output before start_time and outside the shapes")
     start_time = Parameter(0.0, "s", "start of the first period")
 
@@ -185,10 +186,21 @@ class _PeriodicSource(SignalSource):
         return edges, pieces
 
     def signal(self):
+        if self.n_period == -1:
+            return self.offset + self._unlimited()
         edges, pieces = self._pieces()
         return self.offset + (piecewise(edges, pieces) if edges else 0)
 
+    def _unlimited(self):
+        """The shape of the period that the segment's start falls in (0 before start_time)."""
+        k = ca.floor((segment_time - self.start_time) / self.period + _PHASE_MARGIN)
+        edges, pieces = self.shape(self.start_time + ca.fmax(k, 0) * self.period)
+        body = piecewise(edges, [ca.SX(0)] + pieces + [ca.SX(0)])
+        return ca.if_else(k < 0, 0, body)
+
     def time_events(self):
+        if self.n_period == -1:
+            return [Periodic(e, self.period) for e in self.shape(self.start_time)[0]]
         return self._pieces()[0]
 
 

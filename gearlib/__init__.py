@@ -9,7 +9,7 @@ from .errors import (ConnectorError, EventBudgetError, GearlibError, ModelError,
 from .symbolic import (Option, Parameter, Variable, der, piecewise, segment_time, time)
 from .connectors import (Flange, HeatPort, Pin, RealInput, RealOutput, Support, TransFlange,
                          TransSupport)
-from .component import Component, Hold, Invariant, Mode, ModeSet, Model, Pinned
+from .component import Component, Hold, Invariant, Mode, ModeSet, Model, Periodic, Pinned
 from .units import Q, Quantity, convert
 from .flatten import FlatSystem
 from .simulate import Simulator, simulate
@@ -20,7 +20,8 @@ __version__ = "0.1.0"
 __all__ = [
     "Component", "Model", "Parameter", "Variable", "Option", "der", "time", "segment_time",
     "piecewise", "Flange", "Support", "TransFlange", "TransSupport", "Pin", "HeatPort",
-    "RealInput", "RealOutput", "Hold", "Invariant", "Mode", "ModeSet", "Pinned", "Q", "Quantity", "convert",
+    "RealInput", "RealOutput", "Hold", "Invariant", "Mode", "ModeSet", "Periodic", "Pinned", "Q",
+    "Quantity", "convert",
     "FlatSystem", "Simulator", "simulate", "Results", "Event", "GearlibError", "ModelError",
     "ParameterError", "ConnectorError", "StructureError", "SimulationError", "EventBudgetError",
 ]

@@ -9,7 +9,8 @@ top-level component.
 Optional hooks, all returning CasADi expressions of the component's own symbols:
 
 - ``modes()``: a :class:`ModeSet` for components with discrete modes (friction elements);
-- ``time_events()``: times (expressions of parameters) at which an input is discontinuous or kinked;
+- ``time_events()``: times (expressions of parameters) at which an input is discontinuous or kinked,
+  or :class:`Periodic` series of them;
 - ``stored_energy()``, ``dissipated_power()``, ``supplied_power()``: for the energy audit.
 """
 from __future__ import annotations
@@ -66,6 +67,16 @@ class Invariant:
         self.nominal = nominal
         self.strict = strict
         self.slip = strict if slip is None else bool(slip)
+
+
+class Periodic:
+    """A series of time events ``first + k period`` for ``k = 0, 1, ...`` (``first`` and
+    ``period`` [s] expressions of parameters, ``period > 0``), for ``time_events()`` of inputs
+    that repeat without end (MSL's ``nperiod = -1``): each run declares those in its span."""
+
+    def __init__(self, first, period):
+        self.first = ca.SX(first)
+        self.period = ca.SX(period)
 
 
 class Pinned:

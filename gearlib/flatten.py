@@ -17,7 +17,7 @@ import math
 import casadi as ca
 
 from .checks import check_massless_friction, check_references
-from .component import Component, Hold, ModeSet
+from .component import Component, Hold, ModeSet, Periodic
 from .connectors import Connector, SupportConnector, TransSupportConnector, coupling_hint
 from .errors import ConnectorError, ModelError, ParameterError, did_you_mean
 from .symbolic import (Param, Var, residual, segment_time, substitute, time as TIME)
@@ -91,6 +91,7 @@ class FlatSystem:
         self.equations: list[Equation] = []
         self.mode_elements: list[ModeElement] = []
         self.time_events = []  # SX expressions of parameters
+        self.periodic_events = []  # (first, period, who): events first + k period
         self.names = {}  # symbol hash -> full name (variables, der symbols, parameters)
         self._collect()
         self._connections()
@@ -130,7 +131,10 @@ class FlatSystem:
             if ms is not None:
                 self._add_mode_element(comp, ms)
             for te in comp.time_events():
-                self.time_events.append((ca.SX(te), comp.describe()))
+                if isinstance(te, Periodic):
+                    self.periodic_events.append((te.first, te.period, comp.describe()))
+                else:
+                    self.time_events.append((ca.SX(te), comp.describe()))
             stored.append(ca.SX(comp.stored_energy()))
             dissipated.append(ca.SX(comp.dissipated_power()))
             supplied.append(ca.SX(comp.supplied_power()))
@@ -335,6 +339,7 @@ class FlatSystem:
                     inv.expr = sub(inv.expr)
             el.hold_exprs = {k: sub(v) for k, v in el.hold_exprs.items()}
         self.time_events = [(sub(te), who) for te, who in self.time_events]
+        self.periodic_events = [(sub(a), sub(b), who) for a, b, who in self.periodic_events]
         self.stored_energy = sub(self.stored_energy)
         self.dissipated_power = sub(self.dissipated_power)
         self.supplied_power = sub(self.supplied_power)

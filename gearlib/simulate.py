@@ -149,23 +149,41 @@ class _StepControl:
 
 def breakpoints(flat, pv, t0, t1):
     """The run's breakpoints in ``(t0, t1)``, its time events at the parameter values ``pv``,
-    sorted: ``(times, exprs)``, ``exprs[k]`` the index of the first time-event expression that
-    gives ``times[k]`` (its parameter derivative). Time events closer than ``COINCIDENT``
-    (relative) to each other or to the ends of the run are one (a Ramp ending at 0.2 + 0.4 =
-    0.6000000000000001 and a table point at 0.6): the segment between them would be
-    round-off, its samples duplicates."""
-    if not flat.time_events:
-        return [], []
-    f = ca.Function("tev", [flat.p], [ca.vertcat(*[te for te, _ in flat.time_events])])
-    vals = np.array(f(pv)).ravel()
+    sorted: ``(times, exprs)``, ``exprs[k]`` what gives ``times[k]`` (for its parameter
+    derivative): the index of the first time-event expression, or ``(j, n)`` for the ``n``-th
+    event of periodic series ``j``. Time events closer than ``COINCIDENT`` (relative) to each
+    other or to the ends of the run are one (a Ramp ending at 0.2 + 0.4 = 0.6000000000000001
+    and a table point at 0.6): the segment between them would be round-off, its samples
+    duplicates."""
+    found = []
+    if flat.time_events:
+        f = ca.Function("tev", [flat.p], [ca.vertcat(*[te for te, _ in flat.time_events])])
+        found += [(float(v), i) for i, v in enumerate(np.array(f(pv)).ravel())]
+    for j, (first, period) in enumerate(periodic_values(flat, pv)):
+        n0 = max(0, math.ceil((t0 - first) / period))
+        found += [(first + n * period, (j, n)) for n in range(n0, n0 + 1 + math.ceil(
+            max(t1 - max(t0, first), 0.0) / period))]
     out, exprs = [], []
-    for v, i in sorted((float(v), i) for i, v in enumerate(vals) if math.isfinite(v)):
+    for v, i in sorted((v, i) for v, i in found if math.isfinite(v)):
         near = COINCIDENT * max(1.0, abs(v))
         if v - t0 <= near or t1 - v <= near or (out and v - out[-1] <= near):
             continue
         out.append(v)
         exprs.append(i)
     return out, exprs
+
+
+def periodic_values(flat, pv):
+    """``(first, period)`` of each periodic event series at the parameter values ``pv``; a
+    period that is not positive is an error naming the component."""
+    out = []
+    for first, period, who in flat.periodic_events:
+        f = ca.Function("per", [flat.p], [first, period])
+        a, b = (float(v) for v in f(pv))
+        if not (math.isfinite(b) and b > 0):
+            raise ModelError(f"{who}: its periodic time events need a period > 0, got {b:g} s")
+        out.append((a, b))
+    return out
 
 
 @dataclass(frozen=True)

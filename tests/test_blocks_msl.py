@@ -95,6 +95,60 @@ def test_pulse_and_trapezoid_values_and_event_times():
     assert np.allclose(np.sort(breakpoint_times(res)), np.sort(edges), rtol=0, atol=1e-12)
 
 
+def test_unlimited_trains_repeat_over_any_horizon():
+    """n_period = -1 (MSL's default): the trains repeat without end; a run of 40 periods has
+    every edge as a breakpoint (from the periodic series, nothing declared per period) and the
+    closed-form values; a later start (t_start = 10.05 s) picks up the right period."""
+    p = dict(PULSE, n_period=-1)
+    tr = dict(TRAP, n_period=-1)
+    m = Model("m")
+    m.p = Pulse(**p)
+    m.tr = Trapezoid(**tr)
+    sim = gearlib.Simulator(m, rtol=RTOL, atol=ATOL, dt=0.01)
+    for t0, t1 in ((0.0, 16.0), (10.05, 12.0)):
+        res = sim.run(t1, t_start=t0)
+        t, yp = after_side(res, "p.y")
+        _, yt = after_side(res, "tr.y")
+        # away from the edges, where the closed form's own floor() is round-off
+        away = np.min(np.abs(t[:, None] - np.array(breakpoint_times(res))[None, :]), axis=1) > 1e-9
+        big = dict(n_period=10 ** 9)
+        want_p = np.array([pulse_closed_form(x, **dict(p, **big)) for x in t])
+        want_t = np.array([trapezoid_closed_form(x, **dict(tr, **big)) for x in t])
+        assert away.sum() > 0.8 * len(t)  # the edges fall on the grid, the rest is compared
+        assert np.max(np.abs(yp - want_p)[away]) <= 1e-12
+        assert np.max(np.abs(yt - want_t)[away]) <= 1e-11 * tr["amplitude"] / min(
+            tr["rising"], tr["falling"])
+    edges = []
+    for k in range(int(16.0 / p["period"]) + 1):
+        t0 = p["start_time"] + k * p["period"]
+        edges += [e for e in (t0, t0 + p["period"] * p["width"] / 100) if e < 16.0]
+    got = breakpoint_times(sim.run(16.0))
+    assert all(np.min(np.abs(np.array(got) - e)) <= 1e-12 for e in edges)
+
+
+def test_an_unlimited_pulse_edge_moves_with_the_period():
+    """The integral of an unlimited pulse train to a time T inside the pulse k = floor((T -
+    t0) / P): int y = a (k w P + T - (t0 + k P)) (k whole pulses, then the current one since its
+    rising edge), so d/dP = a (k w - k): every edge of the series moves with n P (forward and
+    adjoint; -9.8 here, central differences agree to 1e-9)."""
+    from gearlib.sensitivity import Sensitivity, at
+    p = dict(PULSE, n_period=-1, offset=0.0)
+    m = Model("m")
+    m.p = Pulse(**p)
+    m.i = Integrator()
+    m.connect(m.p.y, m.i.u)
+    sim = gearlib.Simulator(m, rtol=RTOL, atol=ATOL)
+    T = 3.0
+    res = sim.run(T, tape=True)
+    a, w, P, t0 = p["amplitude"], p["width"] / 100, p["period"], p["start_time"]
+    k = math.floor((T - t0) / P)
+    assert T - (t0 + k * P) < w * P  # T is inside pulse k
+    assert res.final("i.y") == pytest.approx(a * (k * w * P + T - (t0 + k * P)), rel=1e-9)
+    for mode in ("forward", "adjoint"):
+        out = Sensitivity(sim, res, [at("i.y", T)], ["p.period"]).run(mode)
+        assert out[f"i.y@{T:g}"]["d"]["p.period"] == pytest.approx(a * (k * w - k), rel=1e-9), mode
+
+
 def test_trapezoid_integral_through_the_kinks_matches_the_area():
     """Integrating the trapezoid: each period adds amplitude (rising/2 + width + falling/2)."""
     m = Model("m")
@@ -460,8 +514,8 @@ def flat(m):
 
 
 def test_bad_pulse_and_trapezoid_parameters():
-    with fails(ParameterError, r"Pulse", r"n_period = -1", r"unlimited", r"ceil"):
-        Pulse(period=1.0, n_period=-1)
+    with fails(ParameterError, r"Pulse", r"n_period = -2", r"-1 \(unlimited\)"):
+        Pulse(period=1.0, n_period=-2)
     with fails(ParameterError, r"Pulse", r"n_period = 2\.5", r"integer"):
         Pulse(period=1.0, n_period=2.5)
     m = Model("m")

@@ -61,6 +61,11 @@ class Problem:
                                      ca.densify(ca.jacobian(hold, flat.p))])
         te = ca.vertcat(*[e for e, _ in flat.time_events]) if flat.time_events else ca.SX(0, 1)
         self.tev_jac = ca.Function("tj", [flat.p], [ca.densify(ca.jacobian(te, flat.p))])
+        per = flat.periodic_events
+        fp = ca.vertcat(*[a for a, _, _ in per]) if per else ca.SX(0, 1)
+        pp = ca.vertcat(*[b for _, b, _ in per]) if per else ca.SX(0, 1)
+        self.periodic_jac = ca.Function("pj", [flat.p], [ca.densify(ca.jacobian(fp, flat.p)),
+                                                         ca.densify(ca.jacobian(pp, flat.p))])
         cuts = sorted({t for fi in self.f if fi.kind == "integral" for t in (fi.a, fi.b)})
         self.pieces = split(self.tape.segments, cuts, self.maps, sim)
         self._samples = {}  # signals on the recorded samples (features.sampled)
@@ -166,7 +171,13 @@ class Problem:
     def breakpoint_row(self, s):
         """d (time of the breakpoint that ends piece ``s``) / d constants."""
         row = np.zeros(self.nc)
-        row[:self.np] = np.array(self.tev_jac(self.tape.pv))[self.tape.breakpoint_exprs[s.end[1]]]
+        which = self.tape.breakpoint_exprs[s.end[1]]
+        if isinstance(which, tuple):  # the n-th event first + n period of periodic series j
+            j, n = which
+            d_first, d_period = (np.array(o) for o in self.periodic_jac(self.tape.pv))
+            row[:self.np] = d_first[j] + n * d_period[j]
+        else:
+            row[:self.np] = np.array(self.tev_jac(self.tape.pv))[which]
         return row
 
     def start_jacobian(self, seg):
