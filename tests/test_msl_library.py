@@ -11,7 +11,7 @@ import pytest
 
 import gearlib
 from gearlib.components.backlash import BACKWARD_CONTACT, GAP, ElastoBacklash
-from gearlib.components.blocks import Add, Ramp, Sine, Step
+from gearlib.components.blocks import Pulse, Ramp, Sine, Step
 from gearlib.components.friction import FORWARD, STUCK, BearingFriction, OneWayClutch
 from gearlib.components.lossy_gear import Gearbox, LossyGear
 from gearlib.components.sources import TorqueStep
@@ -43,28 +43,6 @@ def assert_in_msl_tube(res, ref, signals):
 
 
 # ---- OneWayClutch ----------------------------------------------------------------------------
-def pulse(m, name, start, period, until):
-    """MSL Pulse(amplitude 1, width 50 %) from Steps and Adds, to ``until``."""
-    edges, level = [], 1.0
-    t = start
-    while t < until:
-        edges.append((t, level))
-        t += period / 2
-        level = -level
-    signals = []
-    for k, (t, h) in enumerate(edges):
-        setattr(m, f"{name}_s{k}", Step(height=h, start_time=t))
-        signals.append(getattr(m, f"{name}_s{k}").y)
-    out = signals[0]
-    for k, s in enumerate(signals[1:]):
-        setattr(m, f"{name}_a{k}", Add())
-        add = getattr(m, f"{name}_a{k}")
-        m.connect(out, add.u1)
-        m.connect(s, add.u2)
-        out = add.y
-    return out
-
-
 def msl_one_way_clutch():
     """MSL Rotational.Examples.OneWayClutch: a sine torque on inertiaIn (w0 = -0.5 rad/s), the
     one-way clutch (peak 25, fn_max 3, mu 0.5, cgeo 1) engaged by a pulse (period 1.3 s, from
@@ -79,7 +57,8 @@ def msl_one_way_clutch():
     m.connect(m.signalTorque.y, m.torque.tau)
     m.connect(m.inertiaIn.flange_b, m.oneWayClutch.flange_a)
     m.connect(m.oneWayClutch.flange_b, m.inertiaOut.flange_a)
-    m.connect(pulse(m, "engage", 0.3, 1.3, 2.0), m.oneWayClutch.f_normalized)
+    m.signalEngagement = Pulse(amplitude=1.0, width=50.0, period=1.3, start_time=0.3)
+    m.connect(m.signalEngagement.y, m.oneWayClutch.f_normalized)
     return m
 
 
