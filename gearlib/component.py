@@ -19,8 +19,7 @@ import casadi as ca
 
 from .connectors import Connector, ConnectorSpec
 from .errors import ModelError, ParameterError
-from .symbolic import (REQUIRED, OptionSpec, Param, ParameterSpec, Var, VariableSpec, lookup,
-                       residual)
+from .symbolic import REQUIRED, OptionSpec, Param, ParameterSpec, Var, VariableSpec, lookup
 
 _DECL = (ParameterSpec, VariableSpec, ConnectorSpec, OptionSpec)
 

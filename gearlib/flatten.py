@@ -20,7 +20,7 @@ from .checks import check_massless_friction, check_references
 from .component import Component, Hold, ModeSet, Periodic
 from .connectors import Connector, SupportConnector, TransSupportConnector, coupling_hint
 from .errors import ConnectorError, ModelError, ParameterError, did_you_mean
-from .symbolic import (Param, Var, residual, segment_time, substitute, time as TIME)
+from .symbolic import Var, residual, substitute
 
 
 @dataclass

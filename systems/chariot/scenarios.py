@@ -10,7 +10,6 @@ speed are per motor; ``mode`` is the paper's I-IV (Eq. 19) as 1-4.
 """
 from __future__ import annotations
 
-import math
 from collections import OrderedDict
 
 import numpy as np
