@@ -167,8 +167,8 @@ SIM_OPTIONS = {"rtol": 1e-7, "atol": 1e-9, "dt": 1e-3}
 
 register(SystemSpec(
     name="ev_two_speed",
-    description="the Chariot's two-speed gearbox and motors driving a rover's wheel pod up a "
-                "lunar slope: launch in low, upshift",
+    description="the Chariot's two-speed gearbox and motors driving a rover's wheel pod on the "
+                "Moon: launch in low, upshift (clutch temperatures)",
     build=build,
     scenarios={"launch_upshift": Scenario(
         "launch_upshift", f"from rest in low gear to 800 rpm motor speed, upshift at {T_SHIFT} s",
