@@ -63,6 +63,12 @@ class ElectromagneticActuator(Component):
     i = Variable("A", "coil current from p to n", start="i0", state=1)
     L = Variable("H", "coil inductance")
 
+    def unused_parameters(self):
+        if self._params["I_sat"].given:
+            return {}
+        return {"I_sat": "built without I_sat, the coil does not saturate; build the actuator "
+                         "with I_sat to model saturation"}
+
     # ---- expressions ------------------------------------------------------------------------
     def gap(self):
         return self.h0 + self.N_d * self.h_d

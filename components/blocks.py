@@ -515,6 +515,24 @@ class PID(Component):
     def check_values(self, values):
         _check_limits(self, "u_max", "u_min", values)
 
+    def unused_parameters(self):
+        out = {}
+        if not self.has_derivative:
+            out.update(dict.fromkeys(("kd", "Tf"), "built without derivative term (kd = 0), "
+                                     "which fixes the equations; build the block with kd != 0"))
+        elif not self.filtered:
+            out["Tf"] = ("built with an ideal derivative (Tf = 0), which fixes the equations; "
+                         "build the block with Tf > 0 for a filter")
+        if not (self.derivative_on == "error" and self.filtered and self.has_derivative):
+            out["us_start"] = ("the set-point filter's start value is used only with "
+                               "derivative_on='error', kd != 0 and Tf > 0")
+        if not (self.limited and self.anti_windup):
+            out["Tt"] = "without limits (u_max, u_min) and anti-windup there is no tracking"
+        elif not self._params["Tt"].given:
+            out["Tt"] = ("built without Tt, the tracking time is the default (sqrt(Ti Td) or "
+                         "Ti); build the block with Tt to set it")
+        return out
+
     def tracking_time(self):
         if self._params["Tt"].given:
             return self.Tt

@@ -114,6 +114,26 @@ class FrictionElement(ConditionalHeatPort):
             if any(float(m) < 0 for _, m in tab):
                 raise ParameterError(f"{self.describe()}: mu_table has a negative coefficient")
 
+    def unused_parameters(self):
+        P, out = self._params, {}
+        if P["cgeo"].given:
+            out.update(dict.fromkeys(("n_disks", "r_outer", "r_inner"), "the geometry is cgeo; "
+                                     "build the element with n_disks, r_outer, r_inner instead"))
+        else:
+            out["cgeo"] = ("the geometry comes from n_disks, r_outer, r_inner (Eq. 14); set "
+                           "those, or build the element with cgeo")
+        if self.mu_table is not None:
+            out.update(dict.fromkeys(("mu_k", "mu_s", "w_stb", "delta"),
+                                     "the friction table mu_table replaces the Stribeck law"))
+        elif not P["mu_s"].given:
+            out.update(dict.fromkeys(("mu_s", "w_stb", "delta"),
+                                     "built without mu_s, the friction is Coulomb's (mu_k); "
+                                     "build the element with mu_s for the Stribeck law"))
+        if self.normal_force == "absolute":
+            out["fn_max"] = ("the normal force is the input fn_in; fn_max only scales the event "
+                             "tolerances, fixed when the model is built")
+        return out
+
     # ---- friction law -----------------------------------------------------------------------
     def geometry(self):
         if self._params["cgeo"].given:

@@ -10,6 +10,7 @@ unit, or with an explicit unit in brackets: ``--set J_L=96.06[ozf.in.s2]``.
 from __future__ import annotations
 
 import argparse
+import fnmatch
 import json
 import os
 import sys
@@ -49,12 +50,16 @@ def parameter_table(spec, model=None):
     flat = FlatSystem(model if model is not None else spec.build())
     rows = []
     for name, _, value, par in flat.free:
+        fixed = next((why for pat, why in spec.fixed.items() if fnmatch.fnmatchcase(name, pat)),
+                     None) or par.owner.unused_parameters().get(par.name)
         rows.append({
             "name": name,
             "value": value,
             "unit": spec.units.get(name, par.spec.unit),
             "description": par.spec.description,
             "source": spec.sources.get(name, ""),
+            "settable": fixed is None,
+            "not_settable_because": fixed or "",
         })
     return rows, flat
 
@@ -71,7 +76,8 @@ def cmd_params(args):
     for r in rows:
         v = "(not set)" if r["value"] is None else f"{r['value']:.6g}"
         src = f"  [{r['source']}]" if r["source"] else ""
-        print(f"{r['name']:<{w}}  {v:>12} {r['unit']:<10} {r['description']}{src}")
+        fixed = "" if r["settable"] else f"  (not settable: {r['not_settable_because']})"
+        print(f"{r['name']:<{w}}  {v:>12} {r['unit']:<10} {r['description']}{src}{fixed}")
     return 0
 
 

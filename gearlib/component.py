@@ -227,6 +227,13 @@ class Component:
         the error by :func:`gearlib.checks.advise_structure_error`."""
         return None
 
+    def unused_parameters(self):
+        """``{parameter name: reason}``: the parameters that the options and the values given
+        when the component was built leave out of its equations (a clutch's ``cgeo`` where the
+        disk geometry is given). A run that sets one is refused with the reason, and ``gearlib
+        params`` marks it, instead of the value being accepted and ignored."""
+        return {}
+
     def check_values(self, values):
         """Cross-parameter checks on the numeric values of a run (``{parameter name: value}``,
         ``None`` where not given; overrides applied). Raise ParameterError naming the component.

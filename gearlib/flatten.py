@@ -369,6 +369,10 @@ class FlatSystem:
                 raise ParameterError(f"unknown parameter {name!r}" + did_you_mean(name, self.param_index))
             i = self.param_index[name]
             pname, _, _, par = self.free[i]
+            why = par.owner.unused_parameters().get(par.name)
+            if why:
+                raise ParameterError(f"parameter {pname} ({par.owner.describe()}) does not take "
+                                     f"effect: {why}")
             par.spec.validate(f"parameter {pname} ({par.owner.describe()})", value)
             values[i] = float(value)
             given[i] = True

@@ -39,6 +39,8 @@ class SystemSpec:
     simulator_options: dict = field(default_factory=dict)
     units: dict = field(default_factory=dict)  # parameter name -> unit, where the model lacks it
     sources: dict = field(default_factory=dict)  # parameter name -> source text
+    #: fnmatch pattern -> why a scenario run cannot take ``--set`` of the names it matches
+    fixed: dict = field(default_factory=dict)
     #: ``optimise(scenario, objective=, deadline=, knots=, max_iter=, sets=, out=) -> dict``
     optimise: Callable = None
 

@@ -69,7 +69,9 @@ def test_params_json_lists_parameters_with_units(capsys):
     by_name = {r["name"]: r for r in rows}
     assert len(by_name) == len(rows)
     for r in rows:
-        assert set(r) == {"name", "value", "unit", "description", "source"}
+        assert set(r) == {"name", "value", "unit", "description", "source", "settable",
+                          "not_settable_because"}
+        assert r["settable"] == (r["not_settable_because"] == "")
     assert by_name["load.J"]["value"] == 0.5 and by_name["load.J"]["unit"] == "kg.m2"
     assert by_name["shaft1.c"]["value"] == 5e3 and by_name["shaft1.c"]["unit"] == "N.m/rad"
     assert by_name["gear2.ratio"]["value"] == 3.0

@@ -46,4 +46,5 @@ register(SystemSpec(
     optimise=_optimise,
     units={n: e.unit for n, e in PARAMETERS.items()},
     sources={**model.COMPONENT_SOURCES, **{n: e.source for n, e in PARAMETERS.items()}},
+    fixed=scenarios.FIXED,
 ))

@@ -10,6 +10,7 @@ speed are per motor; ``mode`` is the paper's I-IV (Eq. 19) as 1-4.
 """
 from __future__ import annotations
 
+import fnmatch
 from collections import OrderedDict
 
 import numpy as np
@@ -40,12 +41,29 @@ def schedule_params(name, p):
     return {"V_low_0": 0.0, "V_low_1": V, "V_high_0": V, "V_high_1": 0.0}
 
 
+_FROM_STEADY = ("the scenario starts from the steady state at the motors' speed set point "
+                "Omega_set and the load T_Lset, which sets every start value; set those instead")
+#: what every scenario run sets itself, so that ``--set`` cannot: fnmatch pattern -> reason
+FIXED = {"*.w0": _FROM_STEADY, "*.phi0": _FROM_STEADY, "*.i0": _FROM_STEADY,
+         "pid*.I_start": _FROM_STEADY}
+
+
+def fixed_reason(name):
+    """Why a scenario run cannot take ``--set name``, or None."""
+    return next((why for pat, why in FIXED.items() if fnmatch.fnmatchcase(name, pat)), None)
+
+
 def model_params(sim, sets):
     """Values of the model parameters from ``--set`` names of the parameter table.
 
     Names of the model are set directly; other table names (geometry inputs such as ``b_g12``)
     are applied to the table, whose derived entries then follow."""
     model_names = {e[0] for e in sim.flat.free}
+    for k in sets:
+        why = fixed_reason(k)
+        if why:
+            from gearlib.errors import ParameterError
+            raise ParameterError(f"--set {k}: {why}")
     table_sets = {k: v for k, v in sets.items() if k not in model_names}
     try:
         p = chariot_parameters(table_sets)
