@@ -134,10 +134,11 @@ class StartValues:
         return list(zip(np.array(A).ravel(), np.array(B).ravel()))
 
     def fixed_rows(self, dae, V, fixed, c):
-        """The fixed start values as linear equations in the state of ``dae``: ``(rows, ks)``
-        with ``rows[i] . x = rhs[i]`` for the fixed variable ``ks[i]``, keeping only rows
-        independent of those before, or ``(None, why)`` when a fixed value contradicts what
-        ``dae`` holds constant or the fixed values before it."""
+        """The fixed start values as linear equations in the state of ``dae``: ``((F, rhs,
+        ks), None)`` with ``F[i] . x = rhs[i]`` for the fixed variable ``ks[i]``, keeping only
+        rows independent of those before (a variable tied to no state, or to an algebraic
+        unknown, gives none), or ``(None, why)`` when a fixed value contradicts what ``dae``
+        holds constant or the fixed values before it."""
         red = dae.red
         A, B = self._affine_numeric(dae, c)
         F, rhs, ks = [], [], []
