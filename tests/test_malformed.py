@@ -1040,3 +1040,24 @@ def test_lossy_gear_and_bearing_friction_tables():
     for table in ([(1.0, 0.5)], [(0, 0.5), (0, 1.0)], [(0, -0.5)], "0.5"):
         with fails(ParameterError, r"BearingFriction 'b'", r"tau_pos must be rows \(w, tau\)"):
             BearingFriction("b", tau_pos=table)
+
+
+def test_sensitivity_requests_that_cannot_be_answered(tmp_path):
+    """A misspelt --wrt name, an unwritable --json file (both before anything runs, rc 2 with
+    the message), and functionals outside the run or over an empty window (a value after the
+    end is unknown, not 0)."""
+    from gearlib.sensitivity import Sensitivity, at, integral
+    from test_friction import two_inertias
+    rc, _, err = cli("sensitivity", "coupled_clutches", "--of", "J4.w@1.0", "--wrt", "J1.j")
+    assert rc == 2 and "--wrt 'J1.j': not a free parameter" in err and "J1.J" in err
+    rc, _, err = cli("sensitivity", "coupled_clutches", "--of", "J4.w@1.0", "--wrt", "J1.J",
+                     "--json", str(tmp_path / "missing" / "d.json"))
+    assert rc == 2 and "does not exist or is not writable" in err
+    sim = gearlib.Simulator(two_inertias())
+    res = sim.run(3.0, tape=True)
+    with fails(GearlibError, r"J2\.w@5", r"the time 5 s is outside the run \(0 to 3 s\)"):
+        Sensitivity(sim, res, [at("J2.w", 5.0)], ["J2.J"]).run()
+    with fails(GearlibError, r"the time -1 s is outside the run"):
+        Sensitivity(sim, res, [integral("J2.w", -1.0, 2.0)], ["J2.J"]).run()
+    with fails(GearlibError, r"the window \[2, 1\] s is empty"):
+        Sensitivity(sim, res, [integral("J2.w", 2.0, 1.0)], ["J2.J"]).run()

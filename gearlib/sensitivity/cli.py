@@ -2,7 +2,9 @@
 sensitivity analysis (registered by :func:`add_cli`)."""
 from __future__ import annotations
 
-from ..errors import GearlibError
+import os
+
+from ..errors import GearlibError, did_you_mean
 from .functionals import parse
 
 
@@ -43,6 +45,16 @@ def _cmd_sensitivity(args):
     sim = Simulator(spec.build(), **opts)
     sets = parse_sets(args.set, sim.flat)
     wrt = [w.strip() for item in args.wrt for w in item.split(",") if w.strip()]
+    for w in wrt:
+        if w not in sim.flat.param_index:
+            raise GearlibError(f"--wrt {w!r}: not a free parameter of {spec.name}"
+                               + did_you_mean(w, sim.flat.param_index)
+                               + f"; gearlib params {spec.name} lists them")
+    if args.json:
+        folder = os.path.dirname(os.path.abspath(args.json))
+        if not (os.path.isdir(folder) and os.access(folder, os.W_OK)):
+            raise GearlibError(f"--json {args.json}: the folder {folder} does not exist or is not "
+                               f"writable; create it or choose another file")
     outputs = [parse(o) for o in args.of]
     result = sc.sensitivity(sim, outputs, wrt, sets, args.mode)
     doc = {"system": spec.name, "scenario": sc.name, "mode": args.mode, "rtol": args.rtol,

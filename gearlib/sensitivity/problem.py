@@ -40,6 +40,7 @@ class Problem:
             raise GearlibError("sensitivities need a run recorded with sim.run(..., tape=True)")
         self.sim, self.res, self.tape = sim, results, results.tape
         self.f = list(functionals)
+        _check_span(self.f, float(results.time[0]), float(results.time[-1]))
         flat = sim.flat
         self.wrt = list(wrt)
         for w in self.wrt:
@@ -186,6 +187,21 @@ class Problem:
         tape, sim = self.tape, self.sim
         start = StartValues(sim.flat, sim.modes, tape.pv, tape.given, dict(tape.initial_state))
         return start.x0_jacobian(sim.modes.dae(seg.combo), seg.c, self.iw)
+
+
+def _check_span(functionals, t0, t1):
+    """Every time and window of ``functionals`` inside the run ``[t0, t1]`` (a value after the
+    end is not 0: it is unknown)."""
+    near = 1e-12 * max(1.0, abs(t0), abs(t1))
+    for fi in functionals:
+        times = [fi.t] if fi.kind == "at" else [fi.a, fi.b]
+        out = [t for t in times if t is not None and not (t0 - near <= t <= t1 + near)]
+        if out:
+            raise GearlibError(f"{fi.name}: the time {out[0]:g} s is outside the run ({t0:g} to "
+                               f"{t1:g} s); ask for a time within it, or simulate longer")
+        if fi.kind != "at" and fi.a is not None and fi.b is not None and not fi.a < fi.b:
+            raise GearlibError(f"{fi.name}: the window [{fi.a:g}, {fi.b:g}] s is empty; give "
+                               f"its start before its end")
 
 
 def _signal_table(flat, signals):
