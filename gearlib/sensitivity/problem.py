@@ -190,11 +190,13 @@ class Problem:
 
 
 def _check_span(functionals, t0, t1):
-    """Every time and window of ``functionals`` inside the run ``[t0, t1]`` (a value after the
-    end is not 0: it is unknown)."""
+    """Every time and finite window end of ``functionals`` inside the run ``[t0, t1]`` (a
+    value after the end is not 0: it is unknown)."""
     near = 1e-12 * max(1.0, abs(t0), abs(t1))
     for fi in functionals:
-        times = [fi.t] if fi.kind == "at" else [fi.a, fi.b]
+        # a window's infinite end is no bound (an event anywhere in the run)
+        times = [fi.t] if fi.kind == "at" else [t for t in (fi.a, fi.b)
+                                                 if t is not None and math.isfinite(t)]
         out = [t for t in times if t is not None and not (t0 - near <= t <= t1 + near)]
         if out:
             raise GearlibError(f"{fi.name}: the time {out[0]:g} s is outside the run ({t0:g} to "
