@@ -144,14 +144,8 @@ class FrictionElement(ConditionalHeatPort):
         """Friction coefficient for a slip speed ``w >= 0``."""
         tab = self.mu_table
         if tab is not None:
-            w = ca.fmax(w, 0)
-            ws = [float(a) for a, _ in tab]
-            ms = [float(b) for _, b in tab]
-            out = ca.SX(ms[-1])
-            for k in range(len(ws) - 2, -1, -1):
-                seg = ms[k] + (ms[k + 1] - ms[k]) * (w - ws[k]) / (ws[k + 1] - ws[k])
-                out = ca.if_else(w < ws[k + 1], seg, out)
-            return out
+            return linear_table([float(a) for a, _ in tab], [float(b) for _, b in tab],
+                                ca.fmax(w, 0), extrapolate=False)
         if not self._params["mu_s"].given:
             return self.mu_k + 0 * w
         # max(): robust just outside the mode's domain (before an event is located); a tiny

@@ -275,6 +275,9 @@ class AliasState(AffineClasses):
         found = [self.find(i) for i in ids]
         roots = sorted({f[0] for f in found if f[0] != -1})
         if len(roots) > 2 or COMBO in roots:
+            if COMBO not in roots and id(eq) not in self.prefer and \
+                    not all(r in self.der_id for r in roots):
+                return False  # a torque balance, not a rigid constraint: the block solve's
             return self.try_combination(eq, ids)
         key = tuple(roots)
         if self.verdict.get(id(eq)) == key:

@@ -240,13 +240,8 @@ class Simulator:
                  max_steps=20000, dense=False):
         self.flat = model if isinstance(model, FlatSystem) else FlatSystem(model)
         self.modes = ModeManager(self.flat)
-        try:
+        with self._advised():
             self.modes.base()  # structural errors of the mode-independent equations surface here
-        except StructureError as exc:
-            advised = advise_structure_error(self.flat, self.modes, exc)
-            if advised is exc:
-                raise
-            raise advised from exc
         self.rtol, self.atol, self.dt, self.grid = rtol, atol, dt, int(grid)
         self.event_tol = event_tol
         self.max_events = None if max_events is None else int(max_events)
@@ -285,18 +280,25 @@ class Simulator:
         """
         if not (math.isfinite(t_end) and t_end > t_start):
             raise ModelError(f"t_end = {t_end} must be finite and greater than t_start = {t_start}")
-        try:
+        with self._advised():
             run = _Run(self, t_start, t_end, params, initial_mode, initial_state, dt or self.dt)
             res = run.execute()
+        if tape:
+            res.tape = Tape(run.pv, tuple(run.segments), tuple(run.breakpoint_exprs),
+                            np.array(run.given), tuple(run.start.initial_state.items()))
+        return res
+
+    @contextlib.contextmanager
+    def _advised(self):
+        """A structural error of the reduction with the components' advice appended
+        (:func:`gearlib.checks.advise_structure_error`)."""
+        try:
+            yield
         except StructureError as exc:
             advised = advise_structure_error(self.flat, self.modes, exc)
             if advised is exc:
                 raise
             raise advised from exc
-        if tape:
-            res.tape = Tape(run.pv, tuple(run.segments), tuple(run.breakpoint_exprs),
-                            np.array(run.given), tuple(run.start.initial_state.items()))
-        return res
 
     # ---- integrators ------------------------------------------------------------------------
     def integrator(self, dae, grid=None, max_steps=None):
