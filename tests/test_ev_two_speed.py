@@ -7,6 +7,7 @@ import gearlib
 from gearlib.components.friction import STUCK
 from gearlib.systems import ev_two_speed as ev
 from gearlib.systems.chariot.parameters import chariot_parameters
+from energy import audit  # tests/energy.py
 
 
 @pytest.fixture(scope="module")
@@ -52,9 +53,8 @@ def test_launch_in_low_gear_then_the_upshift(launch):
 
 def test_energy_audit_across_the_launch_and_the_shift(launch):
     res = launch
-    E, S, D = res["energy.stored"], res["energy.supplied"], res["energy.dissipated"]
-    scale = np.max(np.abs(E)) + np.max(np.abs(S)) + np.max(np.abs(D))
-    assert np.max(np.abs(E - E[0] - (S - D))) <= 1e-6 * scale
+    residual, scale = audit(res)
+    assert residual <= 1e-6 * scale
 
 
 @pytest.mark.parametrize("system", ["chariot", "ev_two_speed", "simpson"])

@@ -22,6 +22,7 @@ from gearlib.components.rotational import (ConstantTorque, Damper, Disc, Fixed, 
 
 sys.path.insert(0, os.path.dirname(__file__))  # tests/reference.py
 import reference  # noqa: E402
+from energy import audit  # noqa: E402  (tests/energy.py)
 
 RTOL, ATOL = 1e-10, 1e-12
 
@@ -264,9 +265,8 @@ def test_msl_lossy_gear_demos_within_the_msl_tube(bearing):
     assert [d for _, d in ours] == [d for _, d in theirs]
     for (t1, _), (t2, _) in zip(ours, theirs):
         assert abs(t1 - t2) < 1e-5
-    E, S, D = res["energy.stored"], res["energy.supplied"], res["energy.dissipated"]
-    scale = np.max(np.abs(E)) + np.max(np.abs(S)) + np.max(np.abs(D))
-    assert np.max(np.abs(E - E[0] - (S - D))) <= 1e-6 * scale
+    residual, scale = audit(res)
+    assert residual <= 1e-6 * scale
 
 
 @pytest.mark.parametrize("driving", ["a", "b"])
@@ -380,10 +380,9 @@ def test_lossy_gearbox_with_backlash_through_driving_side_flips():
     flips = [e for e in res.events if e.component.startswith("gb.lossy_gear.drive")]
     contacts = [e for e in res.events if e.component == "gb.elasto_backlash"]
     assert len(flips) >= 4 and len(contacts) >= 4
-    E, S, D = res["energy.stored"], res["energy.supplied"], res["energy.dissipated"]
-    scale = np.max(np.abs(E)) + np.max(np.abs(S)) + np.max(np.abs(D))
-    assert np.max(np.abs(E - E[0] - (S - D))) <= 1e-6 * scale
-    assert np.all(np.diff(D) >= -1e-6 * scale)
+    residual, scale = audit(res)
+    assert residual <= 1e-6 * scale
+    assert np.all(np.diff(res["energy.dissipated"]) >= -1e-6 * scale)
 
 
 def sim_tol(nominal):

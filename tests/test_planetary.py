@@ -21,6 +21,7 @@ from gearlib.components.rotational import (ConstantTorque, Damper, Fixed, IdealG
                                            IdealPlanetary, Inertia)
 from gearlib.errors import ModelError
 from gearlib.sensitivity import Sensitivity, at
+from energy import audit  # tests/energy.py
 
 RTOL, ATOL = 1e-10, 1e-12
 JS, JC, JR = 0.01, 0.05, 0.1     # kg.m2: sun, carrier, ring
@@ -100,9 +101,8 @@ def test_a_brake_on_the_ring_locks_it_and_the_set_becomes_a_reduction():
     ws, wc, wr = res["sun.w"][after], res["carrier.w"][after], res["ring.w"][after]
     assert np.max(np.abs(wr)) <= 1e-9 * np.max(np.abs(ws))
     np.testing.assert_allclose(ws, (1 + RATIO) * wc, rtol=1e-9)
-    E, S, Dis = res["energy.stored"], res["energy.supplied"], res["energy.dissipated"]
-    scale = np.max(np.abs(E)) + np.max(np.abs(S)) + np.max(np.abs(Dis))
-    assert np.max(np.abs((E - E[0]) - (S - Dis))) <= 1e-6 * scale
+    residual, scale = audit(res)
+    assert residual <= 1e-6 * scale
     # in the locked reduction the speeds follow one inertia J_s + J_c / (1+r)^2 ... reflected
     # to the sun: J_e w_s' = T - d w_s / (1 + r)^2
     Je = JS + JC / (1 + RATIO) ** 2

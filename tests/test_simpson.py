@@ -9,6 +9,7 @@ import gearlib
 from gearlib.cli import main as cli_main
 from gearlib.components.friction import FORWARD, STUCK
 from gearlib.systems import simpson
+from energy import audit  # tests/energy.py
 
 RTOL, ATOL = 1e-9, 1e-11
 
@@ -69,10 +70,9 @@ def test_shift_sequence_and_energy_audit(upshifts):
     assert 4.0 < min(e.time for e in res.events if e.component == "f1" and e.time > 3.9) \
         < first[("b1", STUCK)]
     assert 8.0 < first[("c2", STUCK)] < 8.5
-    E, S, D = res["energy.stored"], res["energy.supplied"], res["energy.dissipated"]
-    scale = np.max(np.abs(E)) + np.max(np.abs(S)) + np.max(np.abs(D))
-    assert np.max(np.abs(E - E[0] - (S - D))) <= 1e-6 * scale
-    assert np.all(np.diff(D) >= -1e-6 * scale)
+    residual, scale = audit(res)
+    assert residual <= 1e-6 * scale
+    assert np.all(np.diff(res["energy.dissipated"]) >= -1e-6 * scale)
 
 
 def test_simpson_params_and_run_from_the_command_line(tmp_path, capsys):

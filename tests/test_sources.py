@@ -26,6 +26,7 @@ from gearlib.components.sources import (Accelerate, ConstantSpeed, EddyCurrentTo
                                         QuadraticSpeedDependentTorque, SignTorque, Speed,
                                         TorqueStep)
 from gearlib.errors import ParameterError, StructureError
+from energy import audit  # tests/energy.py
 
 RTOL, ATOL = 1e-10, 1e-12
 TOL = 1e-7            # of the scale of a closed-form solution (see module docstring)
@@ -69,9 +70,8 @@ def close(actual, expected, scale=None, tol=TOL):
 def check_energy(res):
     """``E(t) - E(0) = supplied(t) - dissipated(t)`` to ENERGY_BOUND of the throughput; returns
     the throughput [J]."""
-    E, S, D = res["energy.stored"], res["energy.supplied"], res["energy.dissipated"]
-    scale = np.max(np.abs(E)) + np.max(np.abs(S)) + np.max(np.abs(D))
-    err = np.max(np.abs((E - E[0]) - (S - D))) / scale
+    residual, scale = audit(res)
+    err = residual / scale
     assert err <= ENERGY_BOUND, f"energy residual {err:.3e} of the throughput {scale:.4g} J"
     return scale
 

@@ -39,6 +39,7 @@ from gearlib.components import translational as tr
 
 sys.path.insert(0, os.path.dirname(__file__))  # tests/reference.py
 import reference  # noqa: E402
+from energy import audit  # noqa: E402  (tests/energy.py)
 
 RTOL, ATOL = 1e-10, 1e-12
 MARGIN = 1e4
@@ -49,13 +50,6 @@ def run(model, t_end, dt=1e-3, **kw):
     res = sim.run(t_end)
     assert res.complete, res.message
     return res
-
-
-def audit(res):
-    """(largest |E - E0 - (S - D)|, the throughput max|E| + max|S| + max|D|)."""
-    E, S, D = res["energy.stored"], res["energy.supplied"], res["energy.dissipated"]
-    scale = np.max(np.abs(E)) + np.max(np.abs(S)) + np.max(np.abs(D))
-    return np.max(np.abs(E - E[0] - (S - D))), scale
 
 
 # ---- closed forms ----------------------------------------------------------------------------

@@ -30,6 +30,7 @@ from gearlib.components.translational import (G_N, ConstantForce, Damper, Fixed,
                                               QuadraticSpeedDependentForce, RoadLoad,
                                               SpeedSensor, Spring, SpringDamper)
 from gearlib.errors import ConnectorError, GearlibError, ParameterError, StructureError
+from energy import audit  # tests/energy.py
 
 RTOL, ATOL = 1e-10, 1e-12
 MARGIN = 1e4            # bound = MARGIN * RTOL * scale (see module docstring)
@@ -54,10 +55,10 @@ def close(actual, expected, scale, bound=BOUND):
 def check_energy(res):
     """``E_stored(t) - E_stored(0) = E_supplied(t) - E_dissipated(t)``, within ``BOUND`` of the
     throughput ``max|E| + max|S| + max D``; losses never decrease. Returns the residual."""
-    E, S, D = res["energy.stored"], res["energy.supplied"], res["energy.dissipated"]
-    scale = np.max(np.abs(E)) + np.max(np.abs(S)) + np.max(np.abs(D))
+    residual, scale = audit(res)
     assert scale > 0
-    err = np.max(np.abs((E - E[0]) - (S - D))) / scale
+    err = residual / scale
+    D = res["energy.dissipated"]
     assert err <= BOUND, f"energy residual {err:.3e} of the throughput {scale:.4g} J"
     assert np.all(np.diff(D) >= -BOUND * scale)
     return err
