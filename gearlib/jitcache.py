@@ -26,6 +26,8 @@ does not change a result. The cache lives in ``GEARLIB_CACHE_DIR``, else
 """
 from __future__ import annotations
 
+import atexit
+import contextlib
 import hashlib
 import json
 import os
@@ -33,6 +35,7 @@ import platform
 import shutil
 import subprocess
 import sys
+import tempfile
 import time
 
 import casadi as ca
@@ -44,7 +47,7 @@ from .errors import ModelError
 #: code computes what the virtual machine computes
 FLAGS = ["-O2", "-ffp-contract=off"]
 #: changes whenever what the cache stores changes
-FORMAT = 1
+FORMAT = 2
 
 
 def mode(setting=None):
@@ -72,7 +75,7 @@ def directory():
     d = os.environ.get("GEARLIB_CACHE_DIR") or os.path.join(
         os.environ.get("XDG_CACHE_HOME") or os.path.join(os.path.expanduser("~"), ".cache"),
         "gearlib")
-    d = os.path.join(d, f"jit{FORMAT}")
+    d = os.path.abspath(os.path.join(d, f"jit{FORMAT}"))
     try:
         os.makedirs(os.path.join(d, "pending"), exist_ok=True)
     except OSError:
@@ -81,8 +84,13 @@ def directory():
 
 
 def jit_options(cc):
-    return {"jit": True, "compiler": "shell", "jit_serialize": "embed",
-            "jit_options": {"flags": list(FLAGS), "verbose": False, "compiler": cc}}
+    """CasADi's options for a compiled Function. CasADi writes the compiler's files (C source,
+    object, shared library; also the library of a loaded Function) to the working directory;
+    gearlib builds and loads in a scratch folder it removes (:func:`_scratch`), so CasADi's own
+    clean-up, which leaves a loaded Function's library behind, is off."""
+    return {"jit": True, "compiler": "shell", "jit_serialize": "embed", "jit_cleanup": False,
+            "jit_options": {"flags": list(FLAGS), "verbose": False, "compiler": cc,
+                            "cleanup": False}}
 
 
 def key(dae_fn, grid, opts, cc):
@@ -112,26 +120,62 @@ def load(d, k):
         return None
     try:
         with open(path) as fh:
-            return ca.Function.deserialize(fh.read())
+            text = fh.read()
+        with _scratch():
+            return ca.Function.deserialize(text)
     except (OSError, RuntimeError):
         _remove(path)  # unreadable (another version, a truncated write): compiled again
         return None
 
 
+_scratch_dir = {}
+
+
+@contextlib.contextmanager
+def _scratch():
+    """Run in this process's scratch folder: CasADi writes the compiler's files, and the
+    library of a loaded Function, to the working directory of the moment, and some of them only
+    when the Function is released. The folder (``gearlib-jit-PID-*`` in the system's temporary
+    folder) is removed at exit; what a process that ended before could not remove, the next one
+    does."""
+    pid = os.getpid()
+    if pid not in _scratch_dir:
+        _sweep_scratch()
+        _scratch_dir[pid] = tempfile.mkdtemp(prefix=f"gearlib-jit-{pid}-")
+        atexit.register(shutil.rmtree, _scratch_dir[pid], ignore_errors=True)
+    here = os.getcwd()
+    os.chdir(_scratch_dir[pid])
+    try:
+        yield
+    finally:
+        os.chdir(here)
+
+
+def _sweep_scratch():
+    tmp = tempfile.gettempdir()
+    for name in os.listdir(tmp):
+        parts = name.split("-")
+        if len(parts) >= 4 and name.startswith("gearlib-jit-") and parts[2].isdigit() \
+                and not _alive(int(parts[2])):
+            shutil.rmtree(os.path.join(tmp, name), ignore_errors=True)
+
+
 def compile_now(d, k, name, dae_fn, grid, opts, cc):
     """Compile and, with a directory ``d``, store the integrator; returns it."""
-    F = idas.build(name, dae_fn, grid, {**opts, **jit_options(cc)})
-    if d is not None:
-        _write(os.path.join(d, k + ".casadi"), F.serialize())
+    with _scratch():
+        F = idas.build(name, dae_fn, grid, {**opts, **jit_options(cc)})
+        if d is not None:
+            _write(os.path.join(d, k + ".casadi"), F.serialize())
     return F
 
 
 def compile_function(d, k, fn, cc):
     """A compiled copy of the SX Function ``fn`` (stored in ``d`` if given)."""
     ins = fn.sx_in()
-    F = ca.Function(fn.name(), ins, fn.call(ins), fn.name_in(), fn.name_out(), jit_options(cc))
-    if d is not None:
-        _write(os.path.join(d, k + ".casadi"), F.serialize())
+    with _scratch():
+        F = ca.Function(fn.name(), ins, fn.call(ins), fn.name_in(), fn.name_out(), jit_options(cc))
+        if d is not None:
+            _write(os.path.join(d, k + ".casadi"), F.serialize())
     return F
 
 

@@ -86,19 +86,24 @@ def test_auto_runs_at_once_and_the_next_process_loads_the_compiled_integrators(c
     assert other.stats["integrators_jit_cached"] == queued
 
 
-def test_on_compiles_before_the_run_and_stores_it(cache):
+def test_on_compiles_before_the_run_and_stores_it(cache, tmp_path, monkeypatch):
+    (tmp_path / "work").mkdir()
+    monkeypatch.chdir(tmp_path / "work")
     sim = gearlib.Simulator(two_inertias(), jit=True)
     a = sim.run(3.0)
+    b = gearlib.Simulator(two_inertias(), jit="off").run(3.0)
+    _same(a, b)  # reading every value compiles the last functions the results evaluate lazily
     n = sim.stats["integrators_jit_compiled"]
     assert n == sim.stats["integrators_built"] >= 2
     nf = sim.stats["functions_jit_compiled"]
     assert len([f for f in os.listdir(cache) if f.endswith(".casadi")]) == n + nf
-    b = gearlib.Simulator(two_inertias(), jit="off").run(3.0)
-    _same(a, b)
     again = gearlib.Simulator(two_inertias(), jit="on")
-    again.run(3.0)
+    _same(a, again.run(3.0))
     assert again.stats["integrators_jit_cached"] == n and again.stats["integrators_jit_compiled"] == 0
     assert again.stats["functions_jit_cached"] == nf and again.stats["functions_jit_compiled"] == 0
+    # the compiler's intermediate files (C source, object, shared library of compiled and of
+    # loaded functions) go to the temporary folder, never the working directory
+    assert os.listdir(tmp_path / "work") == []
 
 
 def test_a_damaged_cache_entry_is_compiled_again(cache):
