@@ -83,8 +83,10 @@ class FrictionElement(ConditionalHeatPort):
                              condition=lambda o: o["normal_force"] == "normalized")
     fn_in = RealInput("N", "normal force", condition=lambda o: o["normal_force"] == "absolute")
 
-    w_rel = Variable("rad/s", "slip speed")
-    tau = Variable("N.m", "friction torque")
+    w_rel = Variable("rad/s", "slip speed (clutch: flange_b.w - flange_a.w; brake: flange speed "
+                              "relative to the support)")
+    tau = Variable("N.m", "friction torque, of the sign of w_rel in sliding (it opposes the "
+                          "slip); clutch: flange_b.tau = tau")
     fn = Variable("N", "normal force")
     tau0_max = Variable("N.m", "static (breakaway) torque capacity")
 

@@ -269,7 +269,7 @@ def fig_zoom(res, name, path):
         axes[0].plot(t, res[f"{c}.w_rel"][sel], lw=0.9, label=lab)
         axes[1].plot(t, res[f"{c}.tau"][sel], lw=0.9, label=lab)
     axes[1].plot(t, res["shaft_c2L.tau"][sel], lw=0.9, color="k", label="output shaft")
-    axes[2].step(t, res["mode"][sel], where="post", lw=0.9)
+    axes[2].step(t, res["paper_mode"][sel], where="post", lw=0.9)
     axes[0].set_ylabel("slip speed w_rel [rad/s]", fontsize=8)
     axes[1].set_ylabel("torque [N m]", fontsize=8)
     axes[2].set_ylabel("paper mode (1 I ... 4 IV)", fontsize=8)

@@ -264,6 +264,21 @@ class Component:
         fn = self.full_name if self._parent is not None else self._name
         return f"{type(self).__name__} {fn!r}" if fn else type(self).__name__
 
+    def __getattr__(self, key):
+        """Only for names that are neither attributes nor declarations: a misspelt port,
+        parameter, variable or child is a MissingPortError (an AttributeError) naming the
+        component and the names it has."""
+        if key.startswith("_") or "_children" not in self.__dict__:
+            raise AttributeError(key)
+        if key in self._declarations:  # a declared port that does not exist: its own error
+            return object.__getattribute__(self, key)
+        from .connectors import MissingPortError
+        from .errors import did_you_mean
+        names = sorted(set(self._declarations) | set(self._children))
+        raise MissingPortError(f"{self.describe()} has no port, parameter, variable or component "
+                               f"{key!r}" + did_you_mean(key, names)
+                               + f" ({type(self).__name__} has {', '.join(names) or 'none'})")
+
     def __setattr__(self, key, value):
         if isinstance(value, Component):
             self.add(key, value)

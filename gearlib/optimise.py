@@ -204,36 +204,3 @@ def minimize(evaluate, x0, lbx, ubx, lbg, ubg, *, max_iter=40, tol=1e-6, feas_to
         status += f"; returned the best feasible evaluated point (evaluation {kb})"
     return OptimisationResult(xs, fs, gs, f0, g0, int(st.get("iter_count", -1)), status, success,
                               prob.count, wall, prob.history, returned)
-
-
-def add_cli(sub):
-    """``gearlib optimise SYSTEM --scenario NAME --objective NAME [--deadline S] --out DIR``."""
-    p = sub.add_parser("optimise", help="optimise a clutch schedule with IPOPT and exact gradients")
-    p.add_argument("system")
-    p.add_argument("--scenario", default=None)
-    p.add_argument("--objective", required=True)
-    p.add_argument("--deadline", type=float, default=None, metavar="S",
-                   help="the shift must be complete (on-coming clutch locked) by this time [s]")
-    p.add_argument("--knots", type=int, default=3, help="knots of each clutch voltage profile")
-    p.add_argument("--max-iter", type=int, default=30)
-    p.add_argument("--set", action="append", default=[], metavar="NAME=VALUE")
-    p.add_argument("--out", required=True, metavar="DIR")
-    p.set_defaults(func=_cmd_optimise)
-
-
-def _cmd_optimise(args):
-    from .cli import _writable
-    from .registry import get
-    spec = get(args.system)
-    if spec.optimise is None:
-        raise GearlibError(f"system {spec.name!r} has no schedule optimisation")
-    _writable(args.out)
-    sc = spec.scenario(args.scenario)
-    result = spec.optimise(sc.name, objective=args.objective, deadline=args.deadline,
-                           knots=args.knots, max_iter=args.max_iter, sets=args.set, out=args.out)
-    print(f"objective {args.objective}: {result['objective_before']:.6g} -> "
-          f"{result['objective_after']:.6g} in {result['iterations']} iterations "
-          f"({result['status']})")
-    for k, v in result["paths"].items():
-        print(f"wrote {v}")
-    return 0

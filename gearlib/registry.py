@@ -16,15 +16,17 @@ from .errors import GearlibError
 class Scenario:
     """A named experiment on a system.
 
-    ``run(sim, params)`` returns Results; ``columns(res)`` the ordered CSV columns {name: array}
-    (default: all signals); ``figure(res, path)`` writes the PNG (default: a quick plot).
+    ``run(sim, params, t_end=None, **extra)`` returns Results (``t_end``: the end of the run,
+    None for the scenario's own); ``columns(res)`` the names of the CSV's columns, in order
+    (signals of ``res``; default: all of them); ``figure(res, path)`` writes the PNG (default: a quick plot).
     """
     name: str
     description: str
     run: Callable
     columns: Callable = None
     figure: Callable = None
-    #: ``sensitivity(sim, outputs, wrt, params, mode) -> {output: {"value", "d"}}`` (optional)
+    #: ``sensitivity(sim, outputs, wrt, params, mode, t_end=None) -> {output: {"value", "d"}}``
+    #: (optional)
     sensitivity: Callable = None
 
 
@@ -43,11 +45,19 @@ class SystemSpec:
     fixed: dict = field(default_factory=dict)
     #: ``optimise(scenario, objective=, deadline=, knots=, max_iter=, sets=, out=) -> dict``
     optimise: Callable = None
+    #: the objectives ``optimise`` takes: name -> "description [unit]"
+    objectives: dict = field(default_factory=dict)
+    #: ``calibrate(params=, targets=, max_iter=, sets=, log=) -> report dict`` (optional)
+    calibrate: Callable = None
+    #: its scenarios do not end by themselves: ``--t-end`` is required (a model file)
+    needs_t_end: bool = False
 
     def scenario(self, name=None) -> Scenario:
         name = name or self.default_scenario or next(iter(self.scenarios), None)
         if name not in self.scenarios:
-            raise GearlibError(f"system {self.name!r} has no scenario {name!r}; scenarios: "
+            from .errors import did_you_mean
+            raise GearlibError(f"system {self.name!r} has no scenario {name!r}"
+                               + did_you_mean(name, self.scenarios) + "; scenarios: "
                                f"{', '.join(self.scenarios) or '(none)'}")
         return self.scenarios[name]
 
@@ -76,8 +86,8 @@ def systems() -> dict:
 def get(name) -> SystemSpec:
     _load()
     if name not in _SYSTEMS:
-        import difflib
-        close = difflib.get_close_matches(name, list(_SYSTEMS), n=3)
-        hint = f"; did you mean {', '.join(close)}?" if close else ""
-        raise GearlibError(f"unknown system {name!r}{hint} (gearlib list shows the systems)")
+        from .errors import did_you_mean
+        raise GearlibError(f"unknown system {name!r}" + did_you_mean(name, _SYSTEMS)
+                           + " ('gearlib list' shows the systems; a model file is given as "
+                             "path/to/model.py:FUNCTION)")
     return _SYSTEMS[name]

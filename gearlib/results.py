@@ -8,7 +8,9 @@ from dataclasses import dataclass
 import numpy as np
 import orjson
 
-from .errors import did_you_mean
+from .errors import GearlibError, did_you_mean
+from .expressions import evaluate, is_expression
+from .expressions import names as expression_names
 from .samples import CHUNK_ROWS, Samples
 
 MODE_NAMES = {-1: "backward", 0: "stuck", 1: "forward", 2: "free"}
@@ -31,8 +33,14 @@ class Results:
     """Results of a simulation.
 
     ``res["J1.w"]`` is the signal of that variable at ``res.time``; ``res["clutch.mode"]`` the
-    mode code (MSL: -1 backward, 0 stuck, 1 forward, 2 free). At an event the time appears twice,
-    with the values just before and just after the switch.
+    mode code (MSL: -1 backward, 0 stuck, 1 forward, 2 free; ``mode_labels`` names each
+    component's codes). An expression of signals is a signal too:
+    ``res["clutch.tau*clutch.w_rel"]`` (:mod:`gearlib.expressions`). At an event the time
+    appears twice, with the values just before and just after the switch.
+
+    Units are SI (``res.unit(name)``), signs the model's: angles and speeds are positive about
+    the model's axis of rotation, a flange's cut torque is positive into the component, and
+    each variable's description (``res.descriptions``) says what it measures.
 
     ``values`` is a ``(samples, signals)`` array, or the run's :class:`~gearlib.samples.Samples`:
     then a signal is evaluated when it is first asked for (all of them at once when the results
@@ -40,7 +48,7 @@ class Results:
     """
 
     def __init__(self, time, values, names, units, modes, mode_names, events, descriptions=None,
-                 parameters=None, stats=None, complete=True, message=""):
+                 parameters=None, stats=None, complete=True, message="", mode_labels=None):
         self.time = np.asarray(time, dtype=float)
         self.names = list(names)
         self._index = {n: k for k, n in enumerate(self.names)}
@@ -55,6 +63,8 @@ class Results:
         self._modes = np.asarray(modes).reshape(len(self.time), len(mode_names))
         self.mode_names = list(mode_names)
         self._mode_index = {n: k for k, n in enumerate(self.mode_names)}
+        #: component -> {mode code: mode name}
+        self.mode_labels = {n: dict(v) for n, v in (mode_labels or {}).items()}
         self.events = list(events)
         self.parameters = dict(parameters or {})
         self.stats = dict(stats or {})
@@ -95,15 +105,23 @@ class Results:
             return self._derived[name]
         if name in ("time", "time_s"):
             return self.time
-        raise KeyError(f"no signal {name!r} in the results" + did_you_mean(name, self.names))
+        if is_expression(name):
+            return np.broadcast_to(np.asarray(evaluate(name, self.__getitem__), dtype=float),
+                                   self.time.shape).copy()
+        raise KeyError(f"no signal {name!r} in the results" + did_you_mean(name, self.signals()))
 
     def __contains__(self, name):
+        if is_expression(name):
+            return all(n in self for n in expression_names(name))
         return (name in self._index or name in self._derived or name in ("time", "time_s")
                 or (name.endswith(".mode") and name[:-5] in self._mode_index))
 
     def add_signal(self, name, values, unit="", description=""):
-        """Attach a derived signal (same time base)."""
-        values = np.asarray(values, dtype=float)
+        """Attach a derived signal (same time base; integer values, such as mode codes, stay
+        integers)."""
+        values = np.asarray(values)
+        if not np.issubdtype(values.dtype, np.integer):
+            values = values.astype(float)
         if values.shape != self.time.shape:
             raise ValueError(f"signal {name!r} has shape {values.shape}, expected {self.time.shape}")
         self._derived[name] = values
@@ -115,7 +133,73 @@ class Results:
         return self.names + [n + ".mode" for n in self.mode_names] + list(self._derived)
 
     def unit(self, name):
+        """The SI unit of a signal ("" for mode codes, counts and expressions)."""
         return self.units.get(name, "")
+
+    def description(self, name):
+        """What a signal measures, with its sign convention."""
+        if name.endswith(".mode") and name[:-5] in self._mode_index and name not in self._derived:
+            codes = self.mode_labels.get(name[:-5]) or MODE_NAMES
+            return "mode code: " + ", ".join(f"{c} {n}" for c, n in sorted(codes.items()))
+        if is_expression(name):
+            return "expression of the signals " + ", ".join(expression_names(name))
+        text = self.descriptions.get(name, "")
+        if self.unit(name) in ("rad", "rad/s", "rad/s2") and "positive" not in text and text:
+            text += " (positive about the model's axis of rotation)"
+        return text
+
+    def mode_label(self, component, code):
+        """The name of mode ``code`` of ``component`` (``"stuck"``)."""
+        return self.mode_labels.get(component, MODE_NAMES).get(int(code), str(code))
+
+    def select(self, patterns):
+        """The signal names matching the glob ``patterns`` (``"clutch_*.tau"``), in the order of
+        :meth:`signals`; a pattern that matches nothing is a GearlibError."""
+        import fnmatch
+        every, out = self.signals(), []
+        for pat in patterns:
+            hits = [n for n in every if fnmatch.fnmatchcase(n, pat)]
+            if not hits:
+                raise GearlibError(f"--signals {pat!r}: no signal matches"
+                                   + did_you_mean(pat, every)
+                                   + " (glob patterns: * any text, ? one character)")
+            out += [n for n in hits if n not in out]
+        return out
+
+    def resample(self, times) -> "Results":
+        """These results at ``times`` (increasing, within the run): each signal linearly
+        interpolated between its samples, at an event the value after it (as :meth:`at`); mode
+        codes those in force at each time. A uniform grid: ``res.resample(np.arange(0, T, dt))``."""
+        t = np.asarray(times, dtype=float)
+        if t.ndim != 1 or not len(t) or np.any(np.diff(t) < 0) or t[0] < self.time[0] - 1e-12 \
+                or t[-1] > self.time[-1] + 1e-9 * max(1.0, abs(self.time[-1])):
+            raise GearlibError(f"resample: the times must increase within the run "
+                               f"[{self.time[0]:g}, {self.time[-1]:g}] s")
+        k, w = _weights(self.time, t)
+        vals = np.column_stack([_interp(self[n], k, w) for n in self.names]) if self.names \
+            else np.zeros((len(t), 0))
+        modes = self._modes[np.maximum(k - 1, 0)]
+        out = Results(t, vals, self.names, self.units, modes, self.mode_names, self.events,
+                      self.descriptions, self.parameters, self.stats, self.complete, self.message,
+                      self.mode_labels)
+        for n, v in self._derived.items():  # integer signals (codes) are held, not interpolated
+            held = np.issubdtype(v.dtype, np.integer)
+            out._derived[n] = v[np.maximum(k - 1, 0)] if held else _interp(v, k, w)
+        return out
+
+    def to_pandas(self, columns=None):
+        """A pandas DataFrame of the signals ``columns`` (default: all), indexed by time [s];
+        ``df.attrs["units"]`` and ``df.attrs["descriptions"]`` hold units and descriptions
+        (needs pandas: ``pip install pandas``)."""
+        try:
+            import pandas as pd
+        except ImportError:
+            raise GearlibError("to_pandas needs pandas: pip install pandas") from None
+        names = list(columns) if columns is not None else self.signals()
+        df = pd.DataFrame({n: self[n] for n in names}, index=pd.Index(self.time, name="time_s"))
+        df.attrs["units"] = {n: self.unit(n) for n in names}
+        df.attrs["descriptions"] = {n: self.description(n) for n in names}
+        return df
 
     def at(self, name, t):
         """Value of a signal at time ``t`` (linear interpolation; at an event, the value after)."""
@@ -148,12 +232,13 @@ class Results:
         shortest round-trip decimal, mode codes as integers.
 
         ``header_units``: name each column with a unit as ``name [unit]`` (``J1.w [rad/s]``);
-        columns without a unit (mode codes) keep their plain name."""
+        columns without a unit (mode codes, dimensionless signals) keep their plain name."""
         columns = list(columns) if columns is not None else self.signals()
         for c in columns:
             if c not in self:
                 self[c]  # raises the KeyError that names it
-        header = [f"{c} [{self.unit(c)}]" if header_units and self.unit(c) else c for c in columns]
+        header = [f"{c} [{self.unit(c)}]" if header_units and self.unit(c) not in ("", "1") else c
+                  for c in columns]
         return _write(path, header, len(self.time),
                       lambda k0, k1: [self.time[k0:k1]] + self._chunk(columns, k0, k1))
 
@@ -175,35 +260,47 @@ class Results:
         return out
 
     def events_to_csv(self, path):
+        """Write the mode switches: time, component, the mode codes and their names."""
         os.makedirs(os.path.dirname(os.path.abspath(path)), exist_ok=True)
         with open(path, "w", newline="") as fh:
             w = csv.writer(fh)
-            w.writerow(["time_s", "component", "from_mode", "to_mode"])
+            w.writerow(["time_s", "component", "from_mode", "to_mode", "from_mode_name",
+                        "to_mode_name"])
             for e in self.events:
-                w.writerow([repr(float(e.time)), e.component, e.from_mode, e.to_mode])
+                w.writerow([repr(float(e.time)), e.component, e.from_mode, e.to_mode,
+                            self.mode_label(e.component, e.from_mode),
+                            self.mode_label(e.component, e.to_mode)])
         return path
 
-    def plot(self, *names, ax=None, show=False):
-        """Quick plot of signals against time; returns the matplotlib figure."""
+    def columns_to_csv(self, path, columns):
+        """Write what each CSV column is: its name, unit and description with sign."""
+        os.makedirs(os.path.dirname(os.path.abspath(path)), exist_ok=True)
+        with open(path, "w", newline="") as fh:
+            w = csv.writer(fh)
+            w.writerow(["column", "unit", "description"])
+            w.writerow(["time_s", "s", "time"])
+            for c in columns:
+                w.writerow([c, self.unit(c), self.description(c)])
+        return path
+
+    def plot(self, *names, ax=None, show=False, title=None, events=True):
+        """Plot signals against time, one panel each (``res.plot("J1.w", "J2.w")`` or a list);
+        a signal denser than the pixels is drawn as its min/max envelope, mode switches as
+        labelled lines (:mod:`gearlib.plotting`). Returns the matplotlib figure."""
         import matplotlib
         if not show:
             matplotlib.use("Agg", force=False)
-        import matplotlib.pyplot as plt
+        from .plotting import plot_results
+        if len(names) == 1 and isinstance(names[0], (list, tuple)):
+            names = tuple(names[0])
         names = names or tuple(self.names[:6])
-        if ax is None:
-            fig, axes = plt.subplots(len(names), 1, sharex=True, figsize=(8, 2.0 * len(names) + 0.6),
-                                     squeeze=False)
-            axes = axes[:, 0]
-        else:
-            fig, axes = ax.figure, [ax] * len(names)
-        for a, n in zip(axes, names):
-            a.plot(self.time, self[n], lw=1.0)
-            u = self.unit(n)
-            a.set_ylabel(f"{n} [{u}]" if u else n, fontsize=8)
-            a.grid(True, alpha=0.3)
-        axes[-1].set_xlabel("time [s]")
-        fig.tight_layout()
+        for n in names:
+            if not isinstance(n, str):
+                raise GearlibError(f"plot: signal names are strings, got {n!r}")
+            self[n]  # an unknown name is a KeyError that names it
+        fig = plot_results(self, list(names), ax=ax, title=title, events=events)
         if show:
+            import matplotlib.pyplot as plt
             plt.show()
         return fig
 
@@ -215,6 +312,26 @@ class Results:
 
 #: rows formatted at a time by to_csv
 _CSV_ROWS = CHUNK_ROWS // 16
+
+
+def _weights(time, t):
+    """For each of ``t``: the sample index k after it (``time[k-1] <= t < time[k]``) and the
+    interpolation weight of sample k (0 at an event or the ends)."""
+    k = np.searchsorted(time, t, side="right")
+    k = np.clip(k, 1, len(time) - 1) if len(time) > 1 else np.ones_like(k)
+    if len(time) < 2:
+        return k, np.zeros(len(t))
+    t0, t1 = time[k - 1], time[k]
+    span = t1 - t0
+    w = np.where(span > 0, (t - t0) / np.where(span > 0, span, 1.0), 1.0)
+    return k, np.clip(w, 0.0, 1.0)
+
+
+def _interp(y, k, w):
+    y = np.asarray(y, dtype=float)
+    if len(y) < 2:
+        return np.full(len(k), y[0] if len(y) else np.nan)
+    return y[k - 1] + (y[k] - y[k - 1]) * w
 
 
 def write_columns(path, time, columns):

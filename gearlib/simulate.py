@@ -196,6 +196,8 @@ class Tape:
     breakpoint_exprs: tuple
     given: np.ndarray
     initial_state: tuple
+    #: the Simulator that made the run
+    sim: object = None
 
 
 class Simulator:
@@ -285,7 +287,7 @@ class Simulator:
             res = run.execute()
         if tape:
             res.tape = Tape(run.pv, tuple(run.segments), tuple(run.breakpoint_exprs),
-                            np.array(run.given), tuple(run.start.initial_state.items()))
+                            np.array(run.given), tuple(run.start.initial_state.items()), self)
         return res
 
     @contextlib.contextmanager
@@ -515,7 +517,9 @@ class _Run:
         return Results(samples.time, samples, names, units, samples.modes,
                        [el.name for el in self.m.elements], self.events, desc,
                        parameters={n: float(v) for (n, _, _, _), v in zip(flat.free, self.pv)},
-                       stats=dict(self.sim.stats), complete=complete, message=message)
+                       stats=dict(self.sim.stats), complete=complete, message=message,
+                       mode_labels={el.name: {c: m.name for c, m in el.modeset.modes.items()}
+                                    for el in self.m.elements})
 
     def execute(self):
         """The event loop: integrate the current mode span by span, and at each located crossing
@@ -838,8 +842,13 @@ def _nominal_of(sym):
 
 
 def simulate(model, t_end, *, t_start=0.0, params=None, initial_mode=None, initial_state=None,
-             **options) -> Results:
-    """Simulate ``model`` from ``t_start`` to ``t_end``; see :class:`Simulator` for options."""
+             dt=None, tape=False, **options) -> Results:
+    """Simulate ``model`` from ``t_start`` to ``t_end``; see :meth:`Simulator.run` for the run's
+    arguments (``tape=True`` records the run for :class:`gearlib.Sensitivity`; the Simulator is
+    then ``res.tape.sim``) and :class:`Simulator` for the options."""
     sim = model if isinstance(model, Simulator) else Simulator(model, **options)
+    if options and isinstance(model, Simulator):
+        raise ModelError(f"simulate: options {sorted(options)} are Simulator options; give them "
+                         f"when building the Simulator, or pass the model instead")
     return sim.run(t_end, t_start=t_start, params=params, initial_mode=initial_mode,
-                   initial_state=initial_state)
+                   initial_state=initial_state, dt=dt, tape=tape)

@@ -220,8 +220,11 @@ class ModeChoice:
             bad, x, z, c = self.evaluate(C, t, ts, Vc, h, x_given=x)
             if C == combo and initial_mode and bad:
                 names = ", ".join(elements[k].name for k in bad)
-                raise SimulationError(f"initial_mode is not consistent at t = {t:g} s for {names}",
-                                      time=t, mode=self.m.describe(C))
+                raise ModelError(f"initial_mode {self.m.describe(C)} is not consistent at t = "
+                                 f"{t:g} s for {names}: {self.why_rejected(C, n=1)}. Change the "
+                                 f"parameters or start values that make it fail (a stuck clutch "
+                                 f"or brake needs a torque capacity above the torque it carries), "
+                                 f"or start {names} in another mode")
             return bad, (x, z, c, h)
 
         C, found, _ = modesearch.search(combo, check, lambda C, k: elements[k].modeset.start_order)

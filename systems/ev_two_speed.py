@@ -118,7 +118,7 @@ SOURCES = {
 }
 
 
-def run(sim, params=None, t_end=T_END, tape=False, **_):
+def run(sim, params=None, t_end=None, tape=False, **_):
     """From rest in low gear (a steady state at zero speed, the low clutch's coil at its
     current), the launch and the upshift at ``T_SHIFT``."""
     params = dict(params or {})
@@ -127,7 +127,8 @@ def run(sim, params=None, t_end=T_END, tape=False, **_):
     params.setdefault("V_low_0", p["V_cmax"])
     params.setdefault("V_high_1", p["V_cmax"])
     ss = steady_state(sim, START_MODE, 0.0, guess={"motor1.rotor.w": 0.0}, params=params)
-    return sim.run(t_end, params=params, initial_mode=START_MODE, initial_state=ss, tape=tape)
+    return sim.run(t_end or T_END, params=params, initial_mode=START_MODE, initial_state=ss,
+                   tape=tape)
 
 
 COLUMNS = ["rover.v", "motor1.rotor.w", "clutch_low_pack.T", "clutch_high_pack.T", "clutch_low.mode", "clutch_high.mode",
@@ -135,9 +136,9 @@ COLUMNS = ["rover.v", "motor1.rotor.w", "clutch_low_pack.T", "clutch_high_pack.T
 
 
 def _columns(res):
-    out = {c: res[c] for c in COLUMNS}
-    out["rover_speed_mph"] = res["rover.v"] / MPH
-    return out
+    if "rover_speed_mph" not in res:
+        res.add_signal("rover_speed_mph", res["rover.v"] / MPH, "mph", "rover speed")
+    return COLUMNS + ["rover_speed_mph"]
 
 
 def _figure(res, path):

@@ -44,13 +44,15 @@ COLUMNS = ["motor.w", "middle.w", "load.w", "shaft1.tau", "shaft2.tau"]
 
 
 def _run(t_end):
-    def run(sim, params):
-        return sim.run(t_end, params=params)
+    default_end = t_end
+
+    def run(sim, params, t_end=None, **_):
+        return sim.run(t_end or default_end, params=params)
     return run
 
 
 def _columns(res):
-    return {c: res[c] for c in COLUMNS}
+    return list(COLUMNS)
 
 
 register(SystemSpec(

@@ -51,8 +51,8 @@ CC_COLUMNS = (["J1.phi", "J1.w", "J2.w", "J3.w", "J4.w"]
               + [f"clutch{k}.{v}" for k in (1, 2, 3) for v in ("phi_rel", "w_rel", "tau", "mode")])
 
 
-def _cc_run(sim, params):
-    return sim.run(1.5, params=params)
+def _cc_run(sim, params, t_end=None, **_):
+    return sim.run(t_end or 1.5, params=params)
 
 
 def friction(start_time=0.5):
@@ -98,7 +98,8 @@ register(SystemSpec(
     description="MSL Rotational.Examples.Friction: drive with a clutch and a brake",
     build=friction,
     scenarios={"default": Scenario("friction", "MSL experiment, 0 to 3 s",
-                                   lambda sim, params, **_: sim.run(3.0, params=params),
+                                   lambda sim, params, t_end=None, **_: sim.run(t_end or 3.0,
+                                                                               params=params),
                                    lambda res: {c: res[c] for c in FRICTION_COLUMNS},
                                    sensitivity=plain_scenario_sensitivity(3.0))},
     default_scenario="default",

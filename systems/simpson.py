@@ -221,8 +221,8 @@ SIM_OPTIONS = {"rtol": 1e-7, "atol": 1e-9, "dt": 1e-3}
 T_END = 12.0
 
 
-def _run(sim, params, **_):
-    return sim.run(T_END, params=params)
+def _run(sim, params, t_end=None, **_):
+    return sim.run(t_end or T_END, params=params)
 
 
 def _figure(res, path):

@@ -213,7 +213,7 @@ def test_stored_energy_at_the_steady_state_by_hand(sim, gear):
 def _paper_modes(r):
     """Distinct consecutive paper modes (1-4) of a run."""
     seq = []
-    for m in r["mode"]:
+    for m in r["paper_mode"]:
         if not seq or seq[-1] != int(m):
             seq.append(int(m))
     return seq
@@ -232,7 +232,7 @@ def test_upshift_sequence_and_end_state(runs):
     t = [e.time for e in r.events]
     assert 3.0 < t[0] < 3.01 and 3.9 < t[1] < 4.05 and t[1] < t[2] < 6.0
     assert _paper_modes(r) == [2, 1, 3]
-    assert r["clutch_high.mode"][-1] == STUCK and r["mode"][-1] == 3
+    assert r["clutch_high.mode"][-1] == STUCK and r["paper_mode"][-1] == 3
     pre = r.time < 3.0
     np.testing.assert_allclose(r["output_speed_rpm"][pre], 800 * LOW, rtol=1e-9)
     wm, wout = r["motor_speed_rpm"][-1], r["output_speed_rpm"][-1]
@@ -258,7 +258,7 @@ def test_downshift_sequence_and_end_state(runs):
     seq = _paper_modes(r)
     assert seq[0] == 3 and seq[-2:] == [1, 2]
     assert set(seq[1:-1]) == {1, 3}
-    assert r["mode"][-1] == 2 and r["clutch_low.mode"][-1] == STUCK
+    assert r["paper_mode"][-1] == 2 and r["clutch_low.mode"][-1] == STUCK
     wm, wout = r["motor_speed_rpm"][-1], r["output_speed_rpm"][-1]
     assert wout == pytest.approx(LOW * wm, rel=1e-6)
     assert wout == pytest.approx(800 * LOW, rel=1e-2)
@@ -277,7 +277,7 @@ def test_downshift_starts_in_the_high_gear_steady_state(runs):
     pre = r.time < P["t_shift"]
     assert pre.sum() >= 3000 and r.time[pre][-1] > P["t_shift"] - 2e-3
     assert not [e for e in r.events if e.time < P["t_shift"]]
-    assert np.all(r["mode"][pre] == 3)
+    assert np.all(r["paper_mode"][pre] == 3)
     assert np.all(r["clutch_high.mode"][pre] == STUCK) and np.all(r["clutch_low.mode"][pre] == FREE)
     assert np.all(r["v_clutch_high_V"][pre] == 24.0) and np.all(r["v_clutch_low_V"][pre] == 0.0)
     wL = HIGH * P["Omega_set"]
@@ -327,7 +327,7 @@ def test_cli_set_overrides_change_the_steady_state_as_physics_says(tmp_path, cap
     # test_steady_state_kinematics_and_current), constant to 1e-9
     np.testing.assert_allclose(col["motor_current_A"][pre], current, rtol=1e-6)
     assert np.ptp(col["motor_current_A"][pre]) <= 1e-9 * current
-    assert np.all(col["mode"][pre] == 2)
+    assert np.all(col["paper_mode"][pre] == 2)
     assert col["v_clutch_low_V"][0] == 24.0 and col["v_clutch_high_V"][0] == 0.0
     # visibly different from the defaults (360 lb-in of Table III, 800 rpm)
     assert P["T_Lset"] / N_m == pytest.approx(360.0, rel=1e-12)
@@ -336,7 +336,7 @@ def test_cli_set_overrides_change_the_steady_state_as_physics_says(tmp_path, cap
 
 
 COLUMNS = ["time_s", "v_clutch_low_V", "v_clutch_high_V", "output_speed_rpm",
-           "output_torque_lbin", "motor_current_A", "motor_speed_rpm", "mode"]
+           "output_torque_lbin", "motor_current_A", "motor_speed_rpm", "paper_mode"]
 
 
 @pytest.mark.parametrize("name, first, last", [("upshift", 2, 3), ("downshift", 3, 2)])
@@ -353,7 +353,7 @@ def test_cli_files(tmp_path, capsys, name, first, last):
     with open(os.path.join(out, f"{name}_events.csv")) as fh:
         events = list(csv.DictReader(fh))
     assert events and all(float(e["time_s"]) in set(t.tolist()) for e in events)
-    mode = data[:, COLUMNS.index("mode")]
+    mode = data[:, COLUMNS.index("paper_mode")]
     assert set(np.unique(mode)) <= {1.0, 2.0, 3.0, 4.0}
     assert mode[0] == first and mode[-1] == last
     v_low, v_high = data[:, 1], data[:, 2]

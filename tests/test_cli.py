@@ -109,9 +109,10 @@ def test_run_two_stage_writes_csv_events_png_matching_simulate(tmp_path, capsys,
     for f in ("step.csv", "step_events.csv", "step.png"):
         assert os.path.join(out, f) in printed
     header, data = _read_csv(os.path.join(out, "step.csv"))
-    assert header == ["time_s"] + example.COLUMNS
+    assert [h.split(" [")[0] for h in header] == ["time_s"] + example.COLUMNS
     with open(os.path.join(out, "step_events.csv")) as fh:
-        assert list(csv.reader(fh)) == [["time_s", "component", "from_mode", "to_mode"]]
+        assert list(csv.reader(fh)) == [["time_s", "component", "from_mode", "to_mode",
+                                         "from_mode_name", "to_mode_name"]]
     with open(os.path.join(out, "step.png"), "rb") as fh:
         png = fh.read()
     assert png.startswith(PNG_MAGIC) and len(png) > 10_000
@@ -252,8 +253,8 @@ def test_plot_returns_a_figure_with_the_signals_and_units(clutch_result, tmp_pat
         assert isinstance(fig, Figure)
         axes = fig.axes
         assert len(axes) == 3
-        for ax, name in zip(axes, ["J1.w", "J2.w", "c.mode"]):
-            (line,) = ax.get_lines()
+        for ax, name in zip(axes, ["J1.w", "J2.w", "c.mode"], strict=True):
+            (line,) = [ln for ln in ax.get_lines() if ln.get_label() == name]
             x, y = line.get_data()
             np.testing.assert_array_equal(x, res.time)
             np.testing.assert_array_equal(y, res[name])
@@ -269,7 +270,12 @@ def test_plot_returns_a_figure_with_the_signals_and_units(clutch_result, tmp_pat
     fig, ax = plt.subplots()
     try:
         assert res.plot("J1.w", "J2.w", ax=ax) is fig
-        assert len(ax.get_lines()) == 2
+        assert [ln.get_label() for ln in ax.get_lines()][:2] == ["J1.w", "J2.w"]
+        # and a line at each mode switch, named in the legend
+        assert len(ax.get_lines()) == 2 + len(res.events)
+        assert [t.get_text() for t in ax.get_legend().get_texts()] == \
+            sorted({f"{e.component} -> {res.mode_label(e.component, e.to_mode)}"
+                    for e in res.events})
     finally:
         plt.close(fig)
 

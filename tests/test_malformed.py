@@ -921,9 +921,10 @@ def test_cli_writes_partial_results_and_a_note_when_the_event_budget_runs_out(tm
         assert f"partial {kind}: {out / name}" in err
         assert (out / name).stat().st_size > 0
     t_last, header = _last_time(out / "chatter.csv")
-    assert "J1.w" in header and "clutch1.mode" in header
+    assert "J1.w [rad/s]" in header and "clutch1.mode" in header
     events = (out / "chatter_events.csv").read_text().splitlines()
-    assert events[0] == "time_s,component,from_mode,to_mode" and len(events) == 1 + 7
+    assert events[0] == "time_s,component,from_mode,to_mode,from_mode_name,to_mode_name"
+    assert len(events) == 1 + 7
     assert float(events[-1].split(",")[0]) == pytest.approx(t_last)
     note = (out / "chatter_FAILED.txt").read_text()
     assert note.startswith("event budget of 6 mode switches exhausted")
@@ -938,7 +939,7 @@ def test_cli_writes_partial_results_and_a_note_when_the_event_budget_runs_out(tm
 
 def _column(csv_path, name):
     lines = csv_path.read_text().splitlines()
-    k = lines[0].split(",").index(name)
+    k = [h.split(" [")[0] for h in lines[0].split(",")].index(name)
     return [ln.split(",")[k] for ln in lines[1:]]
 
 

@@ -27,7 +27,8 @@ and Jacobians), :mod:`.problem` and :mod:`.features` (the problem the sweeps rea
 functionals are read at), :mod:`.chain` (the chain rule across a piece's end), :mod:`.locate`
 (events on a sweep's own trajectory), :mod:`.checks` and :mod:`.composite` (integrations with
 other steps; the adjoint's forward Jacobians through transients), :mod:`.sweep` and
-:mod:`.reverse` (the two sweeps), :mod:`.analysis` (:class:`Sensitivity`), :mod:`.cli`.
+:mod:`.reverse` (the two sweeps), :mod:`.analysis` (:class:`Sensitivity`); the command
+line is :mod:`gearlib.cli.sensitivity`.
 """
 
 from __future__ import annotations
@@ -35,13 +36,12 @@ from __future__ import annotations
 from .analysis import (ADJOINT_CHECK_TOL, ADJOINT_TRANSIENTS, Sensitivity,
                        plain_scenario_sensitivity, sensitivity)
 from .checks import STEP_CHECK_TOL, TWIN_TOL
-from .cli import add_cli
 from .composite import COMPOSITE_STEPS
 from .functionals import (Functional, at, crossing, event_time, integral, maximum, minimum,
                           parse)
 from .locate import SWEEP_EVENT_TOL
 
 __all__ = ["ADJOINT_CHECK_TOL", "ADJOINT_TRANSIENTS", "COMPOSITE_STEPS", "STEP_CHECK_TOL",
-           "SWEEP_EVENT_TOL", "TWIN_TOL", "Functional", "Sensitivity", "add_cli", "at",
+           "SWEEP_EVENT_TOL", "TWIN_TOL", "Functional", "Sensitivity", "at",
            "crossing", "event_time", "integral", "maximum", "minimum", "parse",
            "plain_scenario_sensitivity", "sensitivity"]

@@ -222,8 +222,11 @@ def sensitivity(sim, results, outputs, wrt, *, mode="forward", signals=None, x0_
 
 
 def plain_scenario_sensitivity(t_end):
-    """A scenario ``sensitivity`` hook for runs that start from fixed start values."""
-    def sens(sim, outputs, wrt, params, mode):
-        res = sim.run(t_end, params=params, tape=True)
+    """A scenario ``sensitivity`` hook for runs that start from fixed start values and end at
+    ``t_end`` (unless the call gives another end)."""
+    default_end = t_end
+
+    def sens(sim, outputs, wrt, params, mode, t_end=None):
+        res = sim.run(t_end or default_end, params=params, tape=True)
         return sensitivity(sim, res, outputs, wrt, mode=mode)
     return sens

@@ -7,11 +7,13 @@ Built once per analysis; the sweeps only read it.
 from __future__ import annotations
 
 import math
+import warnings
 
 import casadi as ca
 import numpy as np
 
 from ..errors import GearlibError, did_you_mean as hint
+from ..expressions import evaluate, is_expression
 from ..start import StartValues
 from . import features
 from .maps import ModeMaps
@@ -47,6 +49,11 @@ class Problem:
             if w not in flat.param_index:
                 raise GearlibError(f"--wrt {w!r}: not a free parameter of the model" +
                                    hint(w, flat.param_index))
+        unused = set(flat.unused_free_parameters()) & set(self.wrt)
+        if unused:
+            warnings.warn(f"{', '.join(sorted(unused))}: no equation, event or start value of the "
+                          f"model uses it, so every derivative with respect to it is 0",
+                          UserWarning, stacklevel=3)
         self.iw = [flat.param_index[w] for w in self.wrt]
         self.pbar = sizes(np.asarray(self.tape.pv, float).ravel()[self.iw])  # tangent scales
         self.sig = _signal_table(flat, signals)
@@ -217,8 +224,10 @@ def _signal_table(flat, signals):
                 return ca.SX(e)
         if name in names:
             return names[name]
-        raise GearlibError(f"unknown signal {name!r} (a model variable or a signal of the "
-                           f"scenario)" + hint(name, names))
+        if is_expression(name):
+            return ca.SX(evaluate(name, sig, on="casadi"))
+        raise GearlibError(f"unknown signal {name!r} (a model variable, a signal of the "
+                           f"scenario or an expression of them)" + hint(name, names))
     return sig
 
 

@@ -16,19 +16,24 @@ def _optimise(name, objective, deadline=None, knots=3, max_iter=30, sets=None, o
                     sets=sets, out=out)
 
 
+def _calibrate(params=None, targets="all", max_iter=20, sets=None, log=print):
+    from .calibrate import run
+    return run(params=params, targets=targets, max_iter=max_iter, sets=sets, log=log)
+
+
 def _scenario(name):
-    def run(sim, params, profile=None, **_):
+    def run(sim, params, profile=None, t_end=None, **_):
         if profile:  # a schedule from gearlib optimise: the model with those voltage knots
             from gearlib.simulate import Simulator
             from .optimise import load_profile
             sim = Simulator(model.build(schedule=load_profile(profile)), **SIM_OPTIONS)
-        return scenarios.run(name, sim, params)
+        return scenarios.run(name, sim, params, t_end=t_end)
 
     def fig(res, path):
         return scenarios.figure(res, path, title=f"Chariot gearbox: {name} (gearlib)")
 
-    def sens(sim, outputs, wrt, params, mode):
-        return scenarios.sensitivity(name, sim, outputs, wrt, params, mode)[0]
+    def sens(sim, outputs, wrt, params, mode, t_end=None):
+        return scenarios.sensitivity(name, sim, outputs, wrt, params, mode, t_end=t_end)[0]
 
     return Scenario(name, scenarios.SCENARIOS[name]["description"], run, scenarios.columns, fig,
                     sens)
@@ -44,6 +49,11 @@ register(SystemSpec(
     default_scenario="upshift",
     simulator_options=SIM_OPTIONS,
     optimise=_optimise,
+    objectives={
+        "smoothness": "integral of (output shaft torque - load torque)^2 over the run [N2.m2.s]",
+        "energy": "heat in both clutch packs over the run [J]",
+        "duration": "time the on-coming clutch locks [s]"},
+    calibrate=_calibrate,
     units={n: e.unit for n, e in PARAMETERS.items()},
     sources={**model.COMPONENT_SOURCES, **{n: e.source for n, e in PARAMETERS.items()}},
     fixed=scenarios.FIXED,

@@ -145,10 +145,16 @@ class Calibration:
         self.rtol = rtol
         self.scenarios = sorted({tg.scenario for tg in self.targets})
         self.sims = {s: Simulator(model.build(), rtol=rtol, atol=rtol * 1e-2) for s in self.scenarios}
-        bad = [n for n in self.params if n not in {e[0] for e in self.sims[self.scenarios[0]].flat.free}]
-        if bad:
-            raise GearlibError(f"calibration: {', '.join(bad)} is not a parameter of the Chariot model "
-                               f"(see 'gearlib params chariot')")
+        free = [e[0] for e in self.sims[self.scenarios[0]].flat.free]
+        for n in self.params:
+            why = scenarios.fixed_reason(n)
+            if n not in free or why:
+                from gearlib.errors import did_you_mean
+                raise GearlibError(f"calibration: {n!r} " + (
+                    f"cannot be fitted: {why}" if why else "is not a parameter of the Chariot "
+                    "model" + did_you_mean(n, free) + " ('gearlib params chariot' lists them)"))
+        if not self.params:
+            raise GearlibError("calibration: name at least one parameter to fit")
         self.p0 = chariot_parameters(self.sets)
         self.evaluations = 0
 
@@ -295,6 +301,32 @@ def markdown(rep):
                  f"{SIGMA_S:g} s per timing); {rep['iterations']} iterations, {rep['evaluations']} "
                  f"evaluations ({rep['status']}).")
     return "\n".join(lines)
+
+
+def run(params=None, targets="all", max_iter=20, sets=None, log=print):
+    """The calibration of ``gearlib calibrate``: ``(report, markdown table)``. ``targets``:
+    "all" or comma-separated indices of :data:`PAPER_TARGETS`."""
+    if targets == "all":
+        chosen = PAPER_TARGETS
+    else:
+        try:
+            idx = [int(i) for i in str(targets).split(",")]
+        except ValueError:
+            idx = [-1]
+        if not idx or any(not 0 <= i < len(PAPER_TARGETS) for i in idx):
+            raise GearlibError(f"--targets {targets}: give indices 0-{len(PAPER_TARGETS) - 1} "
+                               f"separated by commas, or 'all': " + "; ".join(
+                                   f"{i} {t.scenario} {t.metric}" for i, t in
+                                   enumerate(PAPER_TARGETS)))
+        chosen = [PAPER_TARGETS[i] for i in idx]
+    cal = Calibration(targets=chosen, params=params or ("h_eff", "kp", "kI"), sets=sets)
+    rep = fit(cal, max_iter=max_iter, log=log)
+    rep["why"] = {"converged": "the next step changes every parameter by less than xtol",
+                  "no damped step reduces the residual": "a local minimum within the runs' "
+                  "accuracy: no damped step reduces the residual",
+                  "maximum iterations": f"stopped after {max_iter} iterations; the last "
+                  "accepted point is reported (more --max-iter may improve it)"}[rep["status"]]
+    return rep, markdown(rep)
 
 
 def main(argv=None):

@@ -195,6 +195,7 @@ def optimise(name, objective, deadline=None, knots=3, max_iter=30, sets=None, ou
         "iterations": res.iterations, "evaluations": res.evaluations, "status": res.status,
         "success": res.success, "wall_s": res.wall_s,
     }
+    summary.update(_verdict(prob, res, summary["constraints"]))
     paths = {}
     if out:
         os.makedirs(out, exist_ok=True)
@@ -204,6 +205,24 @@ def optimise(name, objective, deadline=None, knots=3, max_iter=30, sets=None, ou
         paths["png"] = _figure(prob, base, best, os.path.join(out, "optimal_profile.png"), summary)
     summary["paths"] = paths
     return summary
+
+
+UNITS = {"smoothness": "N2.m2.s", "energy": "J", "duration": "s"}
+
+
+def _verdict(prob, res, constraints):
+    """The objective's unit; whether IPOPT converged and the schedule returned is feasible, and
+    why not."""
+    broken = [c for c in constraints if c["after"] > c["upper"] + 1e-6 * max(1.0, abs(c["upper"]))]
+    why = []
+    if not res.success:
+        why.append(f"IPOPT did not converge ({res.status})")
+    for c in broken:
+        why.append(f"{c['name']}: {c['after']:.6g} > {c['upper']:.6g}"
+                   + (" (the deadline cannot be met with this schedule: give a later --deadline)"
+                      if "deadline" in c["name"] else ""))
+    return {"objective_unit": UNITS[prob.objective], "converged": bool(res.success),
+            "feasible": not broken, "why": "; ".join(why) or "converged and feasible"}
 
 
 def _constraint_report(prob, res):

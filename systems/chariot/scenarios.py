@@ -3,15 +3,16 @@ from a steady state at 800 rpm motor speed, simulated to 8 s.
 
 The CSV columns the CLI writes (paper units at this boundary, converted explicitly):
 ``time_s, v_clutch_low_V, v_clutch_high_V, output_speed_rpm, output_torque_lbin,
-motor_current_A, motor_speed_rpm, mode``, then further signals. Output speed is positive in the
-driving direction (the output turns opposite to the motors, Eq. 3); output torque is the torque
-in the output shaft k_c2L (the torque meter), positive when driving the dynamometer; current and
-speed are per motor; ``mode`` is the paper's I-IV (Eq. 19) as 1-4.
+motor_current_A, motor_speed_rpm, paper_mode``, then further signals. Output speed is positive
+in the driving direction (the output turns opposite to the motors, Eq. 3); output torque is the
+torque in the output shaft k_c2L (the torque meter), positive when driving the dynamometer;
+current and speed are per motor; ``paper_mode`` is the paper's mode I-IV (Eq. 19) as 1-4, not
+an MSL mode code like ``clutch_low.mode``. The model's own signals (``load.w``, ...) are in SI
+with the model's signs: every shaft turns positive in the motors' direction.
 """
 from __future__ import annotations
 
 import fnmatch
-from collections import OrderedDict
 
 import numpy as np
 
@@ -131,21 +132,21 @@ def bind_signals(sim):
 
 
 def sensitivity(name, sim, outputs, wrt, sets=None, mode="forward", fallback=True,
-                check_steps=True):
+                check_steps=True, t_end=None):
     """Exact derivatives of scenario outputs (spec strings such as ``output_speed_rpm@6.0`` or
     Functionals) w.r.t. the parameters ``wrt`` (model parameter names), including the
     dependence of the steady start on them: ``(derivatives, results)``. ``fallback`` and
     ``check_steps``: see :meth:`gearlib.sensitivity.Sensitivity.run`."""
-    sens, res = sensitivity_analysis(name, sim, outputs, wrt, sets)
+    sens, res = sensitivity_analysis(name, sim, outputs, wrt, sets, t_end=t_end)
     return sens.run(mode, fallback, check_steps), res
 
 
-def sensitivity_analysis(name, sim, outputs, wrt, sets=None):
+def sensitivity_analysis(name, sim, outputs, wrt, sets=None, t_end=None):
     """The :class:`gearlib.sensitivity.Sensitivity` of a taped scenario run, with the steady
     start's Jacobian, before it is run: ``(Sensitivity, results)``."""
     from gearlib.sensitivity import Functional, Sensitivity, parse
     from gearlib.steady import steady_state_jacobian
-    res = run(name, sim, sets, tape=True)
+    res = run(name, sim, sets, t_end=t_end, tape=True)
     smode, ss, params = res.start
     J0 = steady_state_jacobian(sim, smode, 0.0, ss, params, wrt)
     outs = [o if isinstance(o, Functional) else parse(o) for o in outputs]
@@ -169,24 +170,24 @@ def attach_signals(res):
                    "output shaft (torque meter) torque, positive driving the dynamometer")
     res.add_signal("motor_current_A", res["motor1.inductor.i"], "A", "armature current per motor")
     res.add_signal("motor_speed_rpm", res["motor1.rotor.w"] * RPM, "rpm", "motor speed")
-    res.add_signal("mode", paper_mode(res["clutch_low.mode"], res["clutch_high.mode"]), "1",
-                   "paper mode: 1 both slipping, 2 low locked, 3 high locked, 4 both locked")
+    res.add_signal("paper_mode", paper_mode(res["clutch_low.mode"], res["clutch_high.mode"]), "",
+                   "the paper's mode (Eq. 19): 1 = I both clutches slipping, 2 = II low locked, "
+                   "3 = III high locked, 4 = IV both locked")
+    res.add_signal("motor_voltage_V", res["pid1.y"], "V", "armature voltage command of each "
+                   "motor (the speed PID's output)")
     return res
 
 
 COLUMNS = ["v_clutch_low_V", "v_clutch_high_V", "output_speed_rpm", "output_torque_lbin",
-           "motor_current_A", "motor_speed_rpm", "mode"]
+           "motor_current_A", "motor_speed_rpm", "paper_mode", "motor_voltage_V"]
 EXTRA = ["clutch_low.mode", "clutch_high.mode", "clutch_low.w_rel",
          "clutch_high.w_rel", "clutch_low.tau", "clutch_high.tau", "clutch_low.fn",
          "clutch_high.fn", "coil_low.i", "coil_high.i", "dyno.tau", "load.w", "bull.w"]
 
 
 def columns(res):
-    out = OrderedDict((c, res[c]) for c in COLUMNS)
-    out["motor_voltage_V"] = res["pid1.y"]
-    for c in EXTRA:
-        out[c] = res[c]
-    return out
+    """The CSV columns of a scenario run: the paper's signals, then the model's."""
+    return COLUMNS + EXTRA
 
 
 def figure(res, path, title=None):
@@ -201,18 +202,17 @@ def figure(res, path, title=None):
               ("output_torque_lbin", "(d) output torque [lb-in]"),
               ("motor_current_A", "(e) motor current [A]"),
               ("motor_speed_rpm", "(f) motor speed [rpm]")]
-    fig, axes = plt.subplots(3, 2, figsize=(10, 8), sharex=True)
-    for ax, (sig, label) in zip(axes.ravel(), panels):
-        ax.plot(res.time, res[sig], lw=1.0)
+    from gearlib.plotting import draw, mark_events
+    fig, axes = plt.subplots(3, 2, figsize=(10, 8), sharex=True, layout="constrained")
+    for ax, (sig, label) in zip(axes.ravel(), panels, strict=True):
+        draw(ax, res.time, res[sig], lw=1.0)
         ax.set_ylabel(label, fontsize=8)
         ax.grid(True, alpha=0.3)
-        for e in res.events:
-            ax.axvline(e.time, color="0.85", lw=0.5, zorder=0)
+    mark_events(list(axes.ravel()), res.events, res.mode_label)
     for ax in axes[-1]:
         ax.set_xlabel("time [s]")
     if title:
         fig.suptitle(title, fontsize=10)
-    fig.tight_layout()
     fig.savefig(path, dpi=120)
     plt.close(fig)
     return path
