@@ -55,11 +55,17 @@ def evaluate(text, lookup, on="numpy"):
 def names(text):
     """The signal names ``text`` uses, in order of appearance."""
     out = []
-    for node in ast.walk(_parse(text).body):
+
+    def visit(node):
         if isinstance(node, (ast.Name, ast.Attribute)):
             n = _dotted(node)
             if n and n not in CONSTANTS and n not in FUNCTIONS and n not in out:
                 out.append(n)
+            return  # the parts of a dotted name are no names of their own
+        for child in ast.iter_child_nodes(node):
+            if not (isinstance(node, ast.Call) and child is node.func):
+                visit(child)
+    visit(_parse(text).body)
     return out
 
 

@@ -153,16 +153,19 @@ class Results:
         return self.mode_labels.get(component, MODE_NAMES).get(int(code), str(code))
 
     def select(self, patterns):
-        """The signal names matching the glob ``patterns`` (``"clutch_*.tau"``), in the order of
-        :meth:`signals`; a pattern that matches nothing is a GearlibError."""
-        import fnmatch
+        """The signal names matching the glob ``patterns``, in the order of :meth:`signals`:
+        ``*`` matches within a name part (``clutch_*.tau``: ``clutch_low.tau``, not
+        ``clutch_low.flange_a.tau``), ``**`` across dots (``**.tau``: every torque), ``?`` one
+        character. A pattern that matches nothing is a GearlibError."""
         every, out = self.signals(), []
         for pat in patterns:
-            hits = [n for n in every if fnmatch.fnmatchcase(n, pat)]
+            rx = _glob(pat)
+            hits = [n for n in every if rx.fullmatch(n)]
             if not hits:
                 raise GearlibError(f"--signals {pat!r}: no signal matches"
                                    + did_you_mean(pat, every)
-                                   + " (glob patterns: * any text, ? one character)")
+                                   + " (globs: * within a name part, ** across dots, ? one "
+                                     "character)")
             out += [n for n in hits if n not in out]
         return out
 
@@ -312,6 +315,14 @@ class Results:
 
 #: rows formatted at a time by to_csv
 _CSV_ROWS = CHUNK_ROWS // 16
+
+
+def _glob(pattern):
+    """The regular expression of a signal glob (see :meth:`Results.select`)."""
+    import re
+    parts = re.split(r"(\*\*|\*|\?)", pattern)
+    table = {"**": ".*", "*": "[^.]*", "?": "[^.]"}
+    return re.compile("".join(table.get(p, re.escape(p)) for p in parts))
 
 
 def _weights(time, t):

@@ -68,7 +68,7 @@ def test_calibration_recovers_known_parameters_from_synthetic_timings(cal):
 
 
 def test_calibration_rejects_unknown_parameters_and_metrics():
-    with pytest.raises(GearlibError, match="h_gap is not a parameter of the Chariot model"):
+    with pytest.raises(GearlibError, match="'h_gap' is not a parameter of the Chariot model"):
         Calibration(targets=PAPER_TARGETS[:1], params=["h_gap"])
     with pytest.raises(GearlibError, match="'current_min_A' is not a crossing time"):
         Calibration(targets=[Target("upshift", "current_min_A", 1.0, "x")], params=["kp"])

@@ -310,9 +310,10 @@ def test_cli_set_overrides_change_the_steady_state_as_physics_says(tmp_path, cap
                      "--set", "Omega_set=1000[rpm]", "--out", out]) == 0
     with open(os.path.join(out, "upshift.csv")) as fh:
         rows = list(csv.reader(fh))
-    assert rows[0][:len(COLUMNS)] == COLUMNS
+    assert [h.split(" [")[0] for h in rows[0][:len(COLUMNS)]] == COLUMNS
+    assert rows[0][3] == "output_speed_rpm [rpm]" and rows[0][7] == "paper_mode"
     data = np.array(rows[1:], dtype=float)
-    col = {n: data[:, k] for k, n in enumerate(rows[0])}
+    col = {n.split(" [")[0]: data[:, k] for k, n in enumerate(rows[0])}
     pre = col["time_s"] < P["t_shift"]
     assert pre.sum() >= 3000
     wL = LOW * 1000.0 / RPM                        # rad/s at the output
@@ -345,7 +346,8 @@ def test_cli_files(tmp_path, capsys, name, first, last):
     assert cli_main(["run", "chariot", "--scenario", name, "--out", out]) == 0
     with open(os.path.join(out, f"{name}.csv")) as fh:
         rows = list(csv.reader(fh))
-    assert rows[0][:len(COLUMNS)] == COLUMNS
+    assert [h.split(" [")[0] for h in rows[0][:len(COLUMNS)]] == COLUMNS
+    assert rows[0][3] == "output_speed_rpm [rpm]" and rows[0][7] == "paper_mode"
     data = np.array(rows[1:], dtype=float)
     t = data[:, 0]
     assert t[0] == 0.0 and t[-1] == pytest.approx(8.0)

@@ -130,7 +130,7 @@ def test_chariot_optimiser_improves_a_poor_upshift_schedule(tmp_path):
     out = tmp_path / "run"
     assert main(["run", "chariot", "--scenario", "upshift", "--profile",
                  str(tmp_path / "opt" / "optimal_profile.json"), "--out", str(out)]) == 0
-    data = np.genfromtxt(out / "upshift.csv", delimiter=",", names=True)
+    data = _csv_columns(out / "upshift.csv")
     events = np.genfromtxt(out / "upshift_events.csv", delimiter=",", names=True, dtype=None,
                            encoding="utf-8")
     locks = [e["time_s"] for e in np.atleast_1d(events)
@@ -142,10 +142,18 @@ def test_chariot_optimiser_improves_a_poor_upshift_schedule(tmp_path):
     knots = doc["knots"]["high"]
     np.testing.assert_allclose(np.interp(knots["times"], t, data["v_clutch_high_V"]),
                                knots["values"], atol=1e-6)
-    power = (data["clutch_lowtau"] * data["clutch_loww_rel"]
-             + data["clutch_hightau"] * data["clutch_highw_rel"])
+    power = (data["clutch_low.tau"] * data["clutch_low.w_rel"]
+             + data["clutch_high.tau"] * data["clutch_high.w_rel"])
     energy = float(np.sum(0.5 * (power[1:] + power[:-1]) * np.diff(t)))
     assert energy == pytest.approx(s["objective_after"], rel=2e-3)
+
+
+def _csv_columns(path):
+    """{name: column} of a CSV whose headers are ``name [unit]``."""
+    with open(path) as fh:
+        header = fh.readline().strip().split(",")
+    data = np.loadtxt(path, delimiter=",", skiprows=1)
+    return {h.split(" [")[0]: data[:, k] for k, h in enumerate(header)}
 
 
 def test_optimise_cli_rejects_bad_requests(tmp_path, capsys):

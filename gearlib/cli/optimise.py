@@ -48,7 +48,7 @@ def cmd_optimise(args):
     sc = spec.scenario(args.scenario)
     if args.objective not in spec.objectives:
         from ..errors import did_you_mean
-        raise GearlibError(f"--objective {args.objective!r}: not an objective of {spec.name}"
+        raise GearlibError(f"unknown objective {args.objective!r} for {spec.name}"
                            + did_you_mean(args.objective, spec.objectives)
                            + f"; choose one of {', '.join(spec.objectives)}")
     if args.knots < 2:

@@ -34,8 +34,8 @@ def add_parser(sub):
                    help="write the CSV on a uniform time grid of this step [s] (without the "
                         "samples before and after each event; default: every sample)")
     p.add_argument("--signals", action="append", default=[], metavar="PATTERN|NAME=EXPR",
-                   help="the CSV's columns: glob patterns of signal names ('clutch_*.tau', "
-                        "'*.mode'), or NAME=EXPR for a derived column from an expression of "
+                   help="the CSV's columns: glob patterns of signal names ('clutch_*.tau'; * "
+                        "matches within a name part, ** across dots: '**.mode'), or NAME=EXPR for a derived column from an expression of "
                         "signals (+ - * / **, abs, sqrt, min, max, ...); repeatable; default: "
                         "the scenario's columns")
     p.add_argument("--out", required=True, metavar="DIR", help="folder for the files")
