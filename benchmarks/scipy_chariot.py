@@ -173,7 +173,7 @@ class Mode:
         self.iI, self.iz, self.i1, self.i2 = 4 + nv, 5 + nv, 6 + nv, 7 + nv
         self.im, self.iL = 4, 3 + nv                      # Omega_m, Omega_L
         self.iw = {j: 4 + c for j, c in S["wcol"].items()}  # slip speeds of unstuck clutches
-        iF, i1c, itc = n, n + 3, n + 4                     # ye: F, constant 1, time
+        iF, i1c = n, n + 3                                 # ye: F (3), constant 1, time
         ne = n + 5
         # vdot = Vx @ ye (mass-matrix solve of the mode, done once here)
         Vx = np.zeros((nv, ne))

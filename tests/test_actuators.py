@@ -7,7 +7,7 @@ import pytest
 
 import gearlib
 from gearlib import Model, Q
-from gearlib.components.actuators import (MU0, ElectromagneticActuator, calibrate_static_torque,
+from gearlib.components.actuators import (ElectromagneticActuator, calibrate_static_torque,
                                           ema_rating)
 from gearlib.components.electrical import ConstantVoltage, Ground
 from gearlib.components.friction import Clutch

@@ -12,7 +12,6 @@ from gearlib.components.rotational import (ConstantTorque, Damper, Fixed, IdealG
                                            Spring, SpringDamper, Torque)
 from gearlib.errors import (ConnectorError, ModelError, ParameterError, SimulationError,
                             StructureError)
-from gearlib.modes import ModeManager
 
 
 def test_inertia_under_constant_torque():

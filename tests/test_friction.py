@@ -3,7 +3,6 @@ import contextlib
 import math
 import os
 import sys
-import warnings
 
 import numpy as np
 import pytest
@@ -13,7 +12,7 @@ import gearlib
 from gearlib import Model
 from gearlib.components.blocks import Constant, Ramp, Step
 from gearlib.components.friction import BACKWARD, FORWARD, FREE, STUCK, Brake, Clutch
-from gearlib.components.rotational import (ConstantTorque, Fixed, IdealGear, Inertia, Torque)
+from gearlib.components.rotational import (ConstantTorque, IdealGear, Inertia, Torque)
 from gearlib.errors import EventBudgetError, ParameterError
 from gearlib.systems.msl import coupled_clutches
 
@@ -727,7 +726,7 @@ def test_zeno_accumulation_is_an_error_naming_the_brake_and_raised_quickly():
 def test_zeno_accumulation_is_an_error_with_the_default_options():
     """With the defaults, the geometric accumulation is recognised from the shrinking stick-slip
     cycles (exp(-pi/k) = 0.456 per cycle) and reported with its extrapolated accumulation time."""
-    t_acc, k = ZENO["t_acc"], ZENO["k"]
+    t_acc = ZENO["t_acc"]
     sim = gearlib.Simulator(_zeno_model())
     with pytest.raises(EventBudgetError, match=r"Zeno behaviour: the stick-slip cycles of brake "
                                                r"shrink 12 times in a row \(by a factor 0.456") as info:

@@ -28,7 +28,6 @@ import contextlib
 import io
 import json
 import math
-import os
 import re
 import subprocess
 import sys
@@ -45,7 +44,7 @@ from gearlib.cli import main as cli_main
 from gearlib.components.actuators import ElectromagneticActuator
 from gearlib.components.blocks import PID, Constant, Gain, Limiter, Ramp, Sine, Step, TimeTable
 from gearlib.components.electrical import ConstantVoltage, DCMotor, Ground, Resistor
-from gearlib.components.friction import BACKWARD, FORWARD, FREE, STUCK, Brake, Clutch
+from gearlib.components.friction import FORWARD, FREE, STUCK, Brake, Clutch
 from gearlib.components.rotational import (ConstantTorque, Damper, Fixed, IdealGear, Inertia,
                                            Spring, SpeedSensor, SpringDamper, Torque)
 from gearlib.errors import (ConnectorError, EventBudgetError, GearlibError, ModelError,
