@@ -18,6 +18,7 @@ them. The profiles are measurements of the library as it is; none changes it.
 from __future__ import annotations
 
 import argparse
+import functools
 import math
 import os
 import sys
@@ -163,7 +164,7 @@ def cmd_steps(args):
             sim = _chariot_sim(**opts)
             scenarios.run(name, sim, sets)
             t0 = time.perf_counter()
-            res, rec = _record_calls(lambda: scenarios.run(name, sim, sets))
+            res, rec = _record_calls(functools.partial(scenarios.run, name, sim, sets))
             wall = time.perf_counter() - t0
             locks = [e.time for e in res.events if e.to_mode == 0]
             nl = sum(r[4] for r in rec if r[2] != 1 and _near_lock(r[0], r[1], locks, 0.05))
@@ -186,7 +187,7 @@ def cmd_warm(args):
         sim = _chariot_sim()
         scenarios.run(name, sim)
         print(f"\n## warm {name} (3 runs)\n")
-        print(_pyinstrument(lambda: [scenarios.run(name, sim) for _ in range(3)]))
+        print(_pyinstrument(lambda name=name, sim=sim: [scenarios.run(name, sim) for _ in range(3)]))
 
 
 def cmd_ttfr(args):
@@ -224,7 +225,8 @@ def cmd_sens(args):
             _plain(sim, name, None)
             plain = time.perf_counter() - t0
             t0 = time.perf_counter()
-            text = _pyinstrument(lambda: _sens(sim, name, out, wrt, mode, None), interval=0.001)
+            text = _pyinstrument(functools.partial(_sens, sim, name, out, wrt, mode, None),
+                                 interval=0.001)
             wall = time.perf_counter() - t0
             print(f"\n## {name}: {label} of output_speed_rpm@8 (warm, rtol 1e-7): {wall:.2f} s "
                   f"under the profiler; a plain run just before: {plain:.3f} s\n")

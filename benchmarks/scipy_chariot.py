@@ -370,12 +370,12 @@ class Mode:
             evs.append((j, "release", lambda t, y, ii=ii: kfn * y[ii] * y[ii] + tf))
             if code in (FORWARD, BACKWARD):
                 s, tw = (1.0 if code == FORWARD else -1.0), 2.0 * gb.tol_w
-                evs.append((j, "lock", lambda t, y, s=s, iw=self.iw[j]: s * y[iw] + tw))
+                evs.append((j, "lock", lambda t, y, s=s, tw=tw, iw=self.iw[j]: s * y[iw] + tw))
             else:
                 tx, c, tt = self.tx[j], self.mu_s * gb.cg * kfn, 2.0 * gb.tol_tau
-                evs.append((j, "unlock+", lambda t, y, ii=ii, tx=tx:
+                evs.append((j, "unlock+", lambda t, y, ii=ii, tx=tx, c=c, tt=tt:
                             c * y[ii] * y[ii] - tx @ self.ext(t, y) + tt))
-                evs.append((j, "unlock-", lambda t, y, ii=ii, tx=tx:
+                evs.append((j, "unlock-", lambda t, y, ii=ii, tx=tx, c=c, tt=tt:
                             c * y[ii] * y[ii] + tx @ self.ext(t, y) + tt))
         for _, _, fn in evs:
             fn.terminal = True

@@ -15,6 +15,7 @@ The first sensitivity call on a simulator builds the derivative integrators of e
 """
 from __future__ import annotations
 
+import functools
 import warnings
 
 from .harness import median, timed
@@ -58,9 +59,30 @@ def _sens(sim, name, output, wrt, mode, t_end, verify=True):
     return out
 
 
+def _cold(rec, log, sim, name, case, t_end, kinds, failed, fell_back, vals, pvals, k):
+    """The first sensitivity call of ``kinds[k]`` on ``sim`` (it builds the derivative integrators
+    of each mode): its time goes to ``rec``, its values to ``vals[k]`` and ``pvals``, a failure
+    to ``failed[k]``, an adjoint computed in forward mode to ``fell_back``."""
+    from gearlib.simulate import quiet_stderr
+    wrt, mode, o = kinds[k]
+    try:
+        with quiet_stderr():
+            s, out = timed(_sens, sim, name, o, wrt, mode, t_end, _verify(k))
+    except Exception as exc:  # noqa: BLE001  (reported, not hidden)
+        failed[k] = _short(exc)
+        log(f"[sens] {case} {k} FAILED: {failed[k]}")
+        return
+    if out["mode_used"] != mode:
+        fell_back.add(k)
+        log(f"[sens] {case} {k}: the adjoint fell back to forward mode")
+    rec.add(case, f"{k}_cold_s", s, "s", n=1,
+            note="first call: builds the forward/adjoint integrators of each mode")
+    vals[k] = out[f"{o[0]}@{o[1]:g}"]["d"]
+    pvals.update(out["parameters"])
+
+
 def sensitivities(rec, reps=3, scenarios=("upshift", "downshift"), tolerances=(1e-10, 1e-7),
                   t_end=None, log=print):
-    from gearlib.simulate import quiet_stderr
     horizon = t_end or 8.0
     output = ("output_speed_rpm", horizon)
     for name in scenarios:
@@ -75,24 +97,8 @@ def sensitivities(rec, reps=3, scenarios=("upshift", "downshift"), tolerances=(1
             vals = {}
             pvals = {}
             fell_back = set()  # adjoint runs computed in forward mode (long stick-slip chatter)
-
-            def cold(k):  # the first call builds the derivative integrators of each mode
-                wrt, mode, o = kinds[k]
-                try:
-                    with quiet_stderr():
-                        s, out = timed(_sens, sim, name, o, wrt, mode, t_end, _verify(k))
-                except Exception as exc:  # noqa: BLE001  (reported, not hidden)
-                    failed[k] = _short(exc)
-                    log(f"[sens] {case} {k} FAILED: {failed[k]}")
-                    return
-                if out["mode_used"] != mode:
-                    fell_back.add(k)
-                    log(f"[sens] {case} {k}: the adjoint fell back to forward mode")
-                rec.add(case, f"{k}_cold_s", s, "s", n=1,
-                        note="first call: builds the forward/adjoint integrators of each mode")
-                vals[k] = out[f"{o[0]}@{o[1]:g}"]["d"]
-                pvals.update(out["parameters"])
-
+            cold = functools.partial(_cold, rec, log, sim, name, case, t_end, kinds, failed,
+                                     fell_back, vals, pvals)
             for k in list(kinds):
                 cold(k)
             if "adjoint20" in failed and EARLY.get(name) and EARLY[name] < horizon:
