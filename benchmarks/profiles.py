@@ -85,7 +85,7 @@ def step_budget(name, near=0.05, bin_s=0.5, **opts):
     # steps per bin of simulated time (each call's steps spread evenly over its interval; the
     # calls are at most 0.2 s long, so a 0.5-s bin is resolved)
     bins = defaultdict(float)
-    for t, H, g, mode, n in rec:
+    for t, H, _g, _mode, n in rec:
         if H <= 0:
             bins[int(t // bin_s)] += n
             continue
@@ -281,7 +281,7 @@ def cmd_scaling(args):
         sb = {k: v for k, v in pstats.Stats(prof[b][phase][1]).stats.items()}
         top = max(v[3] for v in sb.values())
         rows = []
-        for key, (cc, nc, tt, ct, _) in sb.items():
+        for key, (_cc, nc, tt, ct, _) in sb.items():
             if key not in sa or ct < 0.03 * top:
                 continue
             _, nca, tta, cta, _ = sa[key]

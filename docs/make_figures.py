@@ -388,7 +388,7 @@ def baseline_table(gl, sp):
 # ---- sensitivity ------------------------------------------------------------------------------
 def sensitivity(sim):
     out = {}
-    for label, (sets, why) in sensitivity_cases().items():
+    for label, (sets, _why) in sensitivity_cases().items():
         out[label] = {}
         for name in ("upshift", "downshift"):
             try:
@@ -405,7 +405,7 @@ def sensitivity_tables(sens):
         cols = SENS_COLUMNS[name]
         rows = ["| case | " + " | ".join(c for c in cols) + " |",
                 "|---|" + "---|" * len(cols)]
-        for label, (sets, why) in sensitivity_cases().items():
+        for label, (_sets, why) in sensitivity_cases().items():
             m, extra = sens[label][name]
             if m is None:
                 rows.append(f"| {label} ({why}) | " + f"fails: {extra} |" + " |" * (len(cols) - 1))

@@ -58,7 +58,7 @@ def main(argv=None):
         print(f"deadline {d:g}: {rows[-1]}", file=sys.stderr, flush=True)
     print("| schedule | lock [s] | clutch heat [J] | torque error integral [N^2 m^2 s] | peak current [A] | IPOPT |")
     print("|---|---|---|---|---|---|")
-    for name, d, lock, e, err, imax, it, st in rows:
+    for name, _d, lock, e, err, imax, it, st in rows:
         ip = "" if it is None else f"{it} iterations, {st}"
         print(f"| {name} | {lock:.3f} | {e:.1f} | {err:.1f} | {imax:.2f} | {ip} |")
     import matplotlib

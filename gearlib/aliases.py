@@ -447,7 +447,7 @@ class AliasState(AffineClasses):
         if eq.hold is None or eq.hold[1] is None:
             return False
         loop = []
-        for h, heq in self.holds.items():
+        for heq in self.holds.values():
             n = ca.jacobian(c0, heq.hold[0])
             if not self.only_constants(n) or abs(self.num(n)) <= 1e-300:
                 continue

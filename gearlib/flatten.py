@@ -153,7 +153,7 @@ class FlatSystem:
         el = ModeElement(len(self.mode_elements), comp.full_name, comp, ms)
         for code, mode in ms.modes.items():
             eqs = []
-            for k, eq in enumerate(mode.equations):
+            for eq in mode.equations:
                 if isinstance(eq, Hold):
                     if eq.label not in el.holds:
                         d = ca.SX.sym(f"{comp.full_name}.{eq.label}")
@@ -314,7 +314,7 @@ class FlatSystem:
         else:
             raise ParameterError("parameters are bound to each other in a cycle: "
                                  + ", ".join(b[0] for b in self.bound))
-        for k, (name, sym, _, p) in enumerate(self.bound):
+        for k, (name, _, _, _) in enumerate(self.bound):
             for s in ca.symvar(exprs[k]):
                 h = s.element_hash()
                 if h not in free_hashes and h not in bound_hashes:

@@ -97,7 +97,7 @@ class ScheduleProblem:
 
     def bounds(self):
         lb, ub = [], []
-        for side in ("low", "high"):
+        for _side in ("low", "high"):
             lb += [1.0] * self.K
             ub += [self.t_end - 1.0] * self.K
             lb += [0.0] * (self.K - 2)
@@ -132,7 +132,7 @@ class ScheduleProblem:
         """Knot ordering (linear), lock by the deadline, peak current <= 8 A."""
         rows, lbg, ubg = [], [], []
         k = 0
-        for side in ("low", "high"):
+        for _side in ("low", "high"):
             for i in range(self.K - 1):
                 row = np.zeros(len(x))
                 row[k + i + 1], row[k + i] = 1.0, -1.0
