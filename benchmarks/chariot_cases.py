@@ -64,7 +64,7 @@ def compare(ev_a, ev_b, t_a, w_a, t_b, w_b, t_end):
     """Switch counts, sequences, largest switch-time difference and output-speed differences
     (at the end and on a 1 ms grid) of two runs."""
     same_seq = [e[1:] for e in ev_a] == [e[1:] for e in ev_b]
-    dts = [abs(a[0] - b[0]) for a, b in zip(ev_a, ev_b)]
+    dts = [abs(a[0] - b[0]) for a, b in zip(ev_a, ev_b, strict=False)]
     grid = np.linspace(0.0, t_end, int(round(t_end / 1e-3)) + 1)
     dw = np.abs(np.interp(grid, t_a, w_a) - np.interp(grid, t_b, w_b))
     out = {"switches_a": len(ev_a), "switches_b": len(ev_b), "same_sequence": bool(same_seq),
@@ -171,7 +171,7 @@ def chariot(rec, reps=5, jit=True, t_end=None, scipy=True, scenarios=SCENARIOS, 
 
 
 def _ratios(num, den):
-    return [a / b for a, b in zip(num, den) if a and b]
+    return [a / b for a, b in zip(num, den, strict=True) if a and b]
 
 
 def _timing_records(rec, case, W, horizon, agree, reps):
@@ -203,7 +203,7 @@ def _timing_records(rec, case, W, horizon, agree, reps):
                 rec.add(case, f"speedup{label}_vs_scipy_{m}", None, "1",
                         note="not compared: the runs disagree on the physics (see *_agree)")
     if W["Radau"] and W["BDF"]:
-        best = [min(a, b) for a, b in zip(W["Radau"], W["BDF"])]
+        best = [min(a, b) for a, b in zip(W["Radau"], W["BDF"], strict=True)]
         both = agree.get("Radau") and agree.get("BDF")
         for label, gl in (("", g), ("_jit", gj)):
             if not gl:

@@ -132,7 +132,7 @@ def sensitivities(rec, reps=3, scenarios=("upshift", "downshift"), tolerances=(1
                             **({"target": f"<= {goal:g}", "met": False} if k == "adjoint20" else {}))
                     continue
                 rec.add(case, f"{k}_s", None, "s", samples=T[k], note=what)
-                ratios = [a / b for a, b in zip(T[k], P)]
+                ratios = [a / b for a, b in zip(T[k], P, strict=True)]
                 extra = {}
                 if k.startswith("adjoint20") and _verify(k):  # the target: what users get
                     extra = {"target": f"<= {goal:g}", "met": median(ratios) <= goal}

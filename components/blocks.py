@@ -20,6 +20,7 @@ from __future__ import annotations
 
 import copy
 import math
+from itertools import pairwise
 
 import casadi as ca
 
@@ -127,12 +128,12 @@ class TimeTable(SignalSource):
             raise ParameterError(f"{self.describe()}: times and values need the same length >= 1 "
                                  f"(got {n_t} and {n_v})")
         tv = self._params["times"].value
-        if all(isinstance(v, float) for v in tv) and any(b <= a for a, b in zip(tv, tv[1:])):
+        if all(isinstance(v, float) for v in tv) and any(b <= a for a, b in pairwise(tv)):
             raise ParameterError(f"{self.describe()}: times must be strictly increasing, got {tv}")
 
     def check_values(self, values):
         tv = values["times"]
-        if all(v is not None for v in tv) and any(b <= a for a, b in zip(tv, tv[1:])):
+        if all(v is not None for v in tv) and any(b <= a for a, b in pairwise(tv)):
             raise ParameterError(f"{self.describe()}: times must be strictly increasing, got {tv}")
 
     def signal(self):

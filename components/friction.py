@@ -30,6 +30,7 @@ input ``fn_in`` in newtons.
 from __future__ import annotations
 
 import warnings
+from itertools import pairwise
 
 import casadi as ca
 
@@ -108,7 +109,7 @@ class FrictionElement(ConditionalHeatPort):
         tab = self.mu_table
         if tab is not None:
             ws = [float(w) for w, _ in tab]
-            if not tab or ws[0] != 0.0 or any(b <= a for a, b in zip(ws, ws[1:])):
+            if not tab or ws[0] != 0.0 or any(b <= a for a, b in pairwise(ws)):
                 raise ParameterError(f"{self.describe()}: mu_table must start at w = 0 with "
                                      f"increasing speeds, got {tab}")
             if any(float(m) < 0 for _, m in tab):
@@ -349,7 +350,7 @@ class BearingFriction(ConditionalHeatPort):
         except (TypeError, ValueError):
             rows = ()
         ws = [w for w, _ in rows]
-        if not rows or ws[0] != 0.0 or any(b <= a for a, b in zip(ws, ws[1:])) \
+        if not rows or ws[0] != 0.0 or any(b <= a for a, b in pairwise(ws)) \
                 or any(t < 0 for _, t in rows):
             raise ParameterError(f"{self.describe()}: tau_pos must be rows (w, tau) starting at "
                                  f"w = 0 with increasing speeds and torques >= 0, got "

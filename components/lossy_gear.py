@@ -31,6 +31,8 @@ Dissipated power ``tau_loss w_a``.
 """
 from __future__ import annotations
 
+from itertools import pairwise
+
 import casadi as ca
 
 from gearlib import (Component, Flange, Hold, Invariant, Mode, ModeSet, Option, Parameter,
@@ -101,7 +103,7 @@ class LossyGear(PartialTwoFlanges, ConditionalHeatPort):
                                  f"(w, eta_mf1, eta_mf2, tau_bf1, tau_bf2), got "
                                  f"{self.loss_table!r}")
         ws = [r[0] for r in rows]
-        if ws[0] != 0.0 or any(b <= a for a, b in zip(ws, ws[1:])):
+        if ws[0] != 0.0 or any(b <= a for a, b in pairwise(ws)):
             raise ParameterError(f"{self.describe()}: loss_table speeds must start at 0 and "
                                  f"increase, got {ws}")
         if any(not (0.0 < r[k] <= 1.0) for r in rows for k in (1, 2)):

@@ -88,12 +88,12 @@ def _cubic_rows(x, y, d):
 
 def _extend(value_and_grad, u, lo, hi, extrapolation):
     """Evaluate at the inputs clamped into the table, then extend (see module docstring)."""
-    c = [ca.fmin(ca.fmax(ui, a), b) for ui, a, b in zip(u, lo, hi)]
+    c = [ca.fmin(ca.fmax(ui, a), b) for ui, a, b in zip(u, lo, hi, strict=True)]
     val, grads, cross = value_and_grad(c)
     if extrapolation == "hold_last_point":
         return val
-    du = [ui - ci for ui, ci in zip(u, c)]
-    out = val + sum(g * d for g, d in zip(grads, du))
+    du = [ui - ci for ui, ci in zip(u, c, strict=True)]
+    out = val + sum(g * d for g, d in zip(grads, du, strict=True))
     if cross is not None:
         out = out + cross * du[0] * du[1]
     return out

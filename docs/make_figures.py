@@ -234,7 +234,7 @@ def fig_scenario(res, name, m, path):
     fig, axes = plt.subplots(3, 2, figsize=(10, 8), sharex=True)
     ours = {"output": [m["output_moves_to_new_gear_s"], m["output_settles_s"]],
             "current": [m["current_rises_10pct_s"] if name == "upshift" else m["current_responds_s"]]}
-    for ax, (sig, label) in zip(axes.ravel(), panels):
+    for ax, (sig, label) in zip(axes.ravel(), panels, strict=True):
         ax.plot(res.time, res[sig], lw=0.9)
         ax.set_ylabel(label, fontsize=8)
         ax.grid(True, alpha=0.3)
@@ -366,7 +366,7 @@ def baseline_table(gl, sp):
     cells = {}
     for name in ("upshift", "downshift"):
         g, b = gl[name], sp[name]
-        dt = [abs(e.time - be[0]) for e, be in zip(g.events, b.events)]
+        dt = [abs(e.time - be[0]) for e, be in zip(g.events, b.events, strict=False)]
         same = [(e.component, e.from_mode, e.to_mode) for e in g.events]
         codes = {"free": FREE, "forward": 1, "backward": -1, "stuck": STUCK}
         other = [({1: "clutch_low", 2: "clutch_high"}[c], codes[f], codes[to]) for _, c, f, to in b.events]

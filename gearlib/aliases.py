@@ -283,7 +283,7 @@ class AliasState(AffineClasses):
         if self.verdict.get(id(eq)) == key:
             return False  # already known not to be an alias in these roots
         # express the residual in the roots
-        moved = [(i, f) for i, f in zip(ids, found) if f[0] != i]
+        moved = [(i, f) for i, f in zip(ids, found, strict=True) if f[0] != i]
         if moved:
             subs_from = ca.vertcat(*[self.usym[i] for i, _ in moved])
             subs_to = ca.vertcat(*[(f[1] * self.usym[f[0]] + f[2]) if f[0] != -1 else f[2]
@@ -318,7 +318,7 @@ class AliasState(AffineClasses):
             self._divides(coef[k], eq, roots[k])
             self.parent[roots[k]] = (-1, ca.SX(0), ca.simplify(-c0 / coef[k]))
             # report the source of the value, not the connection that carried it
-            inherited = [self.const_origin.get(i) for i, f in zip(ids, found) if f[0] == -1]
+            inherited = [self.const_origin.get(i) for i, f in zip(ids, found, strict=True) if f[0] == -1]
             self.const_origin[roots[k]] = next((o for o in inherited if o),
                                                getattr(eq, "source", None) or eq.origin)
             return True

@@ -43,7 +43,7 @@ def failure_diagnosis(m, flat, dae, t, x, z, c, ts, seg):
     except Exception:  # noqa: BLE001 - a diagnosis must never hide the failure itself
         pass
     # elements not held rigid in this mode (a sliding one's slip speed may be algebraic)
-    sliding = {el.name for el, code in zip(m.elements, dae.combo)
+    sliding = {el.name for el, code in zip(m.elements, dae.combo, strict=True)
                if not any(isinstance(e, Hold) for e in el.modeset.modes[code].equations)}
     notes = [msg for name, msg in getattr(flat, "massless_notes", ()) if name in sliding]
     text = ""

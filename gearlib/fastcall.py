@@ -35,8 +35,10 @@ class FastFunction:
         return [o.T for o in self.raw(*args)]
 
     def raw(self, *args):
-        """Evaluate; returns the output buffers as (columns, rows) C arrays (sample-major)."""
-        for a, (r, c), v in zip(self.ins, self.shapes_in, args):
+        """Evaluate; returns the output buffers as (columns, rows) C arrays (sample-major).
+        Inputs without an argument (trailing ones left out, or None) keep their buffer's values:
+        an integrator is called with x0, z0 and p only."""
+        for a, (r, c), v in zip(self.ins, self.shapes_in, args, strict=False):
             if v is None or r * c == 0:
                 continue
             v = np.asarray(v, dtype=float)

@@ -39,7 +39,7 @@ class ModeDAE:
         self.combo = combo
         flat = manager.flat
         eqs = []
-        for el, code in zip(flat.mode_elements, combo):
+        for el, code in zip(flat.mode_elements, combo, strict=True):
             eqs.extend(el.equations[code])
         base, base_pending = manager.base()
         what = f"{flat.model.describe()}" + (f" in mode {manager.describe(combo)}" if combo else "")
@@ -61,7 +61,7 @@ class ModeDAE:
         # invariants of each element in its current code
         inv, nominal, owner, labels, strict = [], [], [], [], []
         self.pinned = []  # elements whose slip the other constraints pin at zero (Pinned)
-        for k, (el, code) in enumerate(zip(flat.mode_elements, combo)):
+        for k, (el, code) in enumerate(zip(flat.mode_elements, combo, strict=True)):
             for expr, iv in self._invariants(k, el.modeset.modes[code]):
                 inv.append(expr)
                 nominal.append(float(iv.nominal))
@@ -150,7 +150,7 @@ class ModeDAE:
         zv, dv = (np.array(o).ravel() for o in fn(c))
         names = self.manager.flat.names
         msg = None
-        for (e, origin, text), v in zip(red.assumed_zero, zv):
+        for (e, origin, text), v in zip(red.assumed_zero, zv, strict=False):
             if v != 0:
                 msg = (f"{origin}: the coefficient {pretty(e, names)} was 0 when the model was built, so the term "
                        f"it multiplies in {text} = 0 was left out of the reduced equations; with "
@@ -158,7 +158,7 @@ class ModeDAE:
                        f"these parameter values (set them on the model) instead of overriding them")
                 break
         if msg is None:
-            for (e, origin, text, unknown), v in zip(red.divisors, dv):
+            for (e, origin, text, unknown), v in zip(red.divisors, dv, strict=False):
                 if not (np.isfinite(v) and v != 0):
                     msg = (f"{origin}: {text} = 0 is solved for {unknown} by dividing by "
                            f"{pretty(e, names)}, which is {0.0 if v == 0 else v:g} with the parameters of this run; "
@@ -424,7 +424,7 @@ class ModeManager:
             if len(combo) != len(elements):
                 raise error(f"{what} {combo} has {len(combo)} codes for {len(elements)} "
                             f"elements with modes")
-            mode = dict(zip(known, combo))
+            mode = dict(zip(known, combo, strict=True))
         unknown = [k for k in mode if k not in known]
         if unknown:
             close = difflib.get_close_matches(str(unknown[0]), known, n=1)
@@ -446,7 +446,7 @@ class ModeManager:
         if not combo:
             return "(no modes)"
         parts = []
-        for el, code in zip(self.elements, combo):
+        for el, code in zip(self.elements, combo, strict=True):
             parts.append(f"{el.name}={el.modeset.modes[code].name}")
         return "[" + ", ".join(parts) + "]"
 

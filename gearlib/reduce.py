@@ -140,7 +140,7 @@ class BlockSolve:
             # dividing by zero
             linear = False
         if not (linear and len(uids) <= MAX_SYMBOLIC_BLOCK):
-            for u, r in zip(uids, rs):
+            for u, r in zip(uids, rs, strict=True):
                 self.z_syms.append(st.usym[u])
                 self.z_names.append(st.name(u))
                 self.alg.append(r)
@@ -161,7 +161,7 @@ class BlockSolve:
         else:
             self._check_nonsingular(A, block, uids)
             sol = ca.vertsplit(ca.solve(A, -b))
-        for u, s in zip(uids, sol):
+        for u, s in zip(uids, sol, strict=True):
             self.solved[u] = ca.SX(s)
 
     def _subst_solved(self, r):

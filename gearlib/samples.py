@@ -30,7 +30,7 @@ class Samples:
         self.time = (np.concatenate([b[1] for b in self.blocks]) if self.blocks
                      else np.zeros(0))
         self.modes = np.zeros((self.n, n_elements), dtype=np.int8)
-        for (combo, *_), k0, k1 in zip(self.blocks, self.starts[:-1], self.starts[1:]):
+        for (combo, *_), k0, k1 in zip(self.blocks, self.starts[:-1], self.starts[1:], strict=True):
             if combo:
                 self.modes[k0:k1] = combo
 

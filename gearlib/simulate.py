@@ -479,7 +479,7 @@ class _Run:
                                   result=self.results(complete=False, message="no consistent mode")) from None
 
     def state_dict(self, V):
-        return {n: float(v) for n, v in zip(self.m.var_names, V)}
+        return {n: float(v) for n, v in zip(self.m.var_names, V, strict=True)}
 
     # ---- recording --------------------------------------------------------------------------
     def record(self, combo, T, X, Z, c, ts, keep=False):
@@ -514,7 +514,7 @@ class _Run:
         samples = Samples(self.blocks, self.sim.evaluate_columns, len(self.m.elements))
         return Results(samples.time, samples, names, units, samples.modes,
                        [el.name for el in self.m.elements], self.events, desc,
-                       parameters={n: float(v) for (n, _, _, _), v in zip(flat.free, self.pv)},
+                       parameters={n: float(v) for (n, _, _, _), v in zip(flat.free, self.pv, strict=True)},
                        stats=dict(self.sim.stats), complete=complete, message=message)
 
     def execute(self):
@@ -731,10 +731,11 @@ class _Run:
         new, x2, z2, c2, h2 = self.resolve(t, ts, Vnow, combo, h, phase, hold_rate=rate,
                                            slip_band=band)
         self.record(new, t, np.concatenate([x2, E_int[:ne]]), z2, c2, ts, keep=True)
-        self._close_segment(t, x, end, new, ts, [k for k, (a, b) in enumerate(zip(combo, new)) if a != b])
+        changed = [k for k, (a, b) in enumerate(zip(combo, new, strict=True)) if a != b]
+        self._close_segment(t, x, end, new, ts, changed)
         self._seg = _SegmentStart.at(new, t, x2, z2, c2, ts)
         self.current = new
-        for k, (a, b) in enumerate(zip(combo, new)):
+        for k, (a, b) in enumerate(zip(combo, new, strict=True)):
             if a != b:
                 self.events.append(Event(float(t), m.elements[k].name, int(a), int(b)))
                 self.check_budget(t, k)
@@ -821,7 +822,7 @@ def _batched(f, B, *cols):
             if k1 - k0 < B:  # pad the last batch with copies of its last column
                 blk = np.hstack([blk, np.repeat(blk[:, -1:], B - (k1 - k0), axis=1)])
             args.append(blk)
-        for o, r in zip(outs, f.raw(*args)):
+        for o, r in zip(outs, f.raw(*args), strict=True):
             o[k0:k1] = r[:k1 - k0]
     return outs
 

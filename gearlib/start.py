@@ -131,7 +131,7 @@ class StartValues:
             fn = ca.Function("alias_ab", [self.m.c], [ca.vertcat(*a), ca.vertcat(*b)])
             dae._fns[key] = fn
         A, B = fn(c)
-        return list(zip(np.array(A).ravel(), np.array(B).ravel()))
+        return list(zip(np.array(A).ravel(), np.array(B).ravel(), strict=True))
 
     def fixed_rows(self, dae, V, fixed, c):
         """The fixed start values as linear equations in the state of ``dae``: ``((F, rhs,
@@ -241,7 +241,7 @@ class StartValues:
             row = [ca.SX(0)] * nx
             idx = [pos.get(r.sym.element_hash()) for r, _ in terms]
             if None not in idx:
-                for j, (_, a) in zip(idx, terms):
+                for j, (_, a) in zip(idx, terms, strict=True):
                     row[j] = row[j] + a
             rows.append(ca.horzcat(*row) if nx else ca.SX(1, 0))
             offs.append(b if None not in idx else ca.SX(0))

@@ -73,7 +73,7 @@ def steady_state(sim, mode, t, guess=None, params=None, tol=1e-10, max_iter=60):
         f"for {_worst(dae, r)}). Try a guess nearer the operating point (e.g. the expected "
         f"speeds), or check that one exists for these parameters"))
     V = np.array(dae.fn("outputs")(x, np.zeros(0), c, t, t)).ravel()
-    return dict(zip(m.var_names, V.tolist()))
+    return dict(zip(m.var_names, V.tolist(), strict=True))
 
 
 def _solve(F, x, c, tol, max_iter, failure):
@@ -107,7 +107,7 @@ def _solve(F, x, c, tol, max_iter, failure):
 
 
 def _where(names, x, most=4):
-    return ", ".join(f"{n} = {v:.6g}" for n, v in list(zip(names, x))[:most]) or "(no states)"
+    return ", ".join(f"{n} = {v:.6g}" for n, v in list(zip(names, x, strict=True))[:most]) or "(no states)"
 
 
 def _worst(dae, r):

@@ -215,7 +215,8 @@ class Param:
     def scalars(self):
         """(full name, symbol, value) of each scalar of this parameter."""
         if isinstance(self.value, list):
-            return [(f"{self.full_name}[{i}]", s, v) for i, (s, v) in enumerate(zip(self.syms, self.value))]
+            return [(f"{self.full_name}[{i}]", s, v)
+                    for i, (s, v) in enumerate(zip(self.syms, self.value, strict=True))]
         return [(self.full_name, self.sym, self.value)]
 
 
@@ -339,7 +340,7 @@ def piecewise(breaks, pieces):
     if len(pieces) != len(breaks) + 1:
         raise ModelError("piecewise() needs one piece more than breakpoints")
     out = ca.SX(pieces[-1])
-    for b, p in zip(reversed(list(breaks)), reversed(list(pieces[:-1]))):
+    for b, p in zip(reversed(list(breaks)), reversed(list(pieces[:-1])), strict=True):
         out = ca.if_else(segment_time < b, p, out)
     return out
 

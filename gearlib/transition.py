@@ -60,7 +60,7 @@ class ModeChoice:
         moving = set()
         if entering is not None:
             old, rates, slip_band = entering
-            for k, (a, b) in enumerate(zip(old, combo)):
+            for k, (a, b) in enumerate(zip(old, combo, strict=True)):
                 if b in self.m.holding[k] and a not in self.m.holding[k]:
                     sl = self.m.hold_slices[k]
                     r = rates[sl.start - self.m.np:sl.stop - self.m.np]
@@ -117,7 +117,7 @@ class ModeChoice:
             return np.zeros(0)
         new = self.m.hold_values(V, self.pv)
         h = np.array(old_holds, dtype=float) if old_holds is not None else new.copy()
-        for k, (a, b) in enumerate(zip(combo, old_combo or combo)):
+        for k, (a, b) in enumerate(zip(combo, old_combo or combo, strict=True)):
             sl = self.m.hold_slices[k]
             off = slice(sl.start - self.m.np, sl.stop - self.m.np)
             if old_combo is None or a != b:

@@ -85,7 +85,7 @@ def parse(unit: str):
 
 
 def dimension_text(dim) -> str:
-    parts = [f"{b}^{e}" if e != 1 else b for b, e in zip(_DIM, dim) if e]
+    parts = [f"{b}^{e}" if e != 1 else b for b, e in zip(_DIM, dim, strict=True) if e]
     return ".".join(parts) or "1"
 
 

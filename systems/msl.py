@@ -11,6 +11,7 @@ Column names follow MSL (``J1.w``, ``clutch1.w_rel``, ``clutch1.mode``).
 from __future__ import annotations
 
 import math
+from itertools import pairwise
 
 from gearlib import Model
 from gearlib.components.blocks import Constant, Product, Sine, Step
@@ -39,7 +40,7 @@ def coupled_clutches(freq_hz=0.2, T2=0.4, T3=0.9):
     m.connect(m.torque.flange, m.J1.flange_a)
     m.connect(m.torque.support, m.fixed.flange)
     chain = [m.J1, m.clutch1, m.J2, m.clutch2, m.J3, m.clutch3, m.J4]
-    for a, b in zip(chain, chain[1:]):
+    for a, b in pairwise(chain):
         m.connect(a.flange_b, b.flange_a)
     m.connect(m.sin2.y, m.clutch1.f_normalized)
     m.connect(m.step1.y, m.clutch2.f_normalized)
@@ -82,7 +83,7 @@ def friction(start_time=0.5):
     m.connect(m.torque.support, m.fixed.flange)
     m.connect(m.torque.flange, m.inertia3.flange_a)
     chain = [m.inertia3, m.clutch, m.inertia2, m.springDamper, m.inertia1, m.brake]
-    for a, b in zip(chain, chain[1:]):
+    for a, b in pairwise(chain):
         m.connect(a.flange_b, b.flange_a)
     m.connect(m.brake.support, m.fixed.flange)
     m.connect(m.const.y, m.clutch.f_normalized)

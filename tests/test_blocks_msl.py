@@ -2,6 +2,7 @@
 events), CombiTable1Ds/2Ds, and the PID with derivative on error and a time-varying set point.
 Closed forms are computed here; tolerances follow from the integrator's rtol."""
 import math
+from itertools import pairwise
 
 import casadi as ca
 import numpy as np
@@ -260,7 +261,7 @@ def test_switch_jumps_at_the_threshold_crossings():
     assert np.array_equal(y[clear], np.where(u[clear] >= thr, 3.0, -1.0))
     # the integral: 3 on the time above the threshold, -1 below
     edges = [0.0] + want + [t_end]
-    above = sum(b - a for a, b in zip(edges, edges[1:])
+    above = sum(b - a for a, b in pairwise(edges)
                 if A * math.sin(W * 0.5 * (a + b) + PHASE) >= thr)
     assert res.final("i.y") == pytest.approx(3.0 * above - (t_end - above), rel=TOL)
 
@@ -278,7 +279,7 @@ def test_abs_integral_matches_the_closed_form():
         return -A * math.cos(W * t + PHASE) / W
 
     edges = [0.0] + sine_crossings(0.0, t_end) + [t_end]
-    want = sum(abs(prim(b) - prim(a)) for a, b in zip(edges, edges[1:]))
+    want = sum(abs(prim(b) - prim(a)) for a, b in pairwise(edges))
     assert res.final("i.y") == pytest.approx(want, rel=TOL)
 
 

@@ -49,13 +49,14 @@ def test_calibration_recovers_known_parameters_from_synthetic_timings(cal):
     m_true, _ = cal.evaluate(p_true, jacobian=False)
     synthetic = Calibration.__new__(Calibration)
     synthetic.__dict__.update(cal.__dict__)
-    synthetic.targets = tuple(dataclasses.replace(t, value=float(v)) for t, v in zip(UPSHIFT, m_true))
+    synthetic.targets = tuple(dataclasses.replace(t, value=float(v))
+                              for t, v in zip(UPSHIFT, m_true, strict=True))
     synthetic.evaluations = 0
     # the timings at rtol 1e-8 resolve the parameters to ~1e-6: the fit stops at a sum of
     # squares of 1.5e-12 (timing residuals up to 1e-7 s) with kI 1e-6 off the truth, where the
     # next step no longer reduces the residual; xtol is set above that floor
     rep = fit(synthetic, xtol=1e-5, log=None)
-    for name, truth in zip(NAMES, p_true):
+    for name, truth in zip(NAMES, p_true, strict=True):
         d = rep["parameters"][name]
         assert d["fitted"] == pytest.approx(truth, rel=1e-4), name
         assert d["plausible"] and d["rel_std"] is not None and d["rel_std"] > 0

@@ -377,7 +377,7 @@ def test_agrees_with_the_scipy_baseline(runs, baseline, name):
     assert len(g.events) == b.n_switches
     assert [(e.component, e.from_mode, e.to_mode) for e in g.events] == \
         [(names[c], code[f], code[to]) for _, c, f, to in b.events]
-    assert max(abs(e.time - be[0]) for e, be in zip(g.events, b.events)) < 1e-4
+    assert max(abs(e.time - be[0]) for e, be in zip(g.events, b.events, strict=True)) < 1e-4
     assert g["output_speed_rpm"][-1] == pytest.approx(b.output_speed_rpm[-1], abs=1e-3)
 
 

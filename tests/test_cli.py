@@ -252,7 +252,7 @@ def test_plot_returns_a_figure_with_the_signals_and_units(clutch_result, tmp_pat
         assert isinstance(fig, Figure)
         axes = fig.axes
         assert len(axes) == 3
-        for ax, name in zip(axes, ["J1.w", "J2.w", "c.mode"]):
+        for ax, name in zip(axes, ["J1.w", "J2.w", "c.mode"], strict=True):
             (line,) = ax.get_lines()
             x, y = line.get_data()
             np.testing.assert_array_equal(x, res.time)

@@ -1,5 +1,6 @@
 """Framework core: closed-form mechanics, gears through the alias pass, structural errors."""
 import math
+from itertools import pairwise
 
 import numpy as np
 import pytest
@@ -107,7 +108,7 @@ def two_stage_model(r1=4.0, r2=3.0, Jm=2e-3, Ji=5e-3, JL=0.5, c1=5e3, d1=0.5, c2
     m.connect(m.drive.y, m.torque.tau)
     chain = [m.torque, m.motor, m.gear1, m.shaft1, m.middle, m.gear2, m.shaft2, m.load, m.drag]
     m.connect(m.torque.flange, m.motor.flange_a)
-    for a, b in zip(chain[1:], chain[2:]):
+    for a, b in pairwise(chain[1:]):
         m.connect(a.flange_b, b.flange_a)
     m.connect(m.drag.flange_b, m.ground.flange)
     return m

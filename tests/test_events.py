@@ -1,6 +1,7 @@
 """The event loop: every guard crossing found between output samples, the output grid, and an
 event budget that grows with the horizon."""
 import re
+from itertools import pairwise
 
 import numpy as np
 import pytest
@@ -24,8 +25,7 @@ def launch(J_disk=0.002, c=2e4, d=5.0):
     m.shaft, m.load = SpringDamper(c=c, d=d), Inertia(J=0.5, phi0=0.0, w0=0.0)
     m.pedal = Step(start_time=0.1)
     m.connect(m.drive.flange, m.motor.flange_a)
-    for a, b in zip([m.motor, m.clutch, m.disk, m.gear, m.shaft],
-                    [m.clutch, m.disk, m.gear, m.shaft, m.load]):
+    for a, b in pairwise([m.motor, m.clutch, m.disk, m.gear, m.shaft, m.load]):
         m.connect(a.flange_b, b.flange_a)
     m.connect(m.pedal.y, m.clutch.f_normalized)
     return m

@@ -244,7 +244,7 @@ def test_coupled_clutches_mode_sequence_and_event_times(cc_result):
     t, _, ref, ref_events = _reference()
     ours = [(e.component, e.time, e.from_mode, e.to_mode) for e in cc_result.events]
     assert [(c, a, b) for c, _, a, b in ours] == [(c, a, b) for c, _, a, b in sorted(ref_events, key=lambda e: e[1])]
-    for (c, t_ours, a, b), (_, t_ref, _, _) in zip(ours, sorted(ref_events, key=lambda e: e[1])):
+    for (c, t_ours, a, b), (_, t_ref, _, _) in zip(ours, sorted(ref_events, key=lambda e: e[1]), strict=True):
         if b != STUCK:
             # engage, release and breakaway depend on inputs and torques: direct comparison
             assert abs(t_ours - t_ref) < 1e-6, (c, a, b, t_ours, t_ref)
@@ -475,7 +475,7 @@ def test_a_pinned_element_sticks_back_when_the_loop_asks_less_than_its_capacity(
     assert [(e.component, e.from_mode, e.to_mode) for e in res.events] == \
         [("cA", a_, b_) for a_, b_, _ in ref]
     bound = 3 * tol * 5.0 / (2 / 7 * a * math.pi * math.cos(math.pi * t1))
-    for e, (_, _, t_ref) in zip(res.events, ref):
+    for e, (_, _, t_ref) in zip(res.events, ref, strict=True):
         assert abs(e.time - t_ref) <= bound, (e, t_ref, bound)
     t = res.time
     tau = a * np.sin(math.pi * t)
@@ -715,7 +715,7 @@ def test_zeno_accumulation_is_an_error_naming_the_brake_and_raised_quickly():
     s = np.array([t_acc - e.time for e in breakaway])
     phase = k * np.log(s)
     np.testing.assert_allclose(np.abs(A * np.sin(phase)), cap, rtol=1e-7)
-    assert all(np.sign(np.sin(p)) == e.to_mode for p, e in zip(phase, breakaway))
+    assert all(np.sign(np.sin(p)) == e.to_mode for p, e in zip(phase, breakaway, strict=True))
     # ... one half period apart: the time to t_acc shrinks by exp(-pi/k) per breakaway
     np.testing.assert_allclose(s[1:] / s[:-1], math.exp(-math.pi / k), rtol=1e-5)
     # the brake really holds between the slips

@@ -272,8 +272,9 @@ def check_properties(sim, res, info, spec):
             worst["free_torque"] = max(worst["free_torque"], float(np.max(np.abs(tau[fr]))))
     out.update(worst)
     if spec.get("free"):
-        L = sum(J * res[f"{n}.w"] for n, J in zip(info["nodes"], info["J"]))
-        scale = float(np.max(sum(J * np.abs(res[f"{n}.w"]) for n, J in zip(info["nodes"], info["J"]))))
+        nodes = list(zip(info["nodes"], info["J"], strict=True))
+        L = sum(J * res[f"{n}.w"] for n, J in nodes)
+        scale = float(np.max(sum(J * np.abs(res[f"{n}.w"]) for n, J in nodes)))
         out["momentum_drift"] = float(np.max(np.abs(L - L[0]))) / scale if scale > 0 else 0.0
         # a lock drops the slip left within the event tolerance (at most LOCK_SLIP of them):
         # sum J w may change by up to max(J) times that slip at each lock

@@ -28,6 +28,7 @@ import contextlib
 import io
 import json
 import math
+from itertools import pairwise
 import re
 import subprocess
 import sys
@@ -77,7 +78,7 @@ def cli(*argv):
 
 def chain(m, *parts):
     """Connect flange_b of each part to flange_a of the next."""
-    for a, b in zip(parts, parts[1:]):
+    for a, b in pairwise(parts):
         m.connect(a.flange_b, b.flange_a)
 
 

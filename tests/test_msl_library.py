@@ -263,7 +263,7 @@ def test_msl_lossy_gear_demos_within_the_msl_tube(bearing):
     ours = shaft_motion(res.time, [res[f"{k}.mode"] for k in elements])
     theirs = shaft_motion(ref["time"], [ref[f"{k}mode"] for k in elements])
     assert [d for _, d in ours] == [d for _, d in theirs]
-    for (t1, _), (t2, _) in zip(ours, theirs):
+    for (t1, _), (t2, _) in zip(ours, theirs, strict=True):
         assert abs(t1 - t2) < 1e-5
     residual, scale = audit(res)
     assert residual <= 1e-6 * scale

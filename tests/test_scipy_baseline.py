@@ -87,7 +87,7 @@ def test_downshift(downshift):
 def _agree(a, b):
     assert a.n_switches == b.n_switches
     assert [e[1:] for e in a.events] == [e[1:] for e in b.events]
-    assert max(abs(x[0] - y[0]) for x, y in zip(a.events, b.events)) < 1e-4
+    assert max(abs(x[0] - y[0]) for x, y in zip(a.events, b.events, strict=True)) < 1e-4
     assert a.output_speed_rpm[-1] == pytest.approx(b.output_speed_rpm[-1], abs=1e-3)
 
 

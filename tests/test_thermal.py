@@ -575,6 +575,6 @@ def test_a_damper_with_a_heat_port_still_damps_in_the_linear_model():
             m.connect(m.sd.heat_port, m.cap.port)
         mm = mechanical_matrices(m, {}, ["J.phi"])
         mats.append((mm.M, mm.C, mm.K))
-    for a, b in zip(*mats):
+    for a, b in zip(*mats, strict=True):
         np.testing.assert_array_equal(a, b)
     np.testing.assert_array_equal(mats[1][1], [[3.0]])

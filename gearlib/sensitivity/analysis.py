@@ -74,7 +74,7 @@ class Sensitivity(Problem):
             raise self._integration_error(exc, mode) from None
         if mode == "values":
             return {fi.name: {"value": float(values[k]), "d": {}} for k, fi in enumerate(self.f)}
-        return {fi.name: {"value": float(values[k]), "d": dict(zip(self.wrt, map(float, D[k])))}
+        return {fi.name: {"value": float(values[k]), "d": dict(zip(self.wrt, map(float, D[k]), strict=True))}
                 for k, fi in enumerate(self.f)}
 
     def _sweep(self, **kw):

@@ -5,6 +5,7 @@ level, the switch of a clutch into a mode.
 from __future__ import annotations
 
 import math
+from itertools import pairwise
 
 import casadi as ca
 import numpy as np
@@ -58,7 +59,7 @@ def feature_time(pb, fi):
 def on_switch(pb, t):
     """Whether ``t`` is the time of an event or breakpoint of the recorded run."""
     segs = pb.tape.segments
-    return any(b.t0 == t and a.end[0] in ("event", "breakpoint") for a, b in zip(segs, segs[1:]))
+    return any(b.t0 == t and a.end[0] in ("event", "breakpoint") for a, b in pairwise(segs))
 
 def sampled(pb, name):
     """The signal ``name`` on the recorded samples (one evaluation per signal)."""

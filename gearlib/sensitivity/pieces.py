@@ -10,6 +10,7 @@ distance from the transient, where the growth rate falls off.
 from __future__ import annotations
 
 from dataclasses import dataclass, replace
+from itertools import pairwise
 
 import numpy as np
 
@@ -52,7 +53,7 @@ def split(segments, cuts, maps, sim):
         inner = {t: False for t in cuts if s.t0 < t < s.t1}
         fine_lo, fine_hi, whole_fine, transient = _transient_cuts(s, maps(s.combo), sim, inner)
         bounds = [s.t0] + sorted(inner) + [s.t1]
-        for k, (a, b) in enumerate(zip(bounds, bounds[1:])):
+        for k, (a, b) in enumerate(pairwise(bounds)):
             last = k == len(bounds) - 2
             out.append(Piece(
                 s.combo, a, b, s.x0, s.c, s.ts, s.end if last else ("split", None),
@@ -63,7 +64,7 @@ def split(segments, cuts, maps, sim):
                 or (fine_hi is not None and a >= fine_hi),
                 restart=len(bounds) == 2, transient=transient))
     return [replace(p, into_transient=p.end[0] == "event" and q.transient)
-            for p, q in zip(out, out[1:])] + out[-1:]
+            for p, q in pairwise(out)] + out[-1:]
 
 
 def _transient_cuts(s, mp, sim, inner):

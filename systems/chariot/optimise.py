@@ -116,7 +116,7 @@ class ScheduleProblem:
 
     def run(self, x, tangents=True):
         """Values and derivatives of the functionals at decision vector ``x``."""
-        params = dict(zip(self.names, x))
+        params = dict(zip(self.names, x, strict=True))
         res = scenarios.run(self.name, self.sim, {**self.sets, **params}, tape=True)
         smode, ss, pv = res.start
         J0 = steady_state_jacobian(self.sim, smode, 0.0, ss, pv, self.names)
@@ -242,8 +242,8 @@ def _figure(prob, before, after, path, summary):
     fig, axes = plt.subplots(2, 2, figsize=(10, 6.5), sharex=True)
     panels = [("v_clutch_low_V", "low clutch [V]"), ("v_clutch_high_V", "high clutch [V]"),
               ("output_speed_rpm", "output speed [rpm]"), ("output_torque_lbin", "output torque [lb-in]")]
-    for ax, (sig, lab) in zip(axes.ravel(), panels):
-        for res, style, label in zip(runs, ("--", "-"), ("before", "after")):
+    for ax, (sig, lab) in zip(axes.ravel(), panels, strict=True):
+        for res, style, label in zip(runs, ("--", "-"), ("before", "after"), strict=True):
             ax.plot(res.time, res[sig], style, lw=1.0, label=label)
         ax.set_ylabel(lab, fontsize=8)
         ax.grid(True, alpha=0.3)

@@ -202,7 +202,7 @@ def figure(res, path, title=None):
               ("motor_current_A", "(e) motor current [A]"),
               ("motor_speed_rpm", "(f) motor speed [rpm]")]
     fig, axes = plt.subplots(3, 2, figsize=(10, 8), sharex=True)
-    for ax, (sig, label) in zip(axes.ravel(), panels):
+    for ax, (sig, label) in zip(axes.ravel(), panels, strict=True):
         ax.plot(res.time, res[sig], lw=1.0)
         ax.set_ylabel(label, fontsize=8)
         ax.grid(True, alpha=0.3)
