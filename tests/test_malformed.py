@@ -206,10 +206,10 @@ def test_port_that_the_options_do_not_create():
     m.g = IdealGear(ratio=2.0)
     with fails(ConnectorError, r"Clutch 'c' has no port 'f_normalized'",
                r"normal_force='absolute'"):
-        m.c.f_normalized
+        _ = m.c.f_normalized
     with fails(ConnectorError, r"IdealGear 'g' has no port 'support'",
                r"build the component with use_support=True"):
-        m.g.support
+        _ = m.g.support
     assert not hasattr(m.g, "support")  # still an AttributeError for hasattr/getattr
 
 

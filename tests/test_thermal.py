@@ -551,9 +551,9 @@ def test_conductors_alone_cannot_determine_their_temperatures():
 def test_a_heat_port_that_the_options_do_not_create():
     d = Damper(d=1.0)
     with pytest.raises(ConnectorError, match=r"no port 'heat_port'.*use_heat_port=True"):
-        d.heat_port
+        _ = d.heat_port
     with pytest.raises(gearlib.ModelError, match=r"no variable 'loss_power'.*use_heat_port=True"):
-        d.loss_power
+        _ = d.loss_power
 
 
 def test_a_damper_with_a_heat_port_still_damps_in_the_linear_model():
