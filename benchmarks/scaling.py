@@ -83,7 +83,8 @@ def scaling(rec, sizes=(10, 50, 100, 500), reps=3, log=print):
             phases["sim_s"], res = timed(sim.run, T_END)
             for key, v in phases.items():
                 P[key].append(v)
-            log(f"[scaling] N={n} rep {k + 1}/{reps}: " + ", ".join(f"{a} {v:.3f}" for a, v in phases.items()))
+            log(f"[scaling] N={n} rep {k + 1}/{reps}: "
+                + ", ".join(f"{a} {v:.3f}" for a, v in phases.items()))
             if k < reps - 1:
                 del sim
                 gc.collect()

@@ -32,7 +32,8 @@ def measure(schedule):
     res = scenarios.run("upshift", sim)
     t = res.time
     lock = next(e.time for e in res.events if e.component == "clutch_high" and e.to_mode == 0)
-    power = res["clutch_low.tau"] * res["clutch_low.w_rel"] + res["clutch_high.tau"] * res["clutch_high.w_rel"]
+    power = (res["clutch_low.tau"] * res["clutch_low.w_rel"]
+             + res["clutch_high.tau"] * res["clutch_high.w_rel"])
     err = (res["shaft_c2L.tau"] + res["dyno.tau"]) ** 2
 
     def trapz(y):
@@ -56,7 +57,8 @@ def main(argv=None):
         sched = {k: (v["times"], v["values"]) for k, v in s["knots"].items()}
         rows.append((f"smoothness, lock <= {d:g} s", d, *measure(sched), s["iterations"], s["status"]))
         print(f"deadline {d:g}: {rows[-1]}", file=sys.stderr, flush=True)
-    print("| schedule | lock [s] | clutch heat [J] | torque error integral [N^2 m^2 s] | peak current [A] | IPOPT |")
+    print("| schedule | lock [s] | clutch heat [J] | torque error integral [N^2 m^2 s] "
+          "| peak current [A] | IPOPT |")
     print("|---|---|---|---|---|---|")
     for name, _d, lock, e, err, imax, it, st in rows:
         ip = "" if it is None else f"{it} iterations, {st}"

@@ -82,9 +82,9 @@ class ModeDAE:
     def _invariants(self, k, mode):
         """``(expression in this combination, Invariant)`` of element ``k`` in ``mode``: its
         invariants; where the mode has a :class:`gearlib.component.Pinned` and each of its slip
-        invariants (a slip's sign, ``Invariant.slip``) is identically 0 here, with its rate, the element's slip is
-        pinned: those are replaced by the Pinned invariant, evaluated as in the combination with
-        the element rigid (:meth:`_as_rigid`)."""
+        invariants (a slip's sign, ``Invariant.slip``) is identically 0 here, with its rate, the
+        element's slip is pinned: those are replaced by the Pinned invariant, evaluated as in the
+        combination with the element rigid (:meth:`_as_rigid`)."""
         own = [(self.to_mode(iv.expr), iv) for iv in mode.invariants]
         pin = mode.pinned
         slips = [e for e, iv in own if iv.slip]
@@ -152,18 +152,20 @@ class ModeDAE:
         msg = None
         for (e, origin, text), v in zip(red.assumed_zero, zv, strict=False):
             if v != 0:
-                msg = (f"{origin}: the coefficient {pretty(e, names)} was 0 when the model was built, so the term "
-                       f"it multiplies in {text} = 0 was left out of the reduced equations; with "
-                       f"the parameters of this run it is {v:.6g}. Build a new Simulator with "
-                       f"these parameter values (set them on the model) instead of overriding them")
+                msg = (f"{origin}: the coefficient {pretty(e, names)} was 0 when the model was "
+                       f"built, so the term it multiplies in {text} = 0 was left out of the "
+                       f"reduced equations; with the parameters of this run it is {v:.6g}. Build "
+                       f"a new Simulator with these parameter values (set them on the model) "
+                       f"instead of overriding them")
                 break
         if msg is None:
             for (e, origin, text, unknown), v in zip(red.divisors, dv, strict=False):
                 if not (np.isfinite(v) and v != 0):
                     msg = (f"{origin}: {text} = 0 is solved for {unknown} by dividing by "
-                           f"{pretty(e, names)}, which is {0.0 if v == 0 else v:g} with the parameters of this run; "
-                           f"check those parameters, or build a new Simulator with these values "
-                           f"(set them on the model) so that the equations are reduced for them")
+                           f"{pretty(e, names)}, which is {0.0 if v == 0 else v:g} with the "
+                           f"parameters of this run; check those parameters, or build a new "
+                           f"Simulator with these values (set them on the model) so that the "
+                           f"equations are reduced for them")
                     break
         self._checked[key] = msg
         return msg

@@ -130,8 +130,8 @@ def run(sim, params=None, t_end=T_END, tape=False, **_):
     return sim.run(t_end, params=params, initial_mode=START_MODE, initial_state=ss, tape=tape)
 
 
-COLUMNS = ["rover.v", "motor1.rotor.w", "clutch_low_pack.T", "clutch_high_pack.T", "clutch_low.mode", "clutch_high.mode",
-           "clutch_low.tau", "clutch_high.tau", "shaft_c2L.tau", "motor1.inductor.i"]
+COLUMNS = ["rover.v", "motor1.rotor.w", "clutch_low_pack.T", "clutch_high_pack.T", "clutch_low.mode",
+           "clutch_high.mode", "clutch_low.tau", "clutch_high.tau", "shaft_c2L.tau", "motor1.inductor.i"]
 
 
 def _columns(res):

@@ -243,8 +243,9 @@ def test_coupled_clutches_speeds_within_the_msl_tube(cc_result):
 def test_coupled_clutches_mode_sequence_and_event_times(cc_result):
     t, _, ref, ref_events = _reference()
     ours = [(e.component, e.time, e.from_mode, e.to_mode) for e in cc_result.events]
-    assert [(c, a, b) for c, _, a, b in ours] == [(c, a, b) for c, _, a, b in sorted(ref_events, key=lambda e: e[1])]
-    for (c, t_ours, a, b), (_, t_ref, _, _) in zip(ours, sorted(ref_events, key=lambda e: e[1]), strict=True):
+    ref_events = sorted(ref_events, key=lambda e: e[1])
+    assert [(c, a, b) for c, _, a, b in ours] == [(c, a, b) for c, _, a, b in ref_events]
+    for (c, t_ours, a, b), (_, t_ref, _, _) in zip(ours, ref_events, strict=True):
         if b != STUCK:
             # engage, release and breakaway depend on inputs and torques: direct comparison
             assert abs(t_ours - t_ref) < 1e-6, (c, a, b, t_ours, t_ref)
@@ -254,7 +255,8 @@ def test_coupled_clutches_mode_sequence_and_event_times(cc_result):
             # 2 ms before the lock.
             i = int(np.searchsorted(t, t_ref - 2e-3))
             dw = ref[f"{c}w_rel"][i] - cc_result.at(f"{c}.w_rel", t[i])
-            a_rel = (cc_result.at(f"{c}.w_rel", t_ours - 1e-4) - cc_result.at(f"{c}.w_rel", t_ours - 2e-4)) / 1e-4
+            a_rel = (cc_result.at(f"{c}.w_rel", t_ours - 1e-4)
+                     - cc_result.at(f"{c}.w_rel", t_ours - 2e-4)) / 1e-4
             assert abs(t_ours - (t_ref + dw / a_rel)) < 1e-6, (c, t_ours, t_ref, dw, a_rel)
 
 

@@ -510,7 +510,8 @@ def expect_properties(out, spec, accept=RUN_ERRORS):
         f"energy balance off by {out['energy_error']:.3g} of the throughput")
     assert out["dissipation_decrease"] <= FLOOR_ATOL, (
         f"dissipated energy decreases by {out['dissipation_decrease']:.3g} integrator tolerances")
-    assert out["stuck_excess"] <= 0, f"a stuck element exceeds its capacity by {out['stuck_excess']:.3g} (of its nominal torque)"
+    assert out["stuck_excess"] <= 0, (
+        f"a stuck element exceeds its capacity by {out['stuck_excess']:.3g} (of its nominal torque)")
     assert out["sliding_push"] <= 0, f"a sliding element drives its slip ({out['sliding_push']:.3g})"
     assert out["free_torque"] == 0
     assert out.get("capacity_mismatch", 0.0) <= 1e-12, "tau0_max is not peak mu0 cgeo fn"
@@ -1141,11 +1142,13 @@ def test_lock_slip_tolerance_is_the_simulators():
 
 _TWO_CLUTCHES = {  # found by the long fuzz profile (a crash: bare CasADi RuntimeError)
     "t_end": 0.5, "nodes": [{"J": 1.0, "w0": None}, {"J": 1.0, "w0": None}, {"J": 0.0749894, "w0": 22.0}],
-    "edges": [{"kind": "clutch", "a": 0, "b": 1, "fric": {"mu_k": 0.5, "mu_s": None, "w_stb": 1.0, "delta": 1.0,
-                                                          "peak": 1.0, "cgeo": 1.0, "fn_max": 2.0},
+    "edges": [{"kind": "clutch", "a": 0, "b": 1,
+               "fric": {"mu_k": 0.5, "mu_s": None, "w_stb": 1.0, "delta": 1.0, "peak": 1.0,
+                        "cgeo": 1.0, "fn_max": 2.0},
                "fn": {"kind": "const", "k": 0.75}},
-              {"kind": "clutch", "a": 1, "b": 2, "fric": {"mu_k": 0.5, "mu_s": 0.75, "w_stb": 1.0, "delta": 2.0,
-                                                          "peak": 1.0, "cgeo": 1.0, "fn_max": 149.979},
+              {"kind": "clutch", "a": 1, "b": 2,
+               "fric": {"mu_k": 0.5, "mu_s": 0.75, "w_stb": 1.0, "delta": 2.0, "peak": 1.0,
+                        "cgeo": 1.0, "fn_max": 149.979},
                "fn": {"kind": "sine", "offset": 0.0, "amplitude": 0.375, "f": 0.5, "phase": 0.0}}],
     "free": False, "brakes": [], "grounds": [{"node": 1, "c": 3162.27, "d": 5.62341}], "drives": []}
 

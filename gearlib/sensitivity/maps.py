@@ -100,8 +100,9 @@ class ModeMaps:
             ca.mtimes(ca.jacobian(qv, x), xd) + ca.jacobian(qv, t)))])
         self.fx = ca.Function("fx", [x, c, t, ts], [ca.densify(ca.jacobian(dae.xdot, x))])
         V = dae.V
-        self.V = ca.Function("V", [x, c, t, ts], [ca.densify(V), ca.densify(ca.jacobian(V, x)),
-                                                 ca.densify(ca.jacobian(V, c)), ca.densify(ca.jacobian(V, t))])
+        self.V = ca.Function("V", [x, c, t, ts],
+                             [ca.densify(V), ca.densify(ca.jacobian(V, x)),
+                              ca.densify(ca.jacobian(V, c)), ca.densify(ca.jacobian(V, t))])
         self._sig = {}
         self.signals = signals
 

@@ -378,7 +378,8 @@ def markdown_table(overrides: dict | None = None) -> str:
     return "\n".join(rows) + "\n"
 
 
-DOC_BEGIN = "<!-- BEGIN GENERATED PARAMETER TABLE (python -m gearlib.systems.chariot.parameters --write-docs) -->"
+DOC_BEGIN = ("<!-- BEGIN GENERATED PARAMETER TABLE "
+             "(python -m gearlib.systems.chariot.parameters --write-docs) -->")
 DOC_END = "<!-- END GENERATED PARAMETER TABLE -->"
 
 
