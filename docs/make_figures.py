@@ -466,13 +466,16 @@ def matrix_table(sim):
     M6, K6 = paper_matrices(P)
     rows = ["| mode | coordinates | max rel. diff. M | K | C vs xi_s K | natural frequencies [Hz] |",
             "|---|---|---|---|---|---|"]
+
+    def rel(A, B):
+        return float(np.max(np.abs(A - B)) / np.max(np.abs(B)))
+
     for label, combo, keep, merge in cases:
         T = np.eye(6)[:, keep].copy()
         for a, b in merge.items():
             T[a, keep.index(b)] = 1.0
         Mr, Kr = T.T @ M6 @ T, T.T @ K6 @ T
         mm = mechanical_matrices(sim, combo, [q[k] for k in keep])
-        rel = lambda A, B: float(np.max(np.abs(A - B)) / np.max(np.abs(B)))
         f = ", ".join(f"{x:.1f}" for x in mm.natural_frequencies())
         rows.append(f"| {label} | {', '.join(q[k] for k in keep)} | {rel(mm.M, Mr):.1e} | "
                     f"{rel(mm.K, Kr):.1e} | {rel(mm.C, P['xi_s'] * Kr):.1e} | {f} |")

@@ -289,7 +289,10 @@ def mechanical_matrices(sim, mode, q, *, params=None, at=None, t=0.0) -> Mechani
     M = tr @ HTn @ Ainv
     K = tr @ HVn @ Ainv
     C = tr @ HRn @ Ainv
-    sym = lambda X: 0.5 * (X + X.T)
+
+    def sym(X):
+        return 0.5 * (X + X.T)
+
     return MechanicalMatrices(q, sym(M), sym(C), sym(K), m.describe(dae.combo), pnames,
                               [names[k] for k in spd], A, nonlinear, [w for w, _ in non_mech])
 

@@ -1,6 +1,8 @@
+import os as _os
 import warnings
 
 import pytest
+from hypothesis import HealthCheck as _HC, settings as _settings
 
 warnings.filterwarnings("ignore", message=".*Event support is experimental.*")
 
@@ -8,8 +10,7 @@ warnings.filterwarnings("ignore", message=".*Event support is experimental.*")
 # The suite integrates on CasADi's virtual machine: the default 'auto' would compile every
 # model's integrators in a background process competing with the tests for the cores.
 # tests/test_jitcache.py tests compiled integrators and their cache in directories of its own.
-_os_env = __import__("os").environ
-_os_env.setdefault("GEARLIB_JIT", "off")
+_os.environ.setdefault("GEARLIB_JIT", "off")
 
 
 @pytest.fixture
@@ -24,10 +25,6 @@ def tmp_out(tmp_path):
 # scaled alike) with the example database, for fuzzing sessions. Neither has a deadline: a
 # per-case wall-clock budget against hangs is enforced by the fuzz harness itself
 # (GEARLIB_FUZZ_BUDGET).
-import os as _os
-
-from hypothesis import HealthCheck as _HC, settings as _settings
-
 _QUIET = [_HC.too_slow, _HC.data_too_large, _HC.filter_too_much]
 _settings.register_profile("ci", max_examples=50, deadline=None, derandomize=True,
                            database=None, suppress_health_check=_QUIET, print_blob=True)
