@@ -173,7 +173,7 @@ class Mode:
         self.iI, self.iz, self.i1, self.i2 = 4 + nv, 5 + nv, 6 + nv, 7 + nv
         self.im, self.iL = 4, 3 + nv                      # Omega_m, Omega_L
         self.iw = {j: 4 + c for j, c in S["wcol"].items()}  # slip speeds of unstuck clutches
-        iF, i1c, itc = n, n + 3, n + 4                     # ye: F, constant 1, time
+        iF, i1c = n, n + 3                                 # ye: F (3), constant 1, time
         ne = n + 5
         # vdot = Vx @ ye (mass-matrix solve of the mode, done once here)
         Vx = np.zeros((nv, ne))
@@ -370,12 +370,12 @@ class Mode:
             evs.append((j, "release", lambda t, y, ii=ii: kfn * y[ii] * y[ii] + tf))
             if code in (FORWARD, BACKWARD):
                 s, tw = (1.0 if code == FORWARD else -1.0), 2.0 * gb.tol_w
-                evs.append((j, "lock", lambda t, y, s=s, iw=self.iw[j]: s * y[iw] + tw))
+                evs.append((j, "lock", lambda t, y, s=s, tw=tw, iw=self.iw[j]: s * y[iw] + tw))
             else:
                 tx, c, tt = self.tx[j], self.mu_s * gb.cg * kfn, 2.0 * gb.tol_tau
-                evs.append((j, "unlock+", lambda t, y, ii=ii, tx=tx:
+                evs.append((j, "unlock+", lambda t, y, ii=ii, tx=tx, c=c, tt=tt:
                             c * y[ii] * y[ii] - tx @ self.ext(t, y) + tt))
-                evs.append((j, "unlock-", lambda t, y, ii=ii, tx=tx:
+                evs.append((j, "unlock-", lambda t, y, ii=ii, tx=tx, c=c, tt=tt:
                             c * y[ii] * y[ii] + tx @ self.ext(t, y) + tt))
         for _, _, fn in evs:
             fn.terminal = True

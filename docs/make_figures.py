@@ -234,7 +234,7 @@ def fig_scenario(res, name, m, path):
     fig, axes = plt.subplots(3, 2, figsize=(10, 8), sharex=True)
     ours = {"output": [m["output_moves_to_new_gear_s"], m["output_settles_s"]],
             "current": [m["current_rises_10pct_s"] if name == "upshift" else m["current_responds_s"]]}
-    for ax, (sig, label) in zip(axes.ravel(), panels):
+    for ax, (sig, label) in zip(axes.ravel(), panels, strict=True):
         ax.plot(res.time, res[sig], lw=0.9)
         ax.set_ylabel(label, fontsize=8)
         ax.grid(True, alpha=0.3)
@@ -366,7 +366,7 @@ def baseline_table(gl, sp):
     cells = {}
     for name in ("upshift", "downshift"):
         g, b = gl[name], sp[name]
-        dt = [abs(e.time - be[0]) for e, be in zip(g.events, b.events)]
+        dt = [abs(e.time - be[0]) for e, be in zip(g.events, b.events, strict=False)]
         same = [(e.component, e.from_mode, e.to_mode) for e in g.events]
         codes = {"free": FREE, "forward": 1, "backward": -1, "stuck": STUCK}
         other = [({1: "clutch_low", 2: "clutch_high"}[c], codes[f], codes[to]) for _, c, f, to in b.events]
@@ -388,7 +388,7 @@ def baseline_table(gl, sp):
 # ---- sensitivity ------------------------------------------------------------------------------
 def sensitivity(sim):
     out = {}
-    for label, (sets, why) in sensitivity_cases().items():
+    for label, (sets, _why) in sensitivity_cases().items():
         out[label] = {}
         for name in ("upshift", "downshift"):
             try:
@@ -405,7 +405,7 @@ def sensitivity_tables(sens):
         cols = SENS_COLUMNS[name]
         rows = ["| case | " + " | ".join(c for c in cols) + " |",
                 "|---|" + "---|" * len(cols)]
-        for label, (sets, why) in sensitivity_cases().items():
+        for label, (_sets, why) in sensitivity_cases().items():
             m, extra = sens[label][name]
             if m is None:
                 rows.append(f"| {label} ({why}) | " + f"fails: {extra} |" + " |" * (len(cols) - 1))
@@ -466,13 +466,16 @@ def matrix_table(sim):
     M6, K6 = paper_matrices(P)
     rows = ["| mode | coordinates | max rel. diff. M | K | C vs xi_s K | natural frequencies [Hz] |",
             "|---|---|---|---|---|---|"]
+
+    def rel(A, B):
+        return float(np.max(np.abs(A - B)) / np.max(np.abs(B)))
+
     for label, combo, keep, merge in cases:
         T = np.eye(6)[:, keep].copy()
         for a, b in merge.items():
             T[a, keep.index(b)] = 1.0
         Mr, Kr = T.T @ M6 @ T, T.T @ K6 @ T
         mm = mechanical_matrices(sim, combo, [q[k] for k in keep])
-        rel = lambda A, B: float(np.max(np.abs(A - B)) / np.max(np.abs(B)))
         f = ", ".join(f"{x:.1f}" for x in mm.natural_frequencies())
         rows.append(f"| {label} | {', '.join(q[k] for k in keep)} | {rel(mm.M, Mr):.1e} | "
                     f"{rel(mm.K, Kr):.1e} | {rel(mm.C, P['xi_s'] * Kr):.1e} | {f} |")

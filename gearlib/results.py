@@ -381,13 +381,13 @@ def _csv_rows(cols):
              for integer, cs in runs]
     if len(parts) == 1:
         return b"\n".join(parts[0]) + b"\n"
-    return b"\n".join(map(b",".join, zip(*parts))) + b"\n"
+    return b"\n".join(map(b",".join, zip(*parts, strict=True))) + b"\n"
 
 
 def _lines(block):
     """The CSV lines of a 2-D array, one per row."""
     if block.dtype.kind == "f" and not np.all(np.isfinite(block)):
-        return [",".join(row).encode() for row in zip(*(_strings(c) for c in block.T))]
+        return [",".join(row).encode() for row in zip(*(_strings(c) for c in block.T), strict=True)]
     text = orjson.dumps(np.ascontiguousarray(block), option=orjson.OPT_SERIALIZE_NUMPY)
     return text[2:-2].split(b"],[")
 

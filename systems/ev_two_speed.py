@@ -131,8 +131,8 @@ def run(sim, params=None, t_end=None, tape=False, **_):
                    tape=tape)
 
 
-COLUMNS = ["rover.v", "motor1.rotor.w", "clutch_low_pack.T", "clutch_high_pack.T", "clutch_low.mode", "clutch_high.mode",
-           "clutch_low.tau", "clutch_high.tau", "shaft_c2L.tau", "motor1.inductor.i"]
+COLUMNS = ["rover.v", "motor1.rotor.w", "clutch_low_pack.T", "clutch_high_pack.T", "clutch_low.mode",
+           "clutch_high.mode", "clutch_low.tau", "clutch_high.tau", "shaft_c2L.tau", "motor1.inductor.i"]
 
 
 def _columns(res):

@@ -3,7 +3,6 @@ import contextlib
 import math
 import os
 import sys
-import warnings
 
 import numpy as np
 import pytest
@@ -13,7 +12,7 @@ import gearlib
 from gearlib import Model
 from gearlib.components.blocks import Constant, Ramp, Step
 from gearlib.components.friction import BACKWARD, FORWARD, FREE, STUCK, Brake, Clutch
-from gearlib.components.rotational import (ConstantTorque, Fixed, IdealGear, Inertia, Torque)
+from gearlib.components.rotational import (ConstantTorque, IdealGear, Inertia, Torque)
 from gearlib.errors import EventBudgetError, ParameterError
 from gearlib.systems.msl import coupled_clutches
 
@@ -244,8 +243,9 @@ def test_coupled_clutches_speeds_within_the_msl_tube(cc_result):
 def test_coupled_clutches_mode_sequence_and_event_times(cc_result):
     t, _, ref, ref_events = _reference()
     ours = [(e.component, e.time, e.from_mode, e.to_mode) for e in cc_result.events]
-    assert [(c, a, b) for c, _, a, b in ours] == [(c, a, b) for c, _, a, b in sorted(ref_events, key=lambda e: e[1])]
-    for (c, t_ours, a, b), (_, t_ref, _, _) in zip(ours, sorted(ref_events, key=lambda e: e[1])):
+    ref_events = sorted(ref_events, key=lambda e: e[1])
+    assert [(c, a, b) for c, _, a, b in ours] == [(c, a, b) for c, _, a, b in ref_events]
+    for (c, t_ours, a, b), (_, t_ref, _, _) in zip(ours, ref_events, strict=True):
         if b != STUCK:
             # engage, release and breakaway depend on inputs and torques: direct comparison
             assert abs(t_ours - t_ref) < 1e-6, (c, a, b, t_ours, t_ref)
@@ -255,7 +255,8 @@ def test_coupled_clutches_mode_sequence_and_event_times(cc_result):
             # 2 ms before the lock.
             i = int(np.searchsorted(t, t_ref - 2e-3))
             dw = ref[f"{c}w_rel"][i] - cc_result.at(f"{c}.w_rel", t[i])
-            a_rel = (cc_result.at(f"{c}.w_rel", t_ours - 1e-4) - cc_result.at(f"{c}.w_rel", t_ours - 2e-4)) / 1e-4
+            a_rel = (cc_result.at(f"{c}.w_rel", t_ours - 1e-4)
+                     - cc_result.at(f"{c}.w_rel", t_ours - 2e-4)) / 1e-4
             assert abs(t_ours - (t_ref + dw / a_rel)) < 1e-6, (c, t_ours, t_ref, dw, a_rel)
 
 
@@ -476,7 +477,7 @@ def test_a_pinned_element_sticks_back_when_the_loop_asks_less_than_its_capacity(
     assert [(e.component, e.from_mode, e.to_mode) for e in res.events] == \
         [("cA", a_, b_) for a_, b_, _ in ref]
     bound = 3 * tol * 5.0 / (2 / 7 * a * math.pi * math.cos(math.pi * t1))
-    for e, (_, _, t_ref) in zip(res.events, ref):
+    for e, (_, _, t_ref) in zip(res.events, ref, strict=True):
         assert abs(e.time - t_ref) <= bound, (e, t_ref, bound)
     t = res.time
     tau = a * np.sin(math.pi * t)
@@ -716,7 +717,7 @@ def test_zeno_accumulation_is_an_error_naming_the_brake_and_raised_quickly():
     s = np.array([t_acc - e.time for e in breakaway])
     phase = k * np.log(s)
     np.testing.assert_allclose(np.abs(A * np.sin(phase)), cap, rtol=1e-7)
-    assert all(np.sign(np.sin(p)) == e.to_mode for p, e in zip(phase, breakaway))
+    assert all(np.sign(np.sin(p)) == e.to_mode for p, e in zip(phase, breakaway, strict=True))
     # ... one half period apart: the time to t_acc shrinks by exp(-pi/k) per breakaway
     np.testing.assert_allclose(s[1:] / s[:-1], math.exp(-math.pi / k), rtol=1e-5)
     # the brake really holds between the slips
@@ -727,7 +728,7 @@ def test_zeno_accumulation_is_an_error_naming_the_brake_and_raised_quickly():
 def test_zeno_accumulation_is_an_error_with_the_default_options():
     """With the defaults, the geometric accumulation is recognised from the shrinking stick-slip
     cycles (exp(-pi/k) = 0.456 per cycle) and reported with its extrapolated accumulation time."""
-    t_acc, k = ZENO["t_acc"], ZENO["k"]
+    t_acc = ZENO["t_acc"]
     sim = gearlib.Simulator(_zeno_model())
     with pytest.raises(EventBudgetError, match=r"Zeno behaviour: the stick-slip cycles of brake "
                                                r"shrink 12 times in a row \(by a factor 0.456") as info:

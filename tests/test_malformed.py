@@ -28,7 +28,7 @@ import contextlib
 import io
 import json
 import math
-import os
+from itertools import pairwise
 import re
 import subprocess
 import sys
@@ -45,7 +45,7 @@ from gearlib.cli import main as cli_main
 from gearlib.components.actuators import ElectromagneticActuator
 from gearlib.components.blocks import PID, Constant, Gain, Limiter, Ramp, Sine, Step, TimeTable
 from gearlib.components.electrical import ConstantVoltage, DCMotor, Ground, Resistor
-from gearlib.components.friction import BACKWARD, FORWARD, FREE, STUCK, Brake, Clutch
+from gearlib.components.friction import FORWARD, FREE, STUCK, Brake, Clutch
 from gearlib.components.rotational import (ConstantTorque, Damper, Fixed, IdealGear, Inertia,
                                            Spring, SpeedSensor, SpringDamper, Torque)
 from gearlib.errors import (ConnectorError, EventBudgetError, GearlibError, ModelError,
@@ -78,7 +78,7 @@ def cli(*argv):
 
 def chain(m, *parts):
     """Connect flange_b of each part to flange_a of the next."""
-    for a, b in zip(parts, parts[1:]):
+    for a, b in pairwise(parts):
         m.connect(a.flange_b, b.flange_a)
 
 
@@ -206,10 +206,10 @@ def test_port_that_the_options_do_not_create():
     m.g = IdealGear(ratio=2.0)
     with fails(ConnectorError, r"Clutch 'c' has no port 'f_normalized'",
                r"normal_force='absolute'"):
-        m.c.f_normalized
+        _ = m.c.f_normalized
     with fails(ConnectorError, r"IdealGear 'g' has no port 'support'",
                r"build the component with use_support=True"):
-        m.g.support
+        _ = m.g.support
     assert not hasattr(m.g, "support")  # still an AttributeError for hasattr/getattr
 
 

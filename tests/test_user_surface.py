@@ -277,7 +277,7 @@ def test_to_pandas_and_resample(lockup):
 def test_a_misspelt_port_names_the_ports_there_are():
     m = two_inertias()
     with pytest.raises(gearlib.ConnectorError, match="'flange_B'; did you mean flange_b"):
-        m.J1.flange_B
+        _ = m.J1.flange_B
     assert not hasattr(m.J1, "flange_B") and getattr(m.J1, "nothing", 7) == 7
 
 

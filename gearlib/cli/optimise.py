@@ -66,7 +66,7 @@ def cmd_optimise(args):
     print(f"objective {args.objective} [{unit}]: {result['objective_before']:.6g} -> "
           f"{result['objective_after']:.6g} in {result['iterations']} iterations "
           f"({result['status']})")
-    for k, v in result["paths"].items():
+    for v in result["paths"].values():
         print(f"wrote {v}")
     if not (result["converged"] and result["feasible"]):
         print(f"not converged or infeasible: {result['why']}")

@@ -35,9 +35,9 @@ def add_parser(sub):
                         "samples before and after each event; default: every sample)")
     p.add_argument("--signals", action="append", default=[], metavar="PATTERN|NAME=EXPR",
                    help="the CSV's columns: glob patterns of signal names ('clutch_*.tau'; * "
-                        "matches within a name part, ** across dots: '**.mode'), or NAME=EXPR for a derived column from an expression of "
-                        "signals (+ - * / **, abs, sqrt, min, max, ...); repeatable; default: "
-                        "the scenario's columns")
+                        "matches within a name part, ** across dots: '**.mode'), or NAME=EXPR "
+                        "for a derived column from an expression of signals (+ - * / **, abs, "
+                        "sqrt, min, max, ...); repeatable; default: the scenario's columns")
     p.add_argument("--out", required=True, metavar="DIR", help="folder for the files")
     p.add_argument("--profile", default=None, metavar="JSON",
                    help="clutch schedule from 'gearlib optimise' (its optimal_profile.json)")

@@ -165,7 +165,7 @@ class Calibration:
         """(metric values [s], d metric / d parameter) at parameter ``values``; without
         ``jacobian`` the derivatives are zeros, and :meth:`jacobian` computes them later from
         the same recorded runs (a rejected trial step costs only the plain runs)."""
-        sets = {**self.sets, **dict(zip(self.params, map(float, values)))}
+        sets = {**self.sets, **dict(zip(self.params, map(float, values), strict=True))}
         p = chariot_parameters(sets)
         m = np.zeros(len(self.targets))
         self.sampled = np.zeros(len(self.targets))  # the metrics on the 1-ms samples
@@ -181,7 +181,7 @@ class Calibration:
                 funcs.append(f)
             r = Sensitivity(sim, res, funcs, self.params,
                             signals=scenarios.bind_signals(sim)).run("values")
-            for i, f in zip(rows, funcs):
+            for i, f in zip(rows, funcs, strict=True):
                 m[i] = r[f.name]["value"]  # the crossing located on the dense output
             self._last.append((sim, res, rows, funcs))
         return m, (self.jacobian() if jacobian else np.zeros((len(m), len(self.params))))
@@ -195,7 +195,7 @@ class Calibration:
             J0 = steady_state_jacobian(sim, smode, 0.0, ss, pv, self.params)
             r = Sensitivity(sim, res, funcs, self.params, signals=scenarios.bind_signals(sim),
                             x0_jacobian=J0).run("forward")
-            for i, f in zip(rows, funcs):
+            for i, f in zip(rows, funcs, strict=True):
                 J[i] = [r[f.name]["d"][n] for n in self.params]
         return J
 
@@ -249,7 +249,7 @@ def fit(cal, start=None, max_iter=20, xtol=1e-7, log=print):
         history.append((it, float(r @ r)))
         if log:
             log(f"iteration {it}: sum of squared weighted residuals {r @ r:.6g}, "
-                + ", ".join(f"{n} = {v:.5g}" for n, v in zip(cal.params, p)))
+                + ", ".join(f"{n} = {v:.5g}" for n, v in zip(cal.params, p, strict=True)))
     rep = _report(cal, p, m, J, r, A, tg, sig, m_start, it, history)
     rep["status"] = status
     return rep
@@ -270,7 +270,8 @@ def _report(cal, p, m, J, r, A, tg, sig, m_start, iterations, history):
         out["correlation"] = corr.tolist()
     else:
         std = np.full(n, np.inf)
-        out["unidentified_directions"] = [dict(zip(cal.params, map(float, v))) for v in Vt[rank:]]
+        out["unidentified_directions"] = [dict(zip(cal.params, map(float, v), strict=True))
+                                          for v in Vt[rank:]]
     for i, name in enumerate(cal.params):
         (lo, hi), why = PLAUSIBLE.get(name, ((0.0, math.inf), "no range given"))
         out["parameters"][name] = {

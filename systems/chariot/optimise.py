@@ -97,7 +97,7 @@ class ScheduleProblem:
 
     def bounds(self):
         lb, ub = [], []
-        for side in ("low", "high"):
+        for _side in ("low", "high"):
             lb += [1.0] * self.K
             ub += [self.t_end - 1.0] * self.K
             lb += [0.0] * (self.K - 2)
@@ -116,7 +116,7 @@ class ScheduleProblem:
 
     def run(self, x, tangents=True):
         """Values and derivatives of the functionals at decision vector ``x``."""
-        params = dict(zip(self.names, x))
+        params = dict(zip(self.names, x, strict=True))
         res = scenarios.run(self.name, self.sim, {**self.sets, **params}, tape=True)
         smode, ss, pv = res.start
         J0 = steady_state_jacobian(self.sim, smode, 0.0, ss, pv, self.names)
@@ -132,7 +132,7 @@ class ScheduleProblem:
         """Knot ordering (linear), lock by the deadline, peak current <= 8 A."""
         rows, lbg, ubg = [], [], []
         k = 0
-        for side in ("low", "high"):
+        for _side in ("low", "high"):
             for i in range(self.K - 1):
                 row = np.zeros(len(x))
                 row[k + i + 1], row[k + i] = 1.0, -1.0
@@ -261,8 +261,8 @@ def _figure(prob, before, after, path, summary):
     fig, axes = plt.subplots(2, 2, figsize=(10, 6.5), sharex=True)
     panels = [("v_clutch_low_V", "low clutch [V]"), ("v_clutch_high_V", "high clutch [V]"),
               ("output_speed_rpm", "output speed [rpm]"), ("output_torque_lbin", "output torque [lb-in]")]
-    for ax, (sig, lab) in zip(axes.ravel(), panels):
-        for res, style, label in zip(runs, ("--", "-"), ("before", "after")):
+    for ax, (sig, lab) in zip(axes.ravel(), panels, strict=True):
+        for res, style, label in zip(runs, ("--", "-"), ("before", "after"), strict=True):
             ax.plot(res.time, res[sig], style, lw=1.0, label=label)
         ax.set_ylabel(lab, fontsize=8)
         ax.grid(True, alpha=0.3)
