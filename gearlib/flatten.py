@@ -16,6 +16,7 @@ import math
 
 import casadi as ca
 
+from . import parameter_use
 from .checks import check_massless_friction, check_references
 from .component import Component, Hold, ModeSet, Periodic
 from .connectors import Connector, SupportConnector, TransSupportConnector, coupling_hint
@@ -382,7 +383,7 @@ class FlatSystem:
             bv = np.array(f(pv)).ravel()
             for k, (name, _, _, par) in enumerate(self.bound):
                 par.spec.validate(f"parameter {name} ({par.owner.describe()}, computed from "
-                                  f"{self._sources_of(k)})", float(bv[k]))
+                                  f"{parameter_use.sources_of_bound(self, k)})", float(bv[k]))
         else:
             bv = []
         self._check_values(pv, given, bv)
@@ -400,66 +401,19 @@ class FlatSystem:
         num.update({name: float(bv[k]) for k, (name, _, _, _) in enumerate(self.bound)})
         for comp in checkers:
             try:
-                comp.check_values(self._numeric_params(comp, num))
+                comp.check_values(parameter_use.numeric_values(comp, num))
             except ParameterError as exc:
-                sources = self._sources_of_component(comp)
+                sources = parameter_use.sources_of_component(self, comp)
                 if not sources:
                     raise
                 raise ParameterError(f"{exc} (its parameters are computed from "
                                      f"{', '.join(sources)}: set those to valid values)") from None
 
     def unused_free_parameters(self):
-        """The free parameters nothing of the model uses: no equation (also of a mode), no
-        invariant, no time event, no computed parameter and no start value depends on them (so
-        every derivative with respect to one is 0)."""
-        exprs = [eq.res for eq in self.equations] + [e for e, _ in self.time_events]
-        exprs += [x for first, period, _ in self.periodic_events for x in (first, period)]
-        if self.bound:
-            exprs.append(self.bound_exprs)
-        for el in self.mode_elements:
-            for mode in el.modeset.modes.values():
-                for eq in mode.equations:
-                    if isinstance(eq, Hold):
-                        exprs += [x for x in (eq.expr, eq.reaction, eq.capacity) if x is not None]
-                    else:
-                        exprs.append(residual(eq))
-                invs = mode.invariants + ([mode.pinned.invariant] if mode.pinned else [])
-                exprs += [inv.expr for inv in invs]
-        used = {s.element_hash() for e in exprs for s in ca.symvar(ca.SX(e))}
-        starts = {v.owner._params[v.spec.start].full_name for v in self.variables
-                  if isinstance(v.spec.start, str) and v.spec.start in v.owner._params}
-        return [name for name, sym, _, _ in self.free
-                if sym.element_hash() not in used and name not in starts]
-
-    def _sources_of(self, k):
-        """The free parameters the ``k``-th computed parameter depends on, as text."""
-        names = self._free_names_in(self.bound_exprs[k])
-        return ", ".join(names) if names else "constants"
-
-    def _free_names_in(self, expr):
-        hashes = {s.element_hash() for s in ca.symvar(ca.SX(expr))}
-        return [name for name, sym, _, _ in self.free if sym.element_hash() in hashes]
-
-    def _sources_of_component(self, comp):
-        """The free parameters of other components that ``comp``'s computed parameters take."""
-        out = []
-        own = {f"{comp.full_name}.{n}" if comp.full_name else n for n in comp._params}
-        for k, (name, _, _, _) in enumerate(self.bound):
-            if name in own or any(name.startswith(o + "[") for o in own):
-                out += [n for n in self._free_names_in(self.bound_exprs[k]) if n not in out]
-        return out
-
-    @staticmethod
-    def _numeric_params(comp, num):
-        """The numeric values of ``comp``'s parameters (None: not given) for check_values."""
-        vals = {}
-        for pname, par in comp._params.items():
-            sc = par.scalars()
-            if isinstance(par.value, list):
-                vals[pname] = [num.get(n) for n, _, _ in sc]
-            else:
-                vals[pname] = num.get(sc[0][0]) if par.given else None
-        return vals
+        """The free parameters nothing of the model uses (:func:`gearlib.parameter_use.unused`):
+        every derivative with respect to one is 0."""
+        from .parameter_use import unused
+        return unused(self)
 
 
 def _required_hint(comp, port):
