@@ -474,6 +474,13 @@ class AliasState(AffineClasses):
                 if o and o not in fixed_by and o != eq.origin:
                     fixed_by.append(o)
         by = (f" Its variables are already fixed by {' and '.join(fixed_by)}." if fixed_by else "")
+        if eq.text == "unconnected: zero flow":
+            setter = " and ".join(fixed_by) or "another equation"
+            raise StructureError(
+                f"{self.what}: {eq.origin} is connected to nothing, so it carries no flow "
+                f"({text} = 0: an open port transmits no torque, force, current or heat), but "
+                f"{setter} sets that flow. Connect {eq.origin} to what it acts on, or remove "
+                f"the component.")
         raise StructureError(
             f"{self.what}: over-determined: the equation from {eq.origin} ({text} = 0) is implied "
             f"by the others or contradicts them.{by} Typical causes: a rigid loop (gears or stuck "

@@ -26,6 +26,7 @@ import atexit
 import contextlib
 import math
 import os
+import re
 import sys
 import tempfile
 import time as _time
@@ -684,7 +685,7 @@ class _Run:
             with quiet_stderr() as captured:
                 out = F(X0, z if dae.nz else None, P)
         except RuntimeError as exc:
-            exc.sundials = captured.text()
+            exc.sundials = captured.text(t, H)
             raise
         sim.stats["integrator_calls"] += 1
         self.nsteps = int(F.buf.stats()["nsteps"])
@@ -761,10 +762,16 @@ class _Captured:
     def __init__(self):
         self.data = b""
 
-    def text(self):
+    def text(self, t0=0.0, H=1.0):
+        """The solver's last two messages; its times are of the normalised time of a span
+        (``t = t0 + H tau``), so they are given as model times."""
         lines = [ln.strip() for ln in self.data.decode(errors="replace").splitlines()
                  if ln.strip() and "experimental" not in ln]
-        return (" (" + "; ".join(lines[-2:]) + ")") if lines else ""
+        lines = [re.sub(r"\b[Aa]t t = ([-+0-9.eE]+)",
+                        lambda m: f"at t = {t0 + H * float(m.group(1)):.9g} s", ln)
+                 for ln in lines[-2:]]
+        lines = [re.sub(r",\s*,", ",", ln) for ln in lines]
+        return (" (" + "; ".join(lines) + ")") if lines else ""
 
 
 _SINK = None

@@ -335,6 +335,18 @@ def test_inertia_with_its_two_flanges_joined():
         gearlib.Simulator(m)
 
 
+def test_a_torque_source_with_its_flange_open():
+    """An open flange carries no torque; a ConstantTorque on it contradicts that: the message
+    names the open port and the source, not a rigid loop."""
+    from gearlib.components.rotational import ConstantTorque
+    m = Model("m")
+    m.J = Inertia(J=1.0, phi0=0.0, w0=0.0)
+    m.src = ConstantTorque(tau_constant=2.0)
+    with fails(StructureError, r"FlangeConnector 'src\.flange' is connected to nothing",
+               r"ConstantTorque 'src' sets that flow", r"Connect FlangeConnector 'src\.flange'"):
+        gearlib.Simulator(m)
+
+
 def test_stuck_clutch_beside_a_rigid_shaft():
     """A clutch bridging two inertias that are also joined rigidly: stuck, its hold repeats the
     rigid joint, and no capacity-based rule can split a torque with a joint that has none."""

@@ -306,3 +306,45 @@ def test_a_signal_denser_than_the_pixels_is_drawn_as_its_envelope(lockup):
         assert title.y0 >= top.y1 - 1.0  # the title does not overlap the first panel
     finally:
         plt.close(fig)
+
+
+# ---- listed names are accepted; not converged is exit code 3 ------------------------------
+def test_every_listed_scenario_name_is_accepted(capsys):
+    from gearlib.registry import systems
+    assert main(["list"]) == 0
+    listed = [ln.split()[1].rstrip(":") for ln in capsys.readouterr().out.splitlines()
+              if ln.startswith("    --scenario ")]
+    names = [n for spec in systems().values() for n in spec.scenarios]
+    assert sorted(listed) == sorted(names)
+    for spec in systems().values():
+        for name in spec.scenarios:
+            assert spec.scenario(name) is spec.scenarios[name]
+
+
+def test_an_optimisation_with_an_impossible_deadline_exits_3_and_says_why(tmp_path, capsys):
+    """A lock by 2 s, before the shift starts at 3 s, cannot be met: IPOPT stops at its one
+    iteration, the profile is written and its JSON says why, with the objective's unit."""
+    out = tmp_path / "opt"
+    rc, stdout, err = _run(["optimise", "chariot", "--objective", "energy", "--deadline", "2",
+                            "--knots", "2", "--max-iter", "1", "--out", str(out)], capsys)
+    assert rc == 3, err
+    doc = json.loads((out / "optimal_profile.json").read_text())
+    assert doc["objective_unit"] == "J" and not doc["feasible"]
+    lock = next(c for c in doc["constraints"] if "deadline" in c["name"])
+    assert lock["after"] > 2.0 and "give a later --deadline" in doc["why"]
+    assert "not converged or infeasible" in stdout and "objective energy [J]" in stdout
+
+
+def test_calibrate_subcommand_writes_its_report_and_exit_code_follows_the_status(tmp_path,
+                                                                                 capsys):
+    path = tmp_path / "cal.json"
+    rc, stdout, err = _run(["calibrate", "chariot", "--params", "h_eff", "--targets", "0",
+                            "--max-iter", "1", "--json", str(path)], capsys)
+    rep = json.loads(path.read_text())
+    assert rc == (3 if rep["status"] == "maximum iterations" else 0), err
+    assert set(rep["parameters"]) == {"h_eff"} and rep["why"]
+    t = rep["targets"][0]
+    assert t["metric"] == "output_moves_to_new_gear_s" and t["target"] == 3.8
+    # the reported fit is no worse than the start (Levenberg-Marquardt accepts only descents)
+    assert abs(t["calibrated"] - 3.8) <= abs(t["uncalibrated"] - 3.8) + 1e-12
+    assert "| `h_eff` |" in stdout

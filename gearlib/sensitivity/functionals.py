@@ -45,6 +45,7 @@ class Functional:
 
 
 def at(signal, t, label=None):
+    """``signal`` at time ``t`` (at an event time: the value just after the switch)."""
     return Functional("at", signal, t=float(t), label=label)
 
 
