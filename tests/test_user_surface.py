@@ -39,6 +39,15 @@ MODEL_FILE = textwrap.dedent("""
 
     def not_a_model():
         return 42
+
+    def broken():
+        m = Model("broken")
+        m.J = Inertia(J=1.0)
+        m.connect(m.J.flange_b, m.nothing.flange_a)
+        return m
+
+    def typo():
+        return Modle("typo")
 """)
 
 
@@ -90,6 +99,7 @@ def test_optimise_help_lists_the_objectives_with_units(capsys):
 
 
 # ---- user mistakes: a message naming what is wrong, exit code 2, nothing written -----------
+TYPO_LINE = next(k + 1 for k, ln in enumerate(MODEL_FILE.splitlines()) if "Modle(" in ln)
 MISTAKES = [
     (["run", "chariott"], "unknown system 'chariott'; did you mean chariot?"),
     (["run", "chariot", "--scenario", "upshfit"], "no scenario 'upshfit'; did you mean upshift?"),
@@ -107,6 +117,10 @@ MISTAKES = [
     (["run", "MODEL:build_it", "--t-end", "1"], "no function 'build_it'; did you mean build?"),
     (["run", "MODEL:not_a_model", "--t-end", "1"], "returned int, not a gearlib.Model"),
     (["run", "nothere.py:build", "--t-end", "1"], "no such file"),
+    (["run", "MODEL:broken", "--t-end", "1"], "has no port, parameter, variable or component "
+                                              "'nothing'"),
+    (["run", "MODEL:typo", "--t-end", "1"],
+     f"typo() failed, line {TYPO_LINE}: NameError: name 'Modle'"),
     (["params", "chariott"], "did you mean chariot?"),
     (["sensitivity", "coupled_clutches", "--of", "J1.w@60", "--wrt", "J1.J"],
      "outside the run (0 to 1.5 s)"),

@@ -119,7 +119,13 @@ def model_file(text):
                            + did_you_mean(func, names))
 
     def checked_build():
-        m = build()
+        try:
+            m = build()
+        except GearlibError:
+            raise
+        except Exception as exc:  # noqa: BLE001 - the user's code: reported with its line
+            raise GearlibError(f"model file {path}: {func}() failed{_line_in(exc, path)}: "
+                               f"{type(exc).__name__}: {exc}") from None
         if not isinstance(m, Model):
             raise GearlibError(f"{text}: {func}() returned {type(m).__name__}, not a "
                                f"gearlib.Model; return the Model you built")
@@ -152,6 +158,15 @@ def _load_module(path):
         raise
     except SyntaxError as exc:
         raise GearlibError(f"model file {path}, line {exc.lineno}: {exc.msg}") from None
-    except ImportError as exc:
-        raise GearlibError(f"model file {path}: {exc}") from None
+    except Exception as exc:  # noqa: BLE001 - the user's code: reported with its line
+        raise GearlibError(f"model file {path}{_line_in(exc, path)}: {type(exc).__name__}: "
+                           f"{exc}") from None
     return module
+
+
+def _line_in(exc, path):
+    """``", line N"`` of the innermost frame of ``exc``'s traceback in the file ``path``."""
+    import traceback
+    frames = [f for f in traceback.extract_tb(exc.__traceback__)
+              if os.path.abspath(f.filename) == os.path.abspath(path)]
+    return f", line {frames[-1].lineno}" if frames else ""
