@@ -2,6 +2,7 @@
 
     python docs/make_figures.py            # all figures (docs/figures/*.png) and tables (~1.5 min)
     python docs/make_figures.py --tables   # only refresh the generated tables in validation.md
+    python docs/make_figures.py --saturation   # only the saturation-calibration table (seconds)
 
 Every number in the generated blocks of ``docs/validation.md`` comes from here: the shift
 metrics (:mod:`gearlib.systems.chariot.metrics`) of the two scenarios, run with the CLI's
@@ -451,6 +452,91 @@ def fig_sensitivity(sens, path):
     plt.close(fig)
 
 
+# ---- the saturation calibration -----------------------------------------------------------------
+def saturation_model():
+    """The Chariot with the other reading of the 70 lb-ft rating: each coil keeps the nominal
+    gap ``h0`` of Table IV and saturates at the current ``I_sat`` that gives the rated static
+    torque at 24 V (``calibrate_static_torque(by="saturation")``); everything else as
+    :func:`gearlib.systems.chariot.model.build`. Returns ``(model, I_sat, L_c / R_c)``."""
+    from gearlib.components.actuators import ElectromagneticActuator, calibrate_static_torque
+    from gearlib.components.loads import TanhDynamometer
+    from gearlib.components.rotational import Inertia
+    from gearlib.components.blocks import TimeTable
+    from gearlib.components.electrical import SignalVoltage
+    m, Pm = model.model_parameters("chariot")
+    model.drive(m, Pm)
+    model.gearbox(m, Pm)
+    m.load = Inertia(J=Pm["J_L"])
+    m.dyno = TanhDynamometer(T_set=Pm["T_Lset"], V_d=Pm["V_d"])
+    model.clutches(m, Pm)
+    m.connect(m.shaft_c2L.flange_b, m.load.flange_a)
+    m.connect(m.load.flange_b, m.dyno.flange)
+    coil = dict(A_p=P["A_p"], N_w=P["N_w"], h0=P["h0"], R_c=P["R_c"], mu0=P["mu0"])
+    I_sat = calibrate_static_torque(T_static=P["T_cmax_rated"], V=P["V_cmax"], mu_s=P["mu_s"],
+                                    by="saturation", n_disks=P["N_d"], r_outer=P["R_o"],
+                                    r_inner=P["R_d"], **coil)
+    for side, clutch in (("low", m.clutch_low), ("high", m.clutch_high)):
+        src = m.add(f"v_{side}", TimeTable(times=[Pm["t_shift"], Pm["t_shift"] + Pm["t_ramp"]],
+                                           values=[Pm[f"V_{side}_0"], Pm[f"V_{side}_1"]]))
+        supply = m.add(f"coil_supply_{side}", SignalVoltage())
+        ema = m.add(f"coil_{side}", ElectromagneticActuator(**coil, I_sat=I_sat))
+        m.connect(src.y, supply.v_in)
+        m.connect(supply.p, ema.p)
+        m.connect(ema.n, supply.n)
+        m.connect(supply.n, m.ground.p)
+        m.connect(ema.fn, clutch.fn_in)
+    tau = P["mu0"] * P["A_p"] * P["N_w"] ** 2 / (2 * P["h0"]) / P["R_c"]
+    return m, I_sat, tau
+
+
+def saturation_run():
+    """The upshift with the saturation calibration (:func:`saturation_model`) beside the
+    parameter table's effective gap: coil time constant, release and lock instants, whether
+    both clutches are ever stuck at once (mode IV), the motor speed minimum."""
+    rows = {}
+    m, I_sat, tau = saturation_model()
+    for label, sim in (("effective gap h_eff (the parameter table)", simulator()),
+                       ("nominal gap h0, saturated at I_sat",
+                        gearlib.Simulator(m, **get("chariot").simulator_options))):
+        r = scenarios.run("upshift", sim)
+        lo, hi = r["clutch_low.mode"], r["clutch_high.mode"]
+        rel = [e.time for e in r.events if e.component == "clutch_low" and e.from_mode == STUCK]
+        stick = [e.time for e in r.events if e.component == "clutch_low" and e.to_mode == STUCK]
+        lock = [e.time for e in r.events if e.component == "clutch_high" and e.to_mode == STUCK]
+        ms = metrics.shift_metrics(r, "upshift")
+        rows[label] = dict(release=rel[0] if rel else None, last_release=rel[-1] if rel else None,
+                           resticks=stick, lock=lock[-1] if lock else None,
+                           double=bool(np.any((lo == STUCK) & (hi == STUCK))),
+                           w_min=ms["motor_speed_min_rpm"], w_max=ms["motor_speed_max_rpm"],
+                           moves=ms["output_moves_to_new_gear_s"], settles=ms["output_settles_s"],
+                           overshoot=ms["output_overshoot_pct"],
+                           switches=ms["n_switches"])
+    return rows, I_sat, tau
+
+
+def saturation_table(sat):
+    rows, I_sat, tau = sat
+    tau_eff = P["L_c"] / P["R_c"]
+    out = [f"Saturation current `I_sat = {I_sat:.4f} A` (the steady 24-V current is "
+           f"{P['I_cmax']:.4f} A); coil time constant `L_c/R_c = {tau:.3f} s` with `h0`, "
+           f"{tau_eff:.4f} s with `h_eff`.", "",
+           "| upshift | low clutch releases | high clutch locks | both stuck at once (mode IV) "
+           "| motor speed min / max | output moves to the new gear | output settles "
+           "| output overshoot | switches |",
+           "|---|---|---|---|---|---|---|---|---|"]
+    for label, v in rows.items():
+        rel = fmt(v["release"], "lock_s")
+        if v["resticks"]:
+            rel += (" (sticks again at " + ", ".join(f"{t:.3f}" for t in v["resticks"])
+                    + f" s, released for good at {v['last_release']:.3f} s)")
+        out.append(f"| {label} | {rel} | {fmt(v['lock'], 'lock_s')} | "
+                   f"{'yes' if v['double'] else 'no'} | {fmt(v['w_min'], 'motor_speed_min_rpm')} / "
+                   f"{fmt(v['w_max'], 'motor_speed_max_rpm')} | {fmt(v['moves'], 'lock_s')} | "
+                   f"{fmt(v['settles'], 'lock_s')} | "
+                   f"{fmt(v['overshoot'], 'output_overshoot_pct')} | {v['switches']} |")
+    return "\n".join(out)
+
+
 # ---- Eq. 10 ------------------------------------------------------------------------------------
 def matrix_table(sim):
     """Largest relative difference between the linearised model and Eq. 10 (bull gear once)."""
@@ -544,10 +630,26 @@ def energy_table(bd):
     return "\n".join(rows)
 
 
+def write_blocks(blocks):
+    """Replace the generated blocks {name: markdown} of validation.md."""
+    with open(DOC) as fh:
+        text = fh.read()
+    for name, body in blocks.items():
+        text = replace_block(text, name, body)
+    with open(DOC, "w") as fh:
+        fh.write(text)
+    print(f"updated {DOC}: {', '.join(blocks)}")
+
+
 def main(argv=None):
     ap = argparse.ArgumentParser(description=__doc__.splitlines()[0])
     ap.add_argument("--tables", action="store_true", help="only refresh the generated tables")
+    ap.add_argument("--saturation", action="store_true",
+                    help="only refresh the saturation-calibration table (a few seconds)")
     args = ap.parse_args(argv)
+    if args.saturation:
+        write_blocks({"SATURATION": saturation_table(saturation_run())})
+        return
     import matplotlib
     matplotlib.use("Agg")
     from benchmarks import scipy_chariot as sc
@@ -560,18 +662,11 @@ def main(argv=None):
     sens = sensitivity(sim)
     steady_md, _ = steady_table(sim)
     bd = {n: energy_breakdown(r) for n, r in runs.items()}
-    with open(DOC) as fh:
-        text = fh.read()
-    text = replace_block(text, "MATRICES", matrix_table(sim))
-    text = replace_block(text, "CLOSED LOOP", closed_loop_table(sim))
-    text = replace_block(text, "STEADY", steady_md)
-    text = replace_block(text, "METRICS", metric_table(mets))
-    text = replace_block(text, "SENSITIVITY", sensitivity_tables(sens))
-    text = replace_block(text, "ENERGY", energy_table(bd))
-    text = replace_block(text, "BASELINE", baseline_table(runs, base))
-    with open(DOC, "w") as fh:
-        fh.write(text)
-    print(f"updated {DOC}")
+    write_blocks({"MATRICES": matrix_table(sim), "CLOSED LOOP": closed_loop_table(sim),
+                  "STEADY": steady_md, "METRICS": metric_table(mets),
+                  "SENSITIVITY": sensitivity_tables(sens),
+                  "SATURATION": saturation_table(saturation_run()),
+                  "ENERGY": energy_table(bd), "BASELINE": baseline_table(runs, base)})
     if args.tables:
         return
     for n, r in runs.items():
