@@ -104,3 +104,7 @@ nav:
       - PID gains: pid_gains.md
   - Developer notes:
       - dev/index.md
+      - Sensitivities: dev/sensitivities.md
+      - Fuzzing sessions: dev/fuzzing.md
+      - Calibration runs: dev/calibration.md
+      - Benchmark notes: dev/performance.md
