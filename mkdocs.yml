@@ -42,6 +42,9 @@ plugins:
         python:
           paths: [build/api-src]
           options:
+            extensions:
+              # Sphinx roles (:class:`...`) of the docstrings as links or code
+              - docs/hooks/griffe_roles.py:SphinxRoles
             docstring_style: google
             docstring_section_style: list
             show_root_heading: true
@@ -58,6 +61,8 @@ plugins:
             show_symbol_type_toc: true
             docstring_options:
               warn_unknown_params: false
+              # component parameters carry their units in the description, not a type
+              warn_missing_types: false
 validation:
   omitted_files: warn
   absolute_links: warn

@@ -41,6 +41,27 @@ class ElectromagneticActuator(Component):
     Equations (module docstring): ``L der(i) + R_c i = v``, ``L = mu0 A_p N_w^2 / (2 g)``,
     ``fn = mu0 A_p N_w^2 min(|i|, I_sat)^2 / (4 g^2) - k_s h_d``, ``g = h0 + N_d h_d``.
     Stores ``L i^2 / 2`` [J], dissipates ``R_c i^2`` [W].
+
+    Parameters:
+        A_p: Pole face area. Unit `m2`; required; must be positive.
+        N_w: Number of coil windings. Unit `1`; required; must be positive.
+        h0: Nominal static air gap (or a calibrated effective gap). Unit `m`; required; must be
+            positive.
+        R_c: Coil resistance. Unit `Ohm`; required; must be positive.
+        N_d: Number of friction disks (dynamic gaps in series). Unit `1`; default `1.0`; must be
+            positive.
+        h_d: Dynamic air gap per disk (fixed). Unit `m`; default `0.0`; must be non-negative.
+        k_s: Separator spring stiffness. Unit `N/m`; default `0.0`; must be non-negative.
+        I_sat: Coil saturation current (none if not given). Unit `A`; default: not given; must
+            be positive.
+        mu0: Permeability of free space. Unit `H/m`; default `1.2566370614359173e-06`; must be
+            positive.
+        i0: Initial coil current (fixed if given). Unit `A`; default: not given.
+
+    Ports:
+        - `p` (Pin): coil positive terminal.
+        - `n` (Pin): coil negative terminal.
+        - `fn` (RealOutput, N): normal (actuation) force on the disk pack.
     """
 
     A_p = Parameter(description="pole face area", unit="m2", positive=True)

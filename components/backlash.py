@@ -35,13 +35,40 @@ BACKWARD_CONTACT, GAP, FORWARD_CONTACT = -1, 0, 1
 
 
 class ElastoBacklash(PartialCompliant, ConditionalHeatPort):
-    """Backlash in series with a spring and damper (module docstring).
+    """Backlash in series with a spring and damper (MSL ``ElastoBacklash``; the module docstring has
+    the equations).
 
-    Ports ``flange_a``, ``flange_b``. Parameters: ``c`` [N.m/rad] > 0, ``d`` [N.m.s/rad] >= 0,
-    ``b`` [rad] >= 0 the total backlash, ``phi_rel0`` [rad] the unstretched angle. Modes
-    (signal ``mode``): -1 backward contact, 0 gap, 1 forward contact. Option
-    ``use_heat_port``: the loss ``(tau - tau_c) w_rel`` [W] flows out of ``heat_port``
-    (:class:`~gearlib.components.thermal.ConditionalHeatPort`)."""
+    ``b`` is the total backlash. The loss ``(tau - tau_c) w_rel`` [W] is dissipated, or with
+    ``use_heat_port=True`` flows out of ``heat_port``
+    (:class:`~gearlib.components.thermal.ConditionalHeatPort`). The mode is the signal ``mode``.
+
+    Parameters:
+        c: Spring constant in contact. Unit `N.m/rad`; required; must be positive.
+        d: Damping constant in contact. Unit `N.m.s/rad`; default `0.0`; must be non-negative.
+        b: Total backlash. Unit `rad`; default `0.0`; must be non-negative.
+        phi_rel0: Unstretched relative angle. Unit `rad`; default `0.0`.
+        with_gap: Whether b > 0 (decides the modes): None from b's value when the model is
+            built; True/False where b is an expression (an outer parameter). Build-time option;
+            one of `None`, `True`, `False`; default `None`.
+        phi_nominal: Nominal angle [rad] of the contact invariants' tolerances (default b/2
+            where b is a number, else 1e-3). Build-time option; default `None`.
+        use_heat_port: True: the loss flows out of a heat port (heat_port) as heat. Build-time
+            option; one of `False`, `True`; default `False`.
+
+    Ports:
+        - `flange_a` (Flange): left flange.
+        - `flange_b` (Flange): right flange.
+        - `heat_port` (HeatPort): the element's loss leaves here as heat (heat_port.Q_flow =
+            -loss_power); only with `use_heat_port=True`; must be connected.
+
+    Modes:
+        - `-1` backward contact: `phi_diff <= -b/2`, `tau_c = c (phi_diff + b/2)`, the flanges
+            only pull (`tau <= 0`).
+        - `0` gap: `-b/2 <= phi_diff <= b/2`, `tau = 0`.
+        - `1` forward contact: `phi_diff >= b/2`, `tau_c = c (phi_diff - b/2)`, the flanges only
+            push (`tau >= 0`).
+        - With `b = 0` when built the element is a plain spring-damper without modes.
+    """
 
     c = Parameter(description="spring constant in contact", unit="N.m/rad", positive=True)
     d = Parameter(0.0, "N.m.s/rad", "damping constant in contact", nonnegative=True)
@@ -132,9 +159,32 @@ class ElastoBacklash(PartialCompliant, ConditionalHeatPort):
 
 class ElastoBacklash2(ElastoBacklash):
     """Backlash with the full damping in contact (MSL ``ElastoBacklash2``): as
-    :class:`ElastoBacklash`, but in forward contact ``tau = tau_c + tau_d`` where that is
-    positive (else 0), in backward contact where negative: the torque jumps by ``d w_rel`` when
-    the flanges touch. Ports, parameters and modes as :class:`ElastoBacklash`."""
+    :class:`ElastoBacklash`, but in forward contact ``tau = tau_c + tau_d`` where that is positive
+    (else 0), in backward contact where negative: the torque jumps by ``d w_rel`` when the flanges
+    touch.
+
+    Parameters:
+        c: Spring constant in contact. Unit `N.m/rad`; required; must be positive.
+        d: Damping constant in contact. Unit `N.m.s/rad`; default `0.0`; must be non-negative.
+        b: Total backlash. Unit `rad`; default `0.0`; must be non-negative.
+        phi_rel0: Unstretched relative angle. Unit `rad`; default `0.0`.
+        with_gap: Whether b > 0 (decides the modes): None from b's value when the model is
+            built; True/False where b is an expression (an outer parameter). Build-time option;
+            one of `None`, `True`, `False`; default `None`.
+        phi_nominal: Nominal angle [rad] of the contact invariants' tolerances (default b/2
+            where b is a number, else 1e-3). Build-time option; default `None`.
+        use_heat_port: True: the loss flows out of a heat port (heat_port) as heat. Build-time
+            option; one of `False`, `True`; default `False`.
+
+    Ports:
+        - `flange_a` (Flange): left flange.
+        - `flange_b` (Flange): right flange.
+        - `heat_port` (HeatPort): the element's loss leaves here as heat (heat_port.Q_flow =
+            -loss_power); only with `use_heat_port=True`; must be connected.
+
+    Modes:
+        - As `ElastoBacklash`: `-1` backward contact, `0` gap, `1` forward contact.
+    """
 
     def contact_torques(self, tc, td):
         return (ca.if_else(tc + td <= 0, 0, tc + td), ca.if_else(tc + td >= 0, 0, tc + td))

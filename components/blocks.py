@@ -41,7 +41,12 @@ class SignalSource(Component):
     A source that is an explicit function of time and parameters says so with ``signal()``
     (returning that expression, pieces chosen with ``segment_time``); ``equations()`` is then
     ``y == signal()``. A PID with derivative on error differentiates such a set point
-    symbolically (see :class:`PID`)."""
+    symbolically (see :class:`PID`).
+
+
+    Ports:
+        - `y` (RealOutput, 1): output signal.
+    """
 
     y = RealOutput("1", "output signal")
 
@@ -55,7 +60,14 @@ class SignalSource(Component):
 
 
 class Constant(SignalSource):
-    """``y = k``."""
+    """``y = k``.
+
+    Parameters:
+        k: Constant output value. Unit `1`; required.
+
+    Ports:
+        - `y` (RealOutput, 1): output signal.
+    """
 
     k = Parameter(description="constant output value")
 
@@ -64,7 +76,16 @@ class Constant(SignalSource):
 
 
 class Step(SignalSource):
-    """``y = offset`` before ``start_time``, ``offset + height`` from it on."""
+    """``y = offset`` before ``start_time``, ``offset + height`` from it on.
+
+    Parameters:
+        height: Height of the step. Unit `1`; default `1.0`.
+        offset: Output before the step. Unit `1`; default `0.0`.
+        start_time: Time of the step. Unit `s`; default `0.0`.
+
+    Ports:
+        - `y` (RealOutput, 1): output signal.
+    """
 
     height = Parameter(1.0, description="height of the step")
     offset = Parameter(0.0, description="output before the step")
@@ -78,7 +99,17 @@ class Step(SignalSource):
 
 
 class Ramp(SignalSource):
-    """Linear ramp of ``height`` over ``duration`` from ``start_time``, on top of ``offset``."""
+    """Linear ramp of ``height`` over ``duration`` from ``start_time``, on top of ``offset``.
+
+    Parameters:
+        height: Height of the ramp. Unit `1`; default `1.0`.
+        duration: Duration of the ramp. Unit `s`; required; must be positive.
+        offset: Output before the ramp. Unit `1`; default `0.0`.
+        start_time: Start of the ramp. Unit `s`; default `0.0`.
+
+    Ports:
+        - `y` (RealOutput, 1): output signal.
+    """
 
     height = Parameter(1.0, description="height of the ramp")
     duration = Parameter(description="duration of the ramp", unit="s", positive=True)
@@ -95,7 +126,18 @@ class Ramp(SignalSource):
 
 
 class Sine(SignalSource):
-    """``y = offset + amplitude sin(2 pi f (time - start_time) + phase)`` from ``start_time``."""
+    """``y = offset + amplitude sin(2 pi f (time - start_time) + phase)`` from ``start_time``.
+
+    Parameters:
+        amplitude: Amplitude. Unit `1`; default `1.0`.
+        f: Frequency. Unit `Hz`; default `1.0`; must be non-negative.
+        phase: Phase. Unit `rad`; default `0.0`.
+        offset: Offset. Unit `1`; default `0.0`.
+        start_time: Start time. Unit `s`; default `0.0`.
+
+    Ports:
+        - `y` (RealOutput, 1): output signal.
+    """
 
     amplitude = Parameter(1.0, description="amplitude")
     f = Parameter(1.0, "Hz", "frequency", nonnegative=True)
@@ -114,7 +156,15 @@ class Sine(SignalSource):
 class TimeTable(SignalSource):
     """Piecewise-linear interpolation of ``(times[i], values[i])``; the first/last value is held
     outside the table. Knot times and values are parameters (``name.times[i]``), so shift
-    profiles can be optimised."""
+    profiles can be optimised.
+
+    Parameters:
+        times: Knot times, strictly increasing. Unit `s`; required.
+        values: Values at the knots. Unit `1`; required.
+
+    Ports:
+        - `y` (RealOutput, 1): output signal.
+    """
 
     times = Parameter(description="knot times, strictly increasing", unit="s")
     values = Parameter(description="values at the knots")
@@ -209,6 +259,18 @@ class Pulse(_PeriodicSource):
     ``T_k <= time < T_k + period width / 100``, ``T_k = start_time + k period``,
     ``k = 0 .. n_period - 1``; ``y = offset`` elsewhere. Rising and falling edges are time
     events. ``width = 100`` gives a constant ``offset + amplitude`` over the ``n_period`` periods.
+
+    Parameters:
+        period: Time for one period. Unit `s`; required; must be positive.
+        offset: Output before start_time and outside the shapes. Unit `1`; default `0.0`.
+        start_time: Start of the first period. Unit `s`; default `0.0`.
+        amplitude: Amplitude of the pulse. Unit `1`; default `1.0`.
+        width: Width of the pulse in % of the period (0 < width <= 100). Unit `1`; default
+            `50.0`.
+        n_period: Number of periods (-1: unlimited). Build-time option; default `-1`.
+
+    Ports:
+        - `y` (RealOutput, 1): output signal.
     """
 
     amplitude = Parameter(1.0, description="amplitude of the pulse")
@@ -225,7 +287,21 @@ class Trapezoid(_PeriodicSource):
     k period`` (``k = 0 .. n_period - 1``) ``y - offset`` rises linearly from 0 to ``amplitude``
     over ``rising`` [s], stays for ``width`` [s], falls back to 0 over ``falling`` [s] and is 0
     for the rest of the period; ``rising + width + falling <= period``. Every corner is a time
-    event (a zero ``rising`` or ``falling`` is a jump there)."""
+    event (a zero ``rising`` or ``falling`` is a jump there).
+
+    Parameters:
+        period: Time for one period. Unit `s`; required; must be positive.
+        offset: Output before start_time and outside the shapes. Unit `1`; default `0.0`.
+        start_time: Start of the first period. Unit `s`; default `0.0`.
+        amplitude: Amplitude of the trapezoid. Unit `1`; default `1.0`.
+        rising: Rising duration. Unit `s`; default `0.0`; must be non-negative.
+        width: Duration at the amplitude. Unit `s`; default `0.5`; must be non-negative.
+        falling: Falling duration. Unit `s`; default `0.0`; must be non-negative.
+        n_period: Number of periods (-1: unlimited). Build-time option; default `-1`.
+
+    Ports:
+        - `y` (RealOutput, 1): output signal.
+    """
 
     amplitude = Parameter(1.0, description="amplitude of the trapezoid")
     rising = Parameter(0.0, "s", "rising duration", nonnegative=True)
@@ -287,7 +363,14 @@ def _check_limits(comp, hi, lo, values=None):
 
 
 class Feedback(Component):
-    """``y = u1 - u2`` (e.g. setpoint minus measurement)."""
+    """``y = u1 - u2`` (e.g. setpoint minus measurement).
+
+
+    Ports:
+        - `u1` (RealInput, 1): commanded signal; must be connected.
+        - `u2` (RealInput, 1): feedback signal; must be connected.
+        - `y` (RealOutput, 1): difference u1 - u2.
+    """
 
     u1 = RealInput("1", "commanded signal")
     u2 = RealInput("1", "feedback signal")
@@ -298,7 +381,17 @@ class Feedback(Component):
 
 
 class Add(Component):
-    """``y = k1 u1 + k2 u2``."""
+    """``y = k1 u1 + k2 u2``.
+
+    Parameters:
+        k1: Gain of u1. Unit `1`; default `1.0`.
+        k2: Gain of u2. Unit `1`; default `1.0`.
+
+    Ports:
+        - `u1` (RealInput, 1): first input; must be connected.
+        - `u2` (RealInput, 1): second input; must be connected.
+        - `y` (RealOutput, 1): weighted sum.
+    """
 
     k1 = Parameter(1.0, "1", "gain of u1")
     k2 = Parameter(1.0, "1", "gain of u2")
@@ -311,7 +404,14 @@ class Add(Component):
 
 
 class Product(Component):
-    """``y = u1 u2``."""
+    """``y = u1 u2``.
+
+
+    Ports:
+        - `u1` (RealInput, 1): first input; must be connected.
+        - `u2` (RealInput, 1): second input; must be connected.
+        - `y` (RealOutput, 1): product.
+    """
 
     u1 = RealInput("1", "first input")
     u2 = RealInput("1", "second input")
@@ -322,7 +422,15 @@ class Product(Component):
 
 
 class Gain(Component):
-    """``y = k u``."""
+    """``y = k u``.
+
+    Parameters:
+        k: Gain. Unit `1`; required.
+
+    Ports:
+        - `u` (RealInput, 1): input; must be connected.
+        - `y` (RealOutput, 1): output k u.
+    """
 
     k = Parameter(description="gain", unit="1")
     u = RealInput("1", "input")
@@ -333,7 +441,16 @@ class Gain(Component):
 
 
 class Integrator(Component):
-    """``der(y) = k u``, ``y(0) = y_start``."""
+    """``der(y) = k u``, ``y(0) = y_start``.
+
+    Parameters:
+        k: Integrator gain [unit of y per (unit of u . s)]. Unit `1`; default `1.0`.
+        y_start: Initial output. Unit `1`; default `0.0`.
+
+    Ports:
+        - `u` (RealInput, 1): input; must be connected.
+        - `y` (RealOutput, 1): integral.
+    """
 
     k = Parameter(1.0, "1", "integrator gain [unit of y per (unit of u . s)]")
     y_start = Parameter(0.0, "1", "initial output")
@@ -349,7 +466,17 @@ class Integrator(Component):
 class FirstOrder(Component):
     """First-order lag (MSL ``Continuous.FirstOrder``): ``T der(y) = k u - y``,
     ``y(0) = y_start`` (transfer function ``k / (T s + 1)``); a step of ``u`` by ``h`` from
-    ``y = 0`` gives ``y = k h (1 - exp(-t/T))``."""
+    ``y = 0`` gives ``y = k h (1 - exp(-t/T))``.
+
+    Parameters:
+        k: Gain [unit of y per unit of u]. Unit `1`; default `1.0`.
+        T: Time constant. Unit `s`; required; must be positive.
+        y_start: Initial output. Unit `1`; default `0.0`.
+
+    Ports:
+        - `u` (RealInput, 1): input; must be connected.
+        - `y` (RealOutput, 1): output.
+    """
 
     k = Parameter(1.0, "1", "gain [unit of y per unit of u]")
     T = Parameter(description="time constant", unit="s", positive=True)
@@ -370,6 +497,16 @@ class Derivative(Component):
     ``T = 0``: ideal ``y = k der(u)``; the input must then be a state of the model or an alias of
     one (a speed sensor on an inertia is), otherwise the reduction reports a structural
     (high-index) error. ``T`` chooses the equations when the block is built.
+
+    Parameters:
+        k: Gain [unit of y . s per unit of u]. Unit `1`; default `1.0`.
+        T: Filter time constant (0: ideal derivative). Unit `s`; default `0.01`; must be
+            non-negative.
+        x_start: Initial filter state for T > 0 (default 0). Unit `1`; default: not given.
+
+    Ports:
+        - `u` (RealInput, 1): input; must be connected.
+        - `y` (RealOutput, 1): approximate derivative.
     """
 
     k = Parameter(1.0, "1", "gain [unit of y . s per unit of u]")
@@ -397,7 +534,16 @@ class Derivative(Component):
 
 
 class Limiter(Component):
-    """``y = min(max(u, u_min), u_max)``; ``u_min`` defaults to ``-u_max``."""
+    """``y = min(max(u, u_min), u_max)``; ``u_min`` defaults to ``-u_max``.
+
+    Parameters:
+        u_max: Upper limit. Unit `1`; required.
+        u_min: Lower limit (default -u_max). Unit `1`; default: not given.
+
+    Ports:
+        - `u` (RealInput, 1): input; must be connected.
+        - `y` (RealOutput, 1): limited input.
+    """
 
     u_max = Parameter(description="upper limit", unit="1")
     u_min = Parameter(None, "1", "lower limit (default -u_max)")
@@ -455,6 +601,30 @@ class PID(Component):
     Units: speed signals [rad/s], output [V], ``kp`` [V.s/rad], ``kI`` [V/rad], ``kd``
     [V.s2/rad]. The paper's Table II gains are read per rpm of speed error
     (``kp = Q(0.01, "V/rpm")`` etc., see ``docs/pid_gains.md``).
+
+    Parameters:
+        kp: Proportional gain. Unit `V.s/rad`; required.
+        kI: Integral gain. Unit `V/rad`; default `0.0`.
+        kd: Derivative gain. Unit `V.s2/rad`; default `0.0`.
+        Tf: Derivative filter time constant (0: ideal). Unit `s`; default `0.0`; must be
+            non-negative.
+        u_max: Upper output limit (none if not given). Unit `V`; default: not given.
+        u_min: Lower output limit (none if not given). Unit `V`; default: not given.
+        Tt: Anti-windup tracking time constant (default sqrt(Ti Td) or Ti). Unit `s`; default:
+            not given; must be positive.
+        I_start: Initial value of the integral term. Unit `V`; default `0.0`.
+        us_start: Set point at t = 0 for the derivative filter (Tf > 0, derivative on error;
+            default: the set-point source's value at t = 0, or 0 when the set point is not an
+            explicit source). Unit `rad/s`; default: not given.
+        anti_windup: Back-calculation anti-windup when limits are given. Build-time option; one
+            of `True`, `False`; default `True`.
+        derivative_on: Differentiate the measurement (-u_m) or the error. Build-time option; one
+            of `'measurement'`, `'error'`; default `'measurement'`.
+
+    Ports:
+        - `u_s` (RealInput, rad/s): setpoint; must be connected.
+        - `u_m` (RealInput, rad/s): measurement; must be connected.
+        - `y` (RealOutput, V): controller output (limited).
     """
 
     kp = Parameter(description="proportional gain", unit="V.s/rad")

@@ -24,7 +24,12 @@ __all__ = [
 
 
 class Ground(Component):
-    """Reference potential: ``p.v = 0`` [V]. Every circuit needs one."""
+    """Reference potential: ``p.v = 0`` [V]. Every circuit needs one.
+
+
+    Ports:
+        - `p` (Pin): grounded pin.
+    """
 
     provides_reference = True  # read by gearlib.checks (floating-circuit check)
     p = Pin("grounded pin")
@@ -34,7 +39,13 @@ class Ground(Component):
 
 
 class OnePort(Component):
-    """Two pins with ``v = p.v - n.v``, ``i = p.i``, ``p.i + n.i = 0``."""
+    """Two pins with ``v = p.v - n.v``, ``i = p.i``, ``p.i + n.i = 0``.
+
+
+    Ports:
+        - `p` (Pin): positive pin.
+        - `n` (Pin): negative pin.
+    """
 
     p = Pin("positive pin")
     n = Pin("negative pin")
@@ -51,7 +62,19 @@ class Resistor(OnePort, ConditionalHeatPort):
     """Ideal resistor: ``v = R i``, R [Ohm] > 0; dissipates ``R i^2`` [W] (with
     ``use_heat_port=True`` the loss flows out of ``heat_port``, see
     :class:`~gearlib.components.thermal.ConditionalHeatPort`; R does not depend on the
-    temperature)."""
+    temperature).
+
+    Parameters:
+        R: Resistance. Unit `Ohm`; required; must be positive.
+        use_heat_port: True: the loss flows out of a heat port (heat_port) as heat. Build-time
+            option; one of `False`, `True`; default `False`.
+
+    Ports:
+        - `p` (Pin): positive pin.
+        - `n` (Pin): negative pin.
+        - `heat_port` (HeatPort): the element's loss leaves here as heat (heat_port.Q_flow =
+            -loss_power); only with `use_heat_port=True`; must be connected.
+    """
 
     R = Parameter(description="resistance", unit="Ohm", positive=True)
 
@@ -66,6 +89,14 @@ class Inductor(OnePort):
     """Ideal inductor: ``L der(i) = v``, L [H] > 0; stores ``L i^2 / 2`` [J].
 
     ``i0`` [A] fixes the initial current when given.
+
+    Parameters:
+        L: Inductance. Unit `H`; required; must be positive.
+        i0: Initial current (fixed if given). Unit `A`; default: not given.
+
+    Ports:
+        - `p` (Pin): positive pin.
+        - `n` (Pin): negative pin.
     """
 
     L = Parameter(description="inductance", unit="H", positive=True)
@@ -84,6 +115,12 @@ class SignalVoltage(OnePort):
 
     The current ``i`` flows from p to n *inside* the source, so the power it delivers to the
     circuit is ``-v i`` [W] (declared as supplied power).
+
+
+    Ports:
+        - `p` (Pin): positive pin.
+        - `n` (Pin): negative pin.
+        - `v_in` (RealInput, V): source voltage; must be connected.
     """
 
     v_in = RealInput("V", "source voltage")
@@ -100,7 +137,15 @@ VoltageSource = SignalVoltage
 
 
 class ConstantVoltage(OnePort):
-    """Constant voltage source ``v = V`` [V]; delivers ``-v i`` [W]."""
+    """Constant voltage source ``v = V`` [V]; delivers ``-v i`` [W].
+
+    Parameters:
+        V: Source voltage. Unit `V`; required.
+
+    Ports:
+        - `p` (Pin): positive pin.
+        - `n` (Pin): negative pin.
+    """
 
     V = Parameter(description="source voltage", unit="V")
 
@@ -112,7 +157,14 @@ class ConstantVoltage(OnePort):
 
 
 class CurrentSensor(Component):
-    """Ideal ammeter in series: ``p.v = n.v``, output ``i = p.i`` [A] (from p to n)."""
+    """Ideal ammeter in series: ``p.v = n.v``, output ``i = p.i`` [A] (from p to n).
+
+
+    Ports:
+        - `p` (Pin): positive pin.
+        - `n` (Pin): negative pin.
+        - `i` (RealOutput, A): current from p to n.
+    """
 
     p = Pin("positive pin")
     n = Pin("negative pin")
@@ -123,7 +175,14 @@ class CurrentSensor(Component):
 
 
 class VoltageSensor(Component):
-    """Ideal voltmeter: no current, output ``v = p.v - n.v`` [V]."""
+    """Ideal voltmeter: no current, output ``v = p.v - n.v`` [V].
+
+
+    Ports:
+        - `p` (Pin): positive pin.
+        - `n` (Pin): negative pin.
+        - `v` (RealOutput, V): voltage p.v - n.v.
+    """
 
     # No current flows through it, so it does not join the circuits at its pins into one (a
     # floating circuit measured against a grounded one is still floating).
@@ -144,6 +203,20 @@ class EMF(OnePort):
     It absorbs ``k_emf w i`` electrically and delivers ``k_t i w`` mechanically; with
     ``k_t != k_emf`` the difference ``(k_t - k_emf) i w`` is declared as supplied power so that
     the energy audit closes (``k_t = k_emf`` in SI is the power-conserving ideal converter).
+
+    Parameters:
+        k_emf: Back-EMF constant. Unit `V.s/rad`; required; must be positive.
+        k_t: Torque constant (default: k_emf). Unit `N.m/A`; default: not given; must be
+            positive.
+        use_support: True: a support flange carries the reaction torque. Build-time option;
+            default `False`.
+
+    Ports:
+        - `p` (Pin): positive pin.
+        - `n` (Pin): negative pin.
+        - `flange` (Flange): rotor flange.
+        - `support` (Support): stator (housing); only with `use_support=True`; must be
+            connected.
     """
 
     k_emf = Parameter(description="back-EMF constant", unit="V.s/rad", positive=True)
@@ -176,14 +249,32 @@ class EMF(OnePort):
 
 
 class DCMotor(Component):
-    """Permanent-magnet DC motor (paper Eq. 12a): ``L di/dt + R i + k_emf w = v``,
-    ``tau = k_t i`` on the rotor of inertia ``J``.
+    """Permanent-magnet DC motor (paper Eq. 12a): ``L di/dt + R i + k_emf w = v``, ``tau = k_t i``
+    on the rotor of inertia ``J``.
 
     Built from :class:`Resistor` ``resistor``, :class:`Inductor` ``inductor``, :class:`EMF`
-    ``emf`` and an :class:`~gearlib.components.rotational.Inertia` ``rotor``; pins ``p``/``n``
-    (``v = p.v - n.v``), shaft ``flange`` (the rotor), optional ``support`` (stator).
-    Units: R [Ohm], L [H], k_emf [V.s/rad], k_t [N.m/A] (default k_emf), J [kg.m2];
-    ``i0`` [A], ``w0`` [rad/s], ``phi0`` [rad] fix initial values when given.
+    ``emf`` and an :class:`~gearlib.components.rotational.Inertia` ``rotor``; ``v = p.v - n.v``.
+    ``k_t`` defaults to ``k_emf``; ``i0``, ``w0`` and ``phi0`` fix initial values when given.
+
+    Parameters:
+        R: Armature resistance. Unit `Ohm`; required; must be positive.
+        L: Armature inductance. Unit `H`; required; must be positive.
+        k_emf: Back-EMF constant. Unit `V.s/rad`; required; must be positive.
+        k_t: Torque constant (default: k_emf). Unit `N.m/A`; default: not given; must be
+            positive.
+        J: Rotor inertia. Unit `kg.m2`; required; must be positive.
+        i0: Initial armature current (fixed if given). Unit `A`; default: not given.
+        w0: Initial rotor speed (fixed if given). Unit `rad/s`; default: not given.
+        phi0: Initial rotor angle (fixed if given). Unit `rad`; default: not given.
+        use_support: True: a support flange carries the stator reaction torque. Build-time
+            option; default `False`.
+
+    Ports:
+        - `p` (Pin): positive terminal.
+        - `n` (Pin): negative terminal.
+        - `flange` (Flange): motor shaft.
+        - `support` (Support): stator (housing); only with `use_support=True`; must be
+            connected.
     """
 
     R = Parameter(description="armature resistance", unit="Ohm", positive=True)

@@ -58,6 +58,54 @@ class FrictionElement(ConditionalHeatPort):
     the friction torque ``tau`` acts on their flanges. Loss power ``tau w_rel`` [W] (>= 0 in
     every mode; 0 stuck); with ``use_heat_port=True`` it leaves through ``heat_port``
     (:class:`gearlib.components.thermal.ConditionalHeatPort`).
+
+    Parameters:
+        mu_k: Kinetic friction coefficient (at large slip). Unit `1`; required; must be
+            non-negative.
+        mu_s: Friction coefficient at zero slip (default mu_k). Unit `1`; default: not given;
+            must be non-negative.
+        w_stb: Stribeck velocity. Unit `rad/s`; default `1.0`; must be positive.
+        delta: Stribeck exponent. Unit `1`; default `1.0`; must be positive.
+        peak: Static (breakaway) torque / sliding torque at zero slip. Unit `1`; default `1.0`.
+        cgeo: Geometry constant: torque = cgeo * mu * fn. Unit `m`; default: not given; must be
+            positive.
+        n_disks: Number of friction disks (Eq. 14). Unit `1`; default: not given; must be
+            positive.
+        r_outer: Outer disk radius (Eq. 14). Unit `m`; default: not given; must be positive.
+        r_inner: Inner disk radius (Eq. 14). Unit `m`; default: not given; must be non-negative.
+        fn_max: Maximum normal force (scales f_normalized; nominal force). Unit `N`; default
+            `1.0`; must be non-negative.
+        mu_table: [(w, mu), ...] friction table for w >= 0 (replaces the Stribeck law).
+            Build-time option; default `None`.
+        normal_force: 'normalized': fn = fn_max * f_normalized; 'absolute': fn = fn_in [N].
+            Build-time option; one of `'normalized'`, `'absolute'`; default `'normalized'`.
+        w_nominal: Nominal slip speed [rad/s] for event tolerances. Build-time option; default
+            `1.0`.
+        start_mode: Mode to start in (default: found from the initial state). Build-time option;
+            default `None`.
+        use_heat_port: True: the loss flows out of a heat port (heat_port) as heat. Build-time
+            option; one of `False`, `True`; default `False`.
+
+    Ports:
+        - `heat_port` (HeatPort): the element's loss leaves here as heat (heat_port.Q_flow =
+            -loss_power); only with `use_heat_port=True`; must be connected.
+        - `f_normalized` (RealInput, 1): normalized normal force (0..1); only with
+            `normal_force='normalized'`; must be connected.
+        - `fn_in` (RealInput, N): normal force; only with `normal_force='absolute'`; must be
+            connected.
+
+    Modes:
+        - `-1` backward: sliding with `w_rel < 0`, `tau = -cgeo fn mu(-w_rel)`, while `w_rel <=
+            0` and `fn > 0`.
+        - `0` stuck: the slip angle is held (a rigid constraint, like a gear), the torque
+            follows from the rest of the model, while `|tau| <= tau0_max = peak mu(0) cgeo fn`
+            and `fn >= 0`.
+        - `1` forward: sliding with `w_rel > 0`, `tau = cgeo fn mu(w_rel)`, while `w_rel >= 0`
+            and `fn > 0`.
+        - `2` free: no normal force, `tau = 0`, while `fn <= 0`.
+        - Pinned sliding: forward or backward where other stuck elements hold the slip at zero
+            (a loop across gears); the element slides at `tau = +-cgeo fn mu(0)` with zero slip
+            while the torque it would carry stuck exceeds `tau0_max`.
     """
 
     mu_k = Parameter(description="kinetic friction coefficient (at large slip)", nonnegative=True)
@@ -223,7 +271,58 @@ class FrictionElement(ConditionalHeatPort):
 
 class Clutch(FrictionElement):
     """Friction clutch between two flanges (``w_rel = der(flange_b.phi - flange_a.phi)``,
-    ``flange_b.tau = tau``, ``flange_a.tau = -tau``)."""
+    ``flange_b.tau = tau``, ``flange_a.tau = -tau``).
+
+    Parameters:
+        mu_k: Kinetic friction coefficient (at large slip). Unit `1`; required; must be
+            non-negative.
+        mu_s: Friction coefficient at zero slip (default mu_k). Unit `1`; default: not given;
+            must be non-negative.
+        w_stb: Stribeck velocity. Unit `rad/s`; default `1.0`; must be positive.
+        delta: Stribeck exponent. Unit `1`; default `1.0`; must be positive.
+        peak: Static (breakaway) torque / sliding torque at zero slip. Unit `1`; default `1.0`.
+        cgeo: Geometry constant: torque = cgeo * mu * fn. Unit `m`; default: not given; must be
+            positive.
+        n_disks: Number of friction disks (Eq. 14). Unit `1`; default: not given; must be
+            positive.
+        r_outer: Outer disk radius (Eq. 14). Unit `m`; default: not given; must be positive.
+        r_inner: Inner disk radius (Eq. 14). Unit `m`; default: not given; must be non-negative.
+        fn_max: Maximum normal force (scales f_normalized; nominal force). Unit `N`; default
+            `1.0`; must be non-negative.
+        mu_table: [(w, mu), ...] friction table for w >= 0 (replaces the Stribeck law).
+            Build-time option; default `None`.
+        normal_force: 'normalized': fn = fn_max * f_normalized; 'absolute': fn = fn_in [N].
+            Build-time option; one of `'normalized'`, `'absolute'`; default `'normalized'`.
+        w_nominal: Nominal slip speed [rad/s] for event tolerances. Build-time option; default
+            `1.0`.
+        start_mode: Mode to start in (default: found from the initial state). Build-time option;
+            default `None`.
+        use_heat_port: True: the loss flows out of a heat port (heat_port) as heat. Build-time
+            option; one of `False`, `True`; default `False`.
+
+    Ports:
+        - `flange_a` (Flange): driving side.
+        - `flange_b` (Flange): driven side.
+        - `heat_port` (HeatPort): the element's loss leaves here as heat (heat_port.Q_flow =
+            -loss_power); only with `use_heat_port=True`; must be connected.
+        - `f_normalized` (RealInput, 1): normalized normal force (0..1); only with
+            `normal_force='normalized'`; must be connected.
+        - `fn_in` (RealInput, N): normal force; only with `normal_force='absolute'`; must be
+            connected.
+
+    Modes:
+        - `-1` backward: sliding with `w_rel < 0`, `tau = -cgeo fn mu(-w_rel)`, while `w_rel <=
+            0` and `fn > 0`.
+        - `0` stuck: the slip angle is held (a rigid constraint, like a gear), the torque
+            follows from the rest of the model, while `|tau| <= tau0_max = peak mu(0) cgeo fn`
+            and `fn >= 0`.
+        - `1` forward: sliding with `w_rel > 0`, `tau = cgeo fn mu(w_rel)`, while `w_rel >= 0`
+            and `fn > 0`.
+        - `2` free: no normal force, `tau = 0`, while `fn <= 0`.
+        - Pinned sliding: forward or backward where other stuck elements hold the slip at zero
+            (a loop across gears); the element slides at `tau = +-cgeo fn mu(0)` with zero slip
+            while the torque it would carry stuck exceeds `tau0_max`.
+    """
 
     slip_flanges = ("flange_a", "flange_b")  # read by gearlib.checks
     flange_a = Flange("driving side")
@@ -245,7 +344,61 @@ class Clutch(FrictionElement):
 class Brake(FrictionElement):
     """Brake: ``flange_a`` and ``flange_b`` are rigidly joined and rub against the support
     (fixed frame without ``use_support``); ``w_rel`` is their speed relative to the support and
-    ``flange_a.tau + flange_b.tau = tau``."""
+    ``flange_a.tau + flange_b.tau = tau``.
+
+    Parameters:
+        mu_k: Kinetic friction coefficient (at large slip). Unit `1`; required; must be
+            non-negative.
+        mu_s: Friction coefficient at zero slip (default mu_k). Unit `1`; default: not given;
+            must be non-negative.
+        w_stb: Stribeck velocity. Unit `rad/s`; default `1.0`; must be positive.
+        delta: Stribeck exponent. Unit `1`; default `1.0`; must be positive.
+        peak: Static (breakaway) torque / sliding torque at zero slip. Unit `1`; default `1.0`.
+        cgeo: Geometry constant: torque = cgeo * mu * fn. Unit `m`; default: not given; must be
+            positive.
+        n_disks: Number of friction disks (Eq. 14). Unit `1`; default: not given; must be
+            positive.
+        r_outer: Outer disk radius (Eq. 14). Unit `m`; default: not given; must be positive.
+        r_inner: Inner disk radius (Eq. 14). Unit `m`; default: not given; must be non-negative.
+        fn_max: Maximum normal force (scales f_normalized; nominal force). Unit `N`; default
+            `1.0`; must be non-negative.
+        mu_table: [(w, mu), ...] friction table for w >= 0 (replaces the Stribeck law).
+            Build-time option; default `None`.
+        normal_force: 'normalized': fn = fn_max * f_normalized; 'absolute': fn = fn_in [N].
+            Build-time option; one of `'normalized'`, `'absolute'`; default `'normalized'`.
+        w_nominal: Nominal slip speed [rad/s] for event tolerances. Build-time option; default
+            `1.0`.
+        start_mode: Mode to start in (default: found from the initial state). Build-time option;
+            default `None`.
+        use_support: True: a support flange carries the reaction torque. Build-time option;
+            default `False`.
+        use_heat_port: True: the loss flows out of a heat port (heat_port) as heat. Build-time
+            option; one of `False`, `True`; default `False`.
+
+    Ports:
+        - `flange_a` (Flange): braked flange.
+        - `flange_b` (Flange): braked flange (other side).
+        - `heat_port` (HeatPort): the element's loss leaves here as heat (heat_port.Q_flow =
+            -loss_power); only with `use_heat_port=True`; must be connected.
+        - `f_normalized` (RealInput, 1): normalized normal force (0..1); only with
+            `normal_force='normalized'`; must be connected.
+        - `fn_in` (RealInput, N): normal force; only with `normal_force='absolute'`; must be
+            connected.
+        - `support` (Support): housing; only with `use_support=True`; must be connected.
+
+    Modes:
+        - `-1` backward: sliding with `w_rel < 0`, `tau = -cgeo fn mu(-w_rel)`, while `w_rel <=
+            0` and `fn > 0`.
+        - `0` stuck: the slip angle is held (a rigid constraint, like a gear), the torque
+            follows from the rest of the model, while `|tau| <= tau0_max = peak mu(0) cgeo fn`
+            and `fn >= 0`.
+        - `1` forward: sliding with `w_rel > 0`, `tau = cgeo fn mu(w_rel)`, while `w_rel >= 0`
+            and `fn > 0`.
+        - `2` free: no normal force, `tau = 0`, while `fn <= 0`.
+        - Pinned sliding: forward or backward where other stuck elements hold the slip at zero
+            (a loop across gears); the element slides at `tau = +-cgeo fn mu(0)` with zero slip
+            while the torque it would carry stuck exceeds `tau0_max`.
+    """
 
     slip_flanges = ("flange_a",)  # read by gearlib.checks; both flanges move together
     rigid_groups = (("flange_a", "flange_b"),)
@@ -277,20 +430,56 @@ class OneWayClutch(Clutch):
     """Freewheel in parallel with a friction clutch (MSL ``OneWayClutch``): the slip ``w_rel =
     der(flange_b.phi - flange_a.phi)`` never becomes negative.
 
-    Modes (MSL codes):
+    Sliding forward, ``tau = cgeo max(fn, 0) mu(w_rel)`` (0 while the clutch is released: the
+    freewheel overruns). Stuck, the freewheel and the clutch hold the slip angle together and the
+    torque follows from the rest of the model in the locking direction. Only one constraint torque
+    is introduced for the freewheel and the clutch together, so their parallel connection is
+    determinate. The friction law and the normal force are those of :class:`Clutch`.
 
-    - forward (1): ``w_rel >= 0``, ``tau = cgeo max(fn, 0) mu(w_rel)`` (0 while the clutch is
-      released: the freewheel overruns);
-    - stuck (0): the freewheel (and the clutch) hold the slip angle; the torque ``tau`` follows
-      from the rest of the model and may take any value in the locking direction; forward
-      sliding starts when it exceeds ``tau0_max = peak mu(0) cgeo fn`` (the engaged clutch's
-      static capacity), or a small ``1e-4 mu(0) cgeo fn_max`` while released (as MSL).
+    Parameters:
+        mu_k: Kinetic friction coefficient (at large slip). Unit `1`; required; must be
+            non-negative.
+        mu_s: Friction coefficient at zero slip (default mu_k). Unit `1`; default: not given;
+            must be non-negative.
+        w_stb: Stribeck velocity. Unit `rad/s`; default `1.0`; must be positive.
+        delta: Stribeck exponent. Unit `1`; default `1.0`; must be positive.
+        peak: Static (breakaway) torque / sliding torque at zero slip. Unit `1`; default `1.0`.
+        cgeo: Geometry constant: torque = cgeo * mu * fn. Unit `m`; default: not given; must be
+            positive.
+        n_disks: Number of friction disks (Eq. 14). Unit `1`; default: not given; must be
+            positive.
+        r_outer: Outer disk radius (Eq. 14). Unit `m`; default: not given; must be positive.
+        r_inner: Inner disk radius (Eq. 14). Unit `m`; default: not given; must be non-negative.
+        fn_max: Maximum normal force (scales f_normalized; nominal force). Unit `N`; default
+            `1.0`; must be non-negative.
+        mu_table: [(w, mu), ...] friction table for w >= 0 (replaces the Stribeck law).
+            Build-time option; default `None`.
+        normal_force: 'normalized': fn = fn_max * f_normalized; 'absolute': fn = fn_in [N].
+            Build-time option; one of `'normalized'`, `'absolute'`; default `'normalized'`.
+        w_nominal: Nominal slip speed [rad/s] for event tolerances. Build-time option; default
+            `1.0`.
+        start_mode: Mode to start in (default: found from the initial state). Build-time option;
+            default `None`.
+        use_heat_port: True: the loss flows out of a heat port (heat_port) as heat. Build-time
+            option; one of `False`, `True`; default `False`.
 
-    Only one constraint torque is introduced for the freewheel and the clutch together, so their
-    parallel connection is determinate. There is no backward or free mode: start values must
-    have ``w_rel >= 0``. Ports, parameters and the friction law as :class:`Clutch` (``peak``,
-    ``mu_k``/``mu_s``/``mu_table``, ``cgeo`` or the disk geometry, ``fn_max``,
-    ``f_normalized`` or ``fn_in``).
+    Ports:
+        - `flange_a` (Flange): driving side.
+        - `flange_b` (Flange): driven side.
+        - `heat_port` (HeatPort): the element's loss leaves here as heat (heat_port.Q_flow =
+            -loss_power); only with `use_heat_port=True`; must be connected.
+        - `f_normalized` (RealInput, 1): normalized normal force (0..1); only with
+            `normal_force='normalized'`; must be connected.
+        - `fn_in` (RealInput, N): normal force; only with `normal_force='absolute'`; must be
+            connected.
+
+    Modes:
+        - `0` stuck: the freewheel (and the clutch) hold the slip angle; the torque may take any
+            value in the locking direction; forward sliding starts when it exceeds `tau0_max =
+            peak mu(0) cgeo fn` (the engaged clutch's static capacity), or `1e-4 mu(0) cgeo
+            fn_max` while released (as MSL).
+        - `1` forward: `w_rel >= 0`, `tau = cgeo max(fn, 0) mu(w_rel)`.
+        - There is no backward or free mode: start values must have `w_rel >= 0`.
     """
 
     def modes(self):
@@ -314,18 +503,41 @@ class OneWayClutch(Clutch):
 
 
 class BearingFriction(ConditionalHeatPort):
-    """Coulomb friction in a bearing (MSL ``BearingFriction``): ``flange_a`` and ``flange_b``
-    turn together (``phi_rel`` relative to the support) and friction ``tau`` acts against the
-    support, ``flange_a.tau + flange_b.tau = tau``.
+    """Coulomb friction in a bearing (MSL ``BearingFriction``): ``flange_a`` and ``flange_b`` turn
+    together (``phi_rel`` relative to the support) and friction ``tau`` acts against the support,
+    ``flange_a.tau + flange_b.tau = tau``.
 
-    Modes (MSL codes): 1 sliding forward, ``tau = tau_pos(w_rel)``; -1 backward, ``tau =
-    -tau_pos(-w_rel)``; 0 stuck while ``|tau| <= tau0_max = peak tau_pos(0)``; pinned sliding as
-    :class:`Clutch` where another element holds the shaft. ``tau_pos`` is a
-    table of rows ``(w [rad/s], tau [N.m])`` from ``w = 0``, interpolated linearly and
-    extrapolated from the last two rows. Parameters ``peak`` >= 1; options ``use_support``,
-    ``w_nominal`` [rad/s] (event tolerance scale), ``use_heat_port`` (the loss ``tau w_rel``
-    [W] flows out of ``heat_port``, see :class:`~gearlib.components.thermal.ConditionalHeatPort`;
-    otherwise it is dissipated power)."""
+    ``tau_pos`` is a table of rows ``(w [rad/s], tau [N.m])`` from ``w = 0``, interpolated
+    linearly and extrapolated from the last two rows; sliding forward ``tau = tau_pos(w_rel)``,
+    backward ``tau = -tau_pos(-w_rel)``. The loss ``tau w_rel`` [W] is dissipated, or with
+    ``use_heat_port=True`` flows out of ``heat_port``
+    (:class:`~gearlib.components.thermal.ConditionalHeatPort`).
+
+    Parameters:
+        peak: Static (breakaway) torque / sliding torque at zero speed. Unit `1`; default `1.0`.
+        tau_pos: Rows (w [rad/s], friction torque [N.m]) for w >= 0. Build-time option; default
+            `((0.0, 1.0),)`.
+        w_nominal: Nominal slip speed [rad/s] for event tolerances. Build-time option; default
+            `1.0`.
+        use_support: True: a support flange carries the reaction torque. Build-time option;
+            default `False`.
+        use_heat_port: True: the loss flows out of a heat port (heat_port) as heat. Build-time
+            option; one of `False`, `True`; default `False`.
+
+    Ports:
+        - `flange_a` (Flange): bearing flange.
+        - `flange_b` (Flange): bearing flange (other side).
+        - `heat_port` (HeatPort): the element's loss leaves here as heat (heat_port.Q_flow =
+            -loss_power); only with `use_heat_port=True`; must be connected.
+        - `support` (Support): housing; only with `use_support=True`; must be connected.
+
+    Modes:
+        - `-1` backward: `tau = -tau_pos(-w_rel)`, while `w_rel <= 0`.
+        - `0` stuck: the shaft is held against the support while `|tau| <= tau0_max = peak
+            tau_pos(0)`.
+        - `1` forward: `tau = tau_pos(w_rel)`, while `w_rel >= 0`.
+        - Pinned sliding as in `Clutch`, where another element holds the shaft.
+    """
 
     slip_flanges = ("flange_a",)  # read by gearlib.checks; both flanges move together
     rigid_groups = (("flange_a", "flange_b"),)

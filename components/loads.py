@@ -32,7 +32,20 @@ def eddy_current_torque(w, tau_peak, w_peak):
 class SpeedDependentLoad(PartialOneFlangeAndSupport, ConditionalHeatPort):
     """A braking torque ``tau = braking_torque(w)`` on the flange (see module docstring); loss
     ``tau w`` [W], out of ``heat_port`` with ``use_heat_port=True``
-    (:class:`~gearlib.components.thermal.ConditionalHeatPort`)."""
+    (:class:`~gearlib.components.thermal.ConditionalHeatPort`).
+
+    Parameters:
+        use_support: True: a support flange carries the reaction torque. Build-time option;
+            default `False`.
+        use_heat_port: True: the loss flows out of a heat port (heat_port) as heat. Build-time
+            option; one of `False`, `True`; default `False`.
+
+    Ports:
+        - `flange` (Flange): driven flange.
+        - `heat_port` (HeatPort): the element's loss leaves here as heat (heat_port.Q_flow =
+            -loss_power); only with `use_heat_port=True`; must be connected.
+        - `support` (Support): housing; only with `use_support=True`; must be connected.
+    """
 
     compliant = True  # a speed-dependent torque, like a damper (read by gearlib.checks)
     w = Variable("rad/s", "flange speed relative to the support")
@@ -53,7 +66,23 @@ class SpeedDependentLoad(PartialOneFlangeAndSupport, ConditionalHeatPort):
 
 
 class TanhDynamometer(SpeedDependentLoad):
-    """Paper Eq. 13: ``tau = T_set tanh(V_d w)``; T_set [N.m] >= 0, V_d [s/rad] > 0."""
+    """Paper Eq. 13: ``tau = T_set tanh(V_d w)``; T_set [N.m] >= 0, V_d [s/rad] > 0.
+
+    Parameters:
+        T_set: Load torque setting. Unit `N.m`; required; must be non-negative.
+        V_d: Tanh speed scaling (the paper's 'scaling voltage'). Unit `s/rad`; required; must be
+            positive.
+        use_support: True: a support flange carries the reaction torque. Build-time option;
+            default `False`.
+        use_heat_port: True: the loss flows out of a heat port (heat_port) as heat. Build-time
+            option; one of `False`, `True`; default `False`.
+
+    Ports:
+        - `flange` (Flange): driven flange.
+        - `heat_port` (HeatPort): the element's loss leaves here as heat (heat_port.Q_flow =
+            -loss_power); only with `use_heat_port=True`; must be connected.
+        - `support` (Support): housing; only with `use_support=True`; must be connected.
+    """
 
     T_set = Parameter(description="load torque setting", unit="N.m", nonnegative=True)
     V_d = Parameter(description="tanh speed scaling (the paper's 'scaling voltage')",
@@ -65,7 +94,22 @@ class TanhDynamometer(SpeedDependentLoad):
 
 class EddyCurrentBrake(SpeedDependentLoad):
     """MSL eddy-current torque: ``tau = 2 tau_nom (w/w_nom) / (1 + (w/w_nom)^2)``;
-    tau_nom [N.m] >= 0 is the peak, reached at w_nom [rad/s] > 0."""
+    tau_nom [N.m] >= 0 is the peak, reached at w_nom [rad/s] > 0.
+
+    Parameters:
+        tau_nom: Peak braking torque. Unit `N.m`; required; must be non-negative.
+        w_nom: Speed of the peak torque. Unit `rad/s`; required; must be positive.
+        use_support: True: a support flange carries the reaction torque. Build-time option;
+            default `False`.
+        use_heat_port: True: the loss flows out of a heat port (heat_port) as heat. Build-time
+            option; one of `False`, `True`; default `False`.
+
+    Ports:
+        - `flange` (Flange): driven flange.
+        - `heat_port` (HeatPort): the element's loss leaves here as heat (heat_port.Q_flow =
+            -loss_power); only with `use_heat_port=True`; must be connected.
+        - `support` (Support): housing; only with `use_support=True`; must be connected.
+    """
 
     tau_nom = Parameter(description="peak braking torque", unit="N.m", nonnegative=True)
     w_nom = Parameter(description="speed of the peak torque", unit="rad/s", positive=True)

@@ -57,15 +57,47 @@ def _bearing_a(eta1, eta2, bf1, bf2):
 
 
 class LossyGear(PartialTwoFlanges, ConditionalHeatPort):
-    """Gear with mesh efficiency and bearing friction (module docstring).
+    """Gear with mesh efficiency and bearing friction (MSL ``LossyGear``; the module docstring has
+    the equations).
 
-    Ports ``flange_a``, ``flange_b``, ``support`` (with ``use_support``). Parameter ``ratio``
-    [1] = ``w_a / w_b``, non-zero. Options: ``loss_table`` (rows ``(w [rad/s], eta_mf1,
-    eta_mf2, tau_bf1 [N.m], tau_bf2 [N.m])``, speeds from 0 increasing, efficiencies in (0, 1],
-    friction torques >= 0), ``tau_nominal`` [N.m] and ``w_nominal`` [rad/s] (scales of the
-    event tolerances), ``use_heat_port`` (the loss ``tau_loss w_a`` [W] flows out of
-    ``heat_port``: :class:`~gearlib.components.thermal.ConditionalHeatPort`). Modes: -1, 0, 1
-    (signal ``mode``)."""
+    ``loss_table`` rows are ``(w [rad/s], eta_mf1, eta_mf2, tau_bf1 [N.m], tau_bf2 [N.m])``:
+    speeds from 0 increasing, efficiencies in (0, 1], bearing friction torques >= 0. The loss
+    ``tau_loss w_a`` [W] is dissipated, or with ``use_heat_port=True`` flows out of ``heat_port``
+    (:class:`~gearlib.components.thermal.ConditionalHeatPort`). The mode is the signal ``mode``.
+
+    Parameters:
+        ratio: Transmission ratio flange_a.phi / flange_b.phi. Unit `1`; required; must be
+            non-zero.
+        loss_table: Rows (w, eta_mf1, eta_mf2, tau_bf1, tau_bf2). Build-time option; default
+            `((0.0, 1.0, 1.0, 0.0, 0.0),)`.
+        tau_nominal: Nominal torque [N.m] for event tolerances. Build-time option; default
+            `1.0`.
+        w_nominal: Nominal speed [rad/s] for event tolerances. Build-time option; default `1.0`.
+        use_support: True: a support flange carries the reaction torque. Build-time option;
+            default `False`.
+        use_heat_port: True: the loss flows out of a heat port (heat_port) as heat. Build-time
+            option; one of `False`, `True`; default `False`.
+
+    Ports:
+        - `flange_a` (Flange): left flange.
+        - `flange_b` (Flange): right flange.
+        - `heat_port` (HeatPort): the element's loss leaves here as heat (heat_port.Q_flow =
+            -loss_power); only with `use_heat_port=True`; must be connected.
+        - `support` (Support): housing; only with `use_support=True`; must be connected.
+
+    Modes:
+        - `-1` backward: `w_a <= 0` (the speed of `flange_a` relative to the support), the loss
+            torque at its backward value.
+        - `0` stuck: the gear is held; the loss torque stays within its values at `w_a = 0+` and
+            `0-`.
+        - `1` forward: `w_a >= 0`, the loss torque at its forward value.
+        - Pinned rolling at zero speed where another element holds the shaft, as a pinned
+            clutch.
+        - In each rolling direction the driving side (`flange_a` or `flange_b` drives) is a
+            sub-element (`drive_pos`, `drive_neg`) with modes `1` and `-1`, so a flip of the
+            power flow is a located event and the loss is linear in each mode. An ideal gear
+            (efficiency 1, no bearing friction) has no modes.
+    """
 
     ratio = Parameter(description="transmission ratio flange_a.phi / flange_b.phi", unit="1",
                       nonzero=True)
@@ -222,12 +254,32 @@ class Gearbox(Component):
     :class:`~gearlib.components.backlash.ElastoBacklash` (the teeth's elasticity, damping and
     backlash) on the output side.
 
-    Ports ``flange_a``, ``flange_b``, ``support`` (with ``use_support``; otherwise the housing
-    is the fixed frame). Parameters: ``ratio`` [1] (``flange_a.phi / flange_b.phi`` of the
-    gear), ``c`` [N.m/rad] > 0, ``d`` [N.m.s/rad] >= 0, ``b`` [rad] >= 0 (total backlash);
-    options ``loss_table`` (as :class:`LossyGear`), ``tau_nominal``, ``w_nominal``. Children
-    ``lossy_gear`` and ``elasto_backlash`` carry the modes (``lossy_gear.mode``,
-    ``elasto_backlash.mode``)."""
+    ``ratio = flange_a.phi / flange_b.phi`` of the gear; ``b`` is the total backlash. The children
+    ``lossy_gear`` and ``elasto_backlash`` carry the modes.
+
+    Parameters:
+        ratio: Transmission ratio flange_a.phi / flange_b.phi. Unit `1`; required; must be
+            non-zero.
+        c: Gear elasticity (spring constant). Unit `N.m/rad`; required; must be positive.
+        d: Gear damping. Unit `N.m.s/rad`; default `0.0`; must be non-negative.
+        b: Total backlash. Unit `rad`; default `0.0`; must be non-negative.
+        loss_table: Rows (w, eta_mf1, eta_mf2, tau_bf1, tau_bf2). Build-time option; default
+            `((0.0, 1.0, 1.0, 0.0, 0.0),)`.
+        tau_nominal: Nominal torque [N.m] for event tolerances. Build-time option; default
+            `1.0`.
+        w_nominal: Nominal speed [rad/s] for event tolerances. Build-time option; default `1.0`.
+        use_support: True: a support flange carries the reaction torque. Build-time option;
+            default `False`.
+
+    Ports:
+        - `flange_a` (Flange): input flange.
+        - `flange_b` (Flange): output flange.
+        - `support` (Support): housing; only with `use_support=True`; must be connected.
+
+    Modes:
+        - Those of its children: `lossy_gear.mode` (`-1`, `0`, `1`, as `LossyGear`) and
+            `elasto_backlash.mode` (`-1`, `0`, `1`, as `ElastoBacklash`).
+    """
 
     ratio = Parameter(description="transmission ratio flange_a.phi / flange_b.phi", unit="1",
                       nonzero=True)

@@ -37,6 +37,12 @@ class Division(Component):
     There is no guard at ``u2 = 0``, as in MSL: a divisor that reaches zero makes ``y``
     infinite and the integration stops with a SimulationError at that instant. Keep ``u2``
     away from zero (e.g. a speed plus a positive floor) or model the zero crossing explicitly.
+
+
+    Ports:
+        - `u1` (RealInput, 1): dividend; must be connected.
+        - `u2` (RealInput, 1): divisor (must not reach zero); must be connected.
+        - `y` (RealOutput, 1): quotient u1 / u2.
     """
 
     u1 = RealInput("1", "dividend")
@@ -49,7 +55,19 @@ class Division(Component):
 
 class SwitchingBlock(Component):
     """Shared part of the two-mode blocks: ``g`` the switching function, ``above`` and ``below``
-    the output in the modes ``g >= 0`` and ``g <= 0`` (see the module docstring)."""
+    the output in the modes ``g >= 0`` and ``g <= 0`` (see the module docstring).
+
+    Parameters:
+        nominal: Size of the compared signals (scales the event tolerance). Build-time option;
+            default `1.0`.
+
+    Ports:
+        - `y` (RealOutput, 1): output.
+
+    Modes:
+        - `1` above: `g >= 0`, `y = above`.
+        - `-1` below: `g <= 0`, `y = below`.
+    """
 
     nominal = Option(1.0, "size of the compared signals (scales the event tolerance)",
                      check=_positive_nominal)
@@ -73,7 +91,20 @@ class SwitchingBlock(Component):
 
 class Abs(SwitchingBlock):
     """``y = |u|`` (MSL ``Math.Abs``): ``y = u`` in mode 1 (``u >= 0``), ``y = -u`` in mode -1;
-    the kink at ``u = 0`` is a state event."""
+    the kink at ``u = 0`` is a state event.
+
+    Parameters:
+        nominal: Size of the compared signals (scales the event tolerance). Build-time option;
+            default `1.0`.
+
+    Ports:
+        - `y` (RealOutput, 1): output.
+        - `u` (RealInput, 1): input; must be connected.
+
+    Modes:
+        - `1`: `u >= 0`, `y = u`.
+        - `-1`: `u <= 0`, `y = -u`.
+    """
 
     u = RealInput("1", "input")
     label = "u"
@@ -85,7 +116,20 @@ class Abs(SwitchingBlock):
 class Sign(SwitchingBlock):
     """``y = sign(u)`` (MSL ``Math.Sign``): ``1`` in mode 1 (``u >= 0``), ``-1`` in mode -1; the
     jump at ``u = 0`` is a state event. Unlike MSL's ``sign(0) = 0``, an input resting at exactly
-    0 keeps the sign of the mode it is in (a value at one instant only, for a crossing)."""
+    0 keeps the sign of the mode it is in (a value at one instant only, for a crossing).
+
+    Parameters:
+        nominal: Size of the compared signals (scales the event tolerance). Build-time option;
+            default `1.0`.
+
+    Ports:
+        - `y` (RealOutput, 1): output.
+        - `u` (RealInput, 1): input; must be connected.
+
+    Modes:
+        - `1`: `u >= 0`, `y = 1`.
+        - `-1`: `u <= 0`, `y = -1`.
+    """
 
     u = RealInput("1", "input")
     label = "u"
@@ -96,7 +140,21 @@ class Sign(SwitchingBlock):
 
 class Max(SwitchingBlock):
     """``y = max(u1, u2)`` (MSL ``Math.Max``): ``y = u1`` in mode 1 (``u1 - u2 >= 0``), ``y = u2``
-    in mode -1; the kink where the inputs cross is a state event."""
+    in mode -1; the kink where the inputs cross is a state event.
+
+    Parameters:
+        nominal: Size of the compared signals (scales the event tolerance). Build-time option;
+            default `1.0`.
+
+    Ports:
+        - `y` (RealOutput, 1): output.
+        - `u1` (RealInput, 1): first input; must be connected.
+        - `u2` (RealInput, 1): second input; must be connected.
+
+    Modes:
+        - `1`: `u1 - u2 >= 0`, `y = u1`.
+        - `-1`: `u1 - u2 <= 0`, `y = u2`.
+    """
 
     u1 = RealInput("1", "first input")
     u2 = RealInput("1", "second input")
@@ -108,7 +166,21 @@ class Max(SwitchingBlock):
 
 class Min(SwitchingBlock):
     """``y = min(u1, u2)`` (MSL ``Math.Min``): ``y = u1`` in mode 1 (``u2 - u1 >= 0``), ``y = u2``
-    in mode -1; the kink where the inputs cross is a state event."""
+    in mode -1; the kink where the inputs cross is a state event.
+
+    Parameters:
+        nominal: Size of the compared signals (scales the event tolerance). Build-time option;
+            default `1.0`.
+
+    Ports:
+        - `y` (RealOutput, 1): output.
+        - `u1` (RealInput, 1): first input; must be connected.
+        - `u2` (RealInput, 1): second input; must be connected.
+
+    Modes:
+        - `1`: `u2 - u1 >= 0`, `y = u1`.
+        - `-1`: `u2 - u1 <= 0`, `y = u2`.
+    """
 
     u1 = RealInput("1", "first input")
     u2 = RealInput("1", "second input")
@@ -122,7 +194,23 @@ class Switch(SwitchingBlock):
     """``y = u1`` where ``u2 >= threshold``, else ``u3`` (MSL ``Logical.Switch`` with the Boolean
     control ``u2 >= threshold`` of a real signal, as MSL's ``Logical.GreaterEqualThreshold``
     feeding it). Mode 1: ``u2 - threshold >= 0``, ``y = u1``; mode -1: ``y = u3``. The jump of
-    ``y`` (where ``u1 != u3``) at the crossing of the threshold is a state event."""
+    ``y`` (where ``u1 != u3``) at the crossing of the threshold is a state event.
+
+    Parameters:
+        threshold: Control threshold [unit of u2]. Unit `1`; default `0.0`.
+        nominal: Size of the compared signals (scales the event tolerance). Build-time option;
+            default `1.0`.
+
+    Ports:
+        - `y` (RealOutput, 1): output.
+        - `u1` (RealInput, 1): output where u2 >= threshold; must be connected.
+        - `u2` (RealInput, 1): control signal; must be connected.
+        - `u3` (RealInput, 1): output where u2 < threshold; must be connected.
+
+    Modes:
+        - `1`: `u2 - threshold >= 0`, `y = u1`.
+        - `-1`: `u2 - threshold <= 0`, `y = u3`.
+    """
 
     threshold = Parameter(0.0, "1", "control threshold [unit of u2]")
     u1 = RealInput("1", "output where u2 >= threshold")

@@ -19,12 +19,27 @@ __all__ = ["PartialTwoFlanges", "PartialCompliant", "PartialOneFlangeAndSupport"
 
 # ---- partial classes ------------------------------------------------------------------------
 class PartialTwoFlanges(Component):
+    """Two rotational flanges, ``flange_a`` and ``flange_b``: the base of the two-flange elements
+    (defined in subclasses: their equations).
+
+
+    Ports:
+        - `flange_a` (Flange): left flange.
+        - `flange_b` (Flange): right flange.
+    """
+
     flange_a = Flange("left flange")
     flange_b = Flange("right flange")
 
 
 class PartialCompliant(PartialTwoFlanges):
-    """Two flanges coupled by a torque ``tau`` that depends on the relative motion."""
+    """Two flanges coupled by a torque ``tau`` that depends on the relative motion.
+
+
+    Ports:
+        - `flange_a` (Flange): left flange.
+        - `flange_b` (Flange): right flange.
+    """
 
     compliant = True  # read by gearlib.checks (friction on a massless node)
     phi_rel = Variable("rad", "relative angle flange_b.phi - flange_a.phi", nominal=1e-3)
@@ -41,7 +56,16 @@ class PartialCompliant(PartialTwoFlanges):
 
 
 class PartialOneFlangeAndSupport(Component):
-    """A flange and an optional support; without ``use_support`` the support is the fixed frame."""
+    """A flange and an optional support; without ``use_support`` the support is the fixed frame.
+
+    Parameters:
+        use_support: True: a support flange carries the reaction torque. Build-time option;
+            default `False`.
+
+    Ports:
+        - `flange` (Flange): driven flange.
+        - `support` (Support): housing; only with `use_support=True`; must be connected.
+    """
 
     use_support = Option(False, "True: a support flange carries the reaction torque")
     flange = Flange("driven flange")
@@ -57,7 +81,14 @@ class PartialOneFlangeAndSupport(Component):
 
 # ---- components -----------------------------------------------------------------------------
 class Fixed(Component):
-    """Flange fixed in the housing at angle ``phi0``: ``flange.phi = phi0``."""
+    """Flange fixed in the housing at angle ``phi0``: ``flange.phi = phi0``.
+
+    Parameters:
+        phi0: Fixed angle. Unit `rad`; default `0.0`.
+
+    Ports:
+        - `flange` (Flange): fixed flange.
+    """
 
     fixes_motion = True  # read by gearlib.checks
     phi0 = Parameter(0.0, "rad", "fixed angle")
@@ -71,6 +102,15 @@ class Inertia(PartialTwoFlanges):
     """Rigid body with inertia ``J``: ``J der(w) = flange_a.tau + flange_b.tau``.
 
     ``phi0``/``w0`` [rad, rad/s] fix the initial angle and speed when given.
+
+    Parameters:
+        J: Moment of inertia. Unit `kg.m2`; required; must be positive.
+        phi0: Initial angle (fixed if given). Unit `rad`; default: not given.
+        w0: Initial speed (fixed if given). Unit `rad/s`; default: not given.
+
+    Ports:
+        - `flange_a` (Flange): left flange.
+        - `flange_b` (Flange): right flange.
     """
 
     inertial = True  # read by gearlib.checks; both flanges move rigidly together
@@ -96,7 +136,16 @@ class Inertia(PartialTwoFlanges):
 
 
 class Spring(PartialCompliant):
-    """Linear torsional spring: ``tau = c (phi_rel - phi_rel0)``."""
+    """Linear torsional spring: ``tau = c (phi_rel - phi_rel0)``.
+
+    Parameters:
+        c: Spring constant. Unit `N.m/rad`; required; must be positive.
+        phi_rel0: Unstretched relative angle. Unit `rad`; default `0.0`.
+
+    Ports:
+        - `flange_a` (Flange): left flange.
+        - `flange_b` (Flange): right flange.
+    """
 
     c = Parameter(description="spring constant", unit="N.m/rad", positive=True)
     phi_rel0 = Parameter(0.0, "rad", "unstretched relative angle")
@@ -111,7 +160,19 @@ class Spring(PartialCompliant):
 class Damper(PartialCompliant, ConditionalHeatPort):
     """Linear torsional damper: ``tau = d w_rel``; loss ``d w_rel^2`` [W] (out of
     ``heat_port`` with ``use_heat_port=True``, see
-    :class:`~gearlib.components.thermal.ConditionalHeatPort`)."""
+    :class:`~gearlib.components.thermal.ConditionalHeatPort`).
+
+    Parameters:
+        d: Damping constant. Unit `N.m.s/rad`; required; must be non-negative.
+        use_heat_port: True: the loss flows out of a heat port (heat_port) as heat. Build-time
+            option; one of `False`, `True`; default `False`.
+
+    Ports:
+        - `flange_a` (Flange): left flange.
+        - `flange_b` (Flange): right flange.
+        - `heat_port` (HeatPort): the element's loss leaves here as heat (heat_port.Q_flow =
+            -loss_power); only with `use_heat_port=True`; must be connected.
+    """
 
     d = Parameter(description="damping constant", unit="N.m.s/rad", nonnegative=True)
 
@@ -125,7 +186,21 @@ class Damper(PartialCompliant, ConditionalHeatPort):
 
 class SpringDamper(PartialCompliant, ConditionalHeatPort):
     """Spring and damper in parallel: ``tau = c (phi_rel - phi_rel0) + d w_rel``; loss ``d
-    w_rel^2`` [W] (out of ``heat_port`` with ``use_heat_port=True``)."""
+    w_rel^2`` [W] (out of ``heat_port`` with ``use_heat_port=True``).
+
+    Parameters:
+        c: Spring constant. Unit `N.m/rad`; required; must be positive.
+        d: Damping constant. Unit `N.m.s/rad`; default `0.0`; must be non-negative.
+        phi_rel0: Unstretched relative angle. Unit `rad`; default `0.0`.
+        use_heat_port: True: the loss flows out of a heat port (heat_port) as heat. Build-time
+            option; one of `False`, `True`; default `False`.
+
+    Ports:
+        - `flange_a` (Flange): left flange.
+        - `flange_b` (Flange): right flange.
+        - `heat_port` (HeatPort): the element's loss leaves here as heat (heat_port.Q_flow =
+            -loss_power); only with `use_heat_port=True`; must be connected.
+    """
 
     c = Parameter(description="spring constant", unit="N.m/rad", positive=True)
     d = Parameter(0.0, "N.m.s/rad", "damping constant", nonnegative=True)
@@ -147,7 +222,18 @@ class IdealGear(PartialTwoFlanges):
     """Ideal gear, ``phi_a = ratio phi_b`` (relative to the support) and
     ``0 = ratio flange_a.tau + flange_b.tau``. ``ratio = w_a / w_b``; an external mesh reverses
     the direction (negative ratio, e.g. ``-Z2/Z1``). Without ``use_support`` the reaction goes to
-    the fixed frame."""
+    the fixed frame.
+
+    Parameters:
+        ratio: Transmission ratio w_a / w_b. Unit `1`; required; must be non-zero.
+        use_support: True: a support flange carries the reaction torque. Build-time option;
+            default `False`.
+
+    Ports:
+        - `flange_a` (Flange): left flange.
+        - `flange_b` (Flange): right flange.
+        - `support` (Support): housing; only with `use_support=True`; must be connected.
+    """
 
     rigid_groups = (("flange_a", "flange_b"),)  # read by gearlib.checks
     ratio = Parameter(description="transmission ratio w_a / w_b", unit="1", nonzero=True)
@@ -168,7 +254,15 @@ class IdealGear(PartialTwoFlanges):
 class Disc(PartialTwoFlanges):
     """Rigid massless disc whose flange_b is turned by ``delta_phi`` [rad] against flange_a
     (MSL ``Disc``): ``flange_b.phi = flange_a.phi + delta_phi``, ``flange_a.tau + flange_b.tau
-    = 0``."""
+    = 0``.
+
+    Parameters:
+        delta_phi: Rotation of flange_b against flange_a. Unit `rad`; default `0.0`.
+
+    Ports:
+        - `flange_a` (Flange): left flange.
+        - `flange_b` (Flange): right flange.
+    """
 
     rigid_groups = (("flange_a", "flange_b"),)  # read by gearlib.checks
     delta_phi = Parameter(0.0, "rad", "rotation of flange_b against flange_a")
@@ -188,6 +282,14 @@ class IdealPlanetary(Component):
     ``w_sun / w_carrier = 1 + ratio``. Inertias of the wheels are added by connecting
     :class:`Inertia` to the flanges; any member may be held by a brake or locked to another by
     a clutch.
+
+    Parameters:
+        ratio: Number of ring teeth / number of sun teeth. Unit `1`; required; must be positive.
+
+    Ports:
+        - `sun` (Flange): sun wheel; must be connected.
+        - `carrier` (Flange): planet carrier; must be connected.
+        - `ring` (Flange): ring wheel; must be connected.
     """
 
     ratio = Parameter(description="number of ring teeth / number of sun teeth", unit="1",
@@ -209,7 +311,17 @@ class IdealPlanetary(Component):
 
 
 class Torque(PartialOneFlangeAndSupport):
-    """Torque ``tau`` [N.m] from a signal, driving the flange (``flange.tau = -tau``)."""
+    """Torque ``tau`` [N.m] from a signal, driving the flange (``flange.tau = -tau``).
+
+    Parameters:
+        use_support: True: a support flange carries the reaction torque. Build-time option;
+            default `False`.
+
+    Ports:
+        - `flange` (Flange): driven flange.
+        - `tau` (RealInput, N.m): driving torque; must be connected.
+        - `support` (Support): housing; only with `use_support=True`; must be connected.
+    """
 
     tau = RealInput("N.m", "driving torque")
 
@@ -221,7 +333,17 @@ class Torque(PartialOneFlangeAndSupport):
 
 
 class ConstantTorque(PartialOneFlangeAndSupport):
-    """Constant torque ``tau_constant`` [N.m] driving the flange."""
+    """Constant torque ``tau_constant`` [N.m] driving the flange.
+
+    Parameters:
+        tau_constant: Driving torque. Unit `N.m`; required.
+        use_support: True: a support flange carries the reaction torque. Build-time option;
+            default `False`.
+
+    Ports:
+        - `flange` (Flange): driven flange.
+        - `support` (Support): housing; only with `use_support=True`; must be connected.
+    """
 
     tau_constant = Parameter(description="driving torque", unit="N.m")
     tau = Variable("N.m", "torque applied to the flange")
@@ -236,7 +358,13 @@ class ConstantTorque(PartialOneFlangeAndSupport):
 
 # ---- sensors --------------------------------------------------------------------------------
 class AngleSensor(Component):
-    """Absolute angle of a flange [rad]."""
+    """Absolute angle of a flange [rad].
+
+
+    Ports:
+        - `flange` (Flange): measured flange.
+        - `phi` (RealOutput, rad): absolute angle.
+    """
 
     flange = Flange("measured flange")
     phi = RealOutput("rad", "absolute angle")
@@ -246,7 +374,13 @@ class AngleSensor(Component):
 
 
 class SpeedSensor(Component):
-    """Absolute angular velocity of a flange [rad/s]."""
+    """Absolute angular velocity of a flange [rad/s].
+
+
+    Ports:
+        - `flange` (Flange): measured flange.
+        - `w` (RealOutput, rad/s): absolute angular velocity.
+    """
 
     flange = Flange("measured flange")
     w = RealOutput("rad/s", "absolute angular velocity")
@@ -256,7 +390,14 @@ class SpeedSensor(Component):
 
 
 class RelSpeedSensor(PartialTwoFlanges):
-    """Relative angular velocity ``der(flange_b.phi - flange_a.phi)`` [rad/s]."""
+    """Relative angular velocity ``der(flange_b.phi - flange_a.phi)`` [rad/s].
+
+
+    Ports:
+        - `flange_a` (Flange): left flange.
+        - `flange_b` (Flange): right flange.
+        - `w_rel` (RealOutput, rad/s): relative angular velocity.
+    """
 
     w_rel = RealOutput("rad/s", "relative angular velocity")
 
@@ -266,7 +407,14 @@ class RelSpeedSensor(PartialTwoFlanges):
 
 
 class RelAngleSensor(PartialTwoFlanges):
-    """Relative angle ``flange_b.phi - flange_a.phi`` [rad]."""
+    """Relative angle ``flange_b.phi - flange_a.phi`` [rad].
+
+
+    Ports:
+        - `flange_a` (Flange): left flange.
+        - `flange_b` (Flange): right flange.
+        - `phi_rel` (RealOutput, rad): relative angle.
+    """
 
     phi_rel = RealOutput("rad", "relative angle")
 
@@ -276,7 +424,14 @@ class RelAngleSensor(PartialTwoFlanges):
 
 
 class TorqueSensor(PartialTwoFlanges):
-    """Torque in a rigid cut between ``flange_a`` and ``flange_b`` [N.m] (``tau = flange_a.tau``)."""
+    """Torque in a rigid cut between ``flange_a`` and ``flange_b`` [N.m] (``tau = flange_a.tau``).
+
+
+    Ports:
+        - `flange_a` (Flange): left flange.
+        - `flange_b` (Flange): right flange.
+        - `tau` (RealOutput, N.m): cut torque.
+    """
 
     rigid_groups = (("flange_a", "flange_b"),)  # read by gearlib.checks
     tau = RealOutput("N.m", "cut torque")
@@ -288,7 +443,13 @@ class TorqueSensor(PartialTwoFlanges):
 
 class AccSensor(Component):
     """Absolute angular acceleration of a flange [rad/s2]: ``w = der(flange.phi)``, ``a =
-    der(w)``, ``flange.tau = 0``."""
+    der(w)``, ``flange.tau = 0``.
+
+
+    Ports:
+        - `flange` (Flange): measured flange.
+        - `a` (RealOutput, rad/s2): absolute angular acceleration.
+    """
 
     flange = Flange("measured flange")
     w = Variable("rad/s", "absolute angular velocity", nominal=10.0)
@@ -300,7 +461,14 @@ class AccSensor(Component):
 
 class RelAccSensor(PartialTwoFlanges):
     """Relative angular acceleration [rad/s2]: ``phi_rel = flange_b.phi - flange_a.phi``,
-    ``w_rel = der(phi_rel)``, ``a_rel = der(w_rel)``; no torque at either flange."""
+    ``w_rel = der(phi_rel)``, ``a_rel = der(w_rel)``; no torque at either flange.
+
+
+    Ports:
+        - `flange_a` (Flange): left flange.
+        - `flange_b` (Flange): right flange.
+        - `a_rel` (RealOutput, rad/s2): relative angular acceleration.
+    """
 
     phi_rel = Variable("rad", "relative angle", nominal=1e-3)
     w_rel = Variable("rad/s", "relative angular velocity")
@@ -315,7 +483,14 @@ class RelAccSensor(PartialTwoFlanges):
 class PowerSensor(PartialTwoFlanges):
     """Power flowing from ``flange_a`` to ``flange_b`` through a rigid cut [W]: ``power =
     flange_a.tau der(flange_a.phi)`` (``flange_a.phi = flange_b.phi``, ``flange_b.tau =
-    -flange_a.tau``)."""
+    -flange_a.tau``).
+
+
+    Ports:
+        - `flange_a` (Flange): left flange.
+        - `flange_b` (Flange): right flange.
+        - `power` (RealOutput, W): power from flange_a to flange_b.
+    """
 
     rigid_groups = (("flange_a", "flange_b"),)  # read by gearlib.checks
     power = RealOutput("W", "power from flange_a to flange_b")
@@ -328,7 +503,16 @@ class PowerSensor(PartialTwoFlanges):
 
 class MultiSensor(PartialTwoFlanges):
     """Torque [N.m], absolute speed [rad/s] and power [W] in a rigid cut: ``tau = flange_a.tau``,
-    ``w = der(flange_a.phi)``, ``power = tau w`` (power from flange_a to flange_b)."""
+    ``w = der(flange_a.phi)``, ``power = tau w`` (power from flange_a to flange_b).
+
+
+    Ports:
+        - `flange_a` (Flange): left flange.
+        - `flange_b` (Flange): right flange.
+        - `tau` (RealOutput, N.m): cut torque.
+        - `w` (RealOutput, rad/s): absolute angular velocity.
+        - `power` (RealOutput, W): power from flange_a to flange_b.
+    """
 
     rigid_groups = (("flange_a", "flange_b"),)  # read by gearlib.checks
     tau = RealOutput("N.m", "cut torque")

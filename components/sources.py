@@ -55,7 +55,16 @@ BESSEL_AF, BESSEL_BF = 1.3617, 0.6180
 
 class PartialTorque(PartialOneFlangeAndSupport):
     """A torque ``tau = torque()`` [N.m] driving the flange: ``flange.tau = -tau``, ``w =
-    der(flange.phi) - der(support.phi)`` [rad/s], ``supplied_power = tau w`` [W]."""
+    der(flange.phi) - der(support.phi)`` [rad/s], ``supplied_power = tau w`` [W].
+
+    Parameters:
+        use_support: True: a support flange carries the reaction torque. Build-time option;
+            default `False`.
+
+    Ports:
+        - `flange` (Flange): driven flange.
+        - `support` (Support): housing; only with `use_support=True`; must be connected.
+    """
 
     w = Variable("rad/s", "speed of the flange relative to the support", nominal=10.0)
     tau = Variable("N.m", "accelerating torque on the flange (= -flange.tau)")
@@ -79,9 +88,19 @@ class TorqueStep(PartialTorque):
     """MSL TorqueStep: ``tau = offset_torque`` before ``start_time``, ``offset_torque +
     step_torque`` from it on (``flange.tau = -tau``).
 
-    Ports: ``flange``, ``support`` (with ``use_support``). Parameters: ``step_torque`` [N.m]
-    (negative: a load), ``offset_torque`` [N.m] (default 0), ``start_time`` [s] (default 0; a
-    time event, so the step is exact)."""
+    A negative ``step_torque`` is a load. ``start_time`` is a time event, so the step is exact.
+
+    Parameters:
+        step_torque: Height of the torque step. Unit `N.m`; required.
+        offset_torque: Torque before the step. Unit `N.m`; default `0.0`.
+        start_time: Time of the step. Unit `s`; default `0.0`.
+        use_support: True: a support flange carries the reaction torque. Build-time option;
+            default `False`.
+
+    Ports:
+        - `flange` (Flange): driven flange.
+        - `support` (Support): housing; only with `use_support=True`; must be connected.
+    """
 
     step_torque = Parameter(description="height of the torque step", unit="N.m")
     offset_torque = Parameter(0.0, "N.m", "torque before the step")
@@ -99,9 +118,20 @@ class LinearSpeedDependentTorque(PartialTorque):
     ``torque_direction=True`` (the same direction in both directions of rotation), ``tau =
     tau_nominal w / w_nominal`` with ``torque_direction=False``.
 
-    Ports: ``flange``, ``support`` (with ``use_support``). Parameters: ``tau_nominal`` [N.m]
-    (negative: a load in the positive direction of rotation), ``w_nominal`` [rad/s] > 0,
-    option ``torque_direction`` (default True)."""
+    A negative ``tau_nominal`` is a load in the positive direction of rotation.
+
+    Parameters:
+        tau_nominal: Torque at w = w_nominal. Unit `N.m`; required.
+        w_nominal: Nominal speed. Unit `rad/s`; required; must be positive.
+        use_support: True: a support flange carries the reaction torque. Build-time option;
+            default `False`.
+        torque_direction: True: the same torque direction for both directions of rotation.
+            Build-time option; one of `True`, `False`; default `True`.
+
+    Ports:
+        - `flange` (Flange): driven flange.
+        - `support` (Support): housing; only with `use_support=True`; must be connected.
+    """
 
     compliant = True  # a speed-dependent torque, like a damper (read by gearlib.checks)
     tau_nominal = Parameter(description="torque at w = w_nominal", unit="N.m")
@@ -116,12 +146,23 @@ class LinearSpeedDependentTorque(PartialTorque):
 
 class QuadraticSpeedDependentTorque(PartialTorque):
     """MSL QuadraticSpeedDependentTorque: ``tau = tau_nominal (w / w_nominal)^2`` with
-    ``torque_direction=True``, ``tau = tau_nominal (w / w_nominal) |w / w_nominal|`` (odd in
-    ``w``, continuously differentiable) with ``torque_direction=False``.
+    ``torque_direction=True``, ``tau = tau_nominal (w / w_nominal) |w / w_nominal|`` (odd in ``w``,
+    continuously differentiable) with ``torque_direction=False``.
 
-    Ports: ``flange``, ``support`` (with ``use_support``). Parameters: ``tau_nominal`` [N.m]
-    (negative: a load in the positive direction of rotation), ``w_nominal`` [rad/s] > 0,
-    option ``torque_direction`` (default True)."""
+    A negative ``tau_nominal`` is a load in the positive direction of rotation.
+
+    Parameters:
+        tau_nominal: Torque at w = w_nominal. Unit `N.m`; required.
+        w_nominal: Nominal speed. Unit `rad/s`; required; must be positive.
+        use_support: True: a support flange carries the reaction torque. Build-time option;
+            default `False`.
+        torque_direction: True: the same torque direction for both directions of rotation.
+            Build-time option; one of `True`, `False`; default `True`.
+
+    Ports:
+        - `flange` (Flange): driven flange.
+        - `support` (Support): housing; only with `use_support=True`; must be connected.
+    """
 
     compliant = True
     tau_nominal = Parameter(description="torque at w = w_nominal", unit="N.m")
@@ -145,9 +186,20 @@ class SignTorque(PartialTorque):
     - ``"linear"``: ``w / w0`` for ``|w| < w0``;
     - ``"cosine"``: ``sign(w) (1 - cos(pi/2 w / w0))`` for ``|w| < w0``;
 
-    and ``sign(w)`` beyond. Ports: ``flange``, ``support`` (with ``use_support``). Parameters:
-    ``tau_nominal`` [N.m] (negative: a load, e.g. Coulomb friction), ``w0`` [rad/s] > 0
-    (default 0.1)."""
+    and ``sign(w)`` beyond. A negative ``tau_nominal`` is a load (Coulomb friction, for example).
+
+    Parameters:
+        tau_nominal: Torque for |w| >> w0. Unit `N.m`; required.
+        w0: Regularisation below w0. Unit `rad/s`; default `0.1`; must be positive.
+        use_support: True: a support flange carries the reaction torque. Build-time option;
+            default `False`.
+        reg: Regularisation of sign(w). Build-time option; one of `'exp'`, `'sine'`, `'linear'`,
+            `'cosine'`; default `'exp'`.
+
+    Ports:
+        - `flange` (Flange): driven flange.
+        - `support` (Support): housing; only with `use_support=True`; must be connected.
+    """
 
     compliant = True
     tau_nominal = Parameter(description="torque for |w| >> w0", unit="N.m")
@@ -165,29 +217,47 @@ class SignTorque(PartialTorque):
 
 
 class EddyCurrentTorque(SpeedDependentLoad):
-    """MSL EddyCurrentTorque: the braking torque (Kloss' equation, with MSL's sign ``tau =
-    flange.tau``: it opposes ``w``)
+    """MSL EddyCurrentTorque: the braking torque of Kloss' equation, with MSL's sign ``tau =
+    flange.tau`` (it opposes ``w``).
 
         tau = 2 tau_nominal e^2 x / (1 + x^2),   x = w / (w_nominal (1 + alpha (T_hp - T_ref))),
         alpha = alpha20 / (1 + alpha20 (T_ref - 293.15 K)),
 
     with the excitation ``e`` (the input ``excitation`` with ``use_excitation_input=True``, else
-    the parameter ``constant_excitation``, default 1) and the disc temperature ``T_hp``
-    (``heat_port.T`` with ``use_heat_port=True``, else the parameter ``T``): a hotter disc has a
-    higher resistance, which shifts the speed of the peak torque up. ``dissipated_power = tau w
-    >= 0`` [W], or with ``use_heat_port=True`` the loss ``loss_power = tau w`` flows out of
+    the parameter ``constant_excitation``) and the disc temperature ``T_hp`` (``heat_port.T`` with
+    ``use_heat_port=True``, else the parameter ``T``): a hotter disc has a higher resistance, which
+    shifts the speed of the peak torque up. ``tau_nominal`` is the peak braking torque at
+    excitation 1, reached at ``w_nominal`` at ``T_ref``; ``alpha20`` is the material's temperature
+    coefficient at 20 degC (0: no temperature dependence; copper 3.92e-3). ``dissipated_power = tau
+    w >= 0`` [W], or with ``use_heat_port=True`` the loss ``loss_power = tau w`` flows out of
     ``heat_port`` (:class:`~gearlib.components.thermal.ConditionalHeatPort`). The law is
     :func:`gearlib.components.loads.eddy_current_torque`, shared with
-    :class:`~gearlib.components.loads.EddyCurrentBrake` (``tau_nom``, ``w_nom``; no excitation
-    or temperature).
+    :class:`~gearlib.components.loads.EddyCurrentBrake` (no excitation or temperature).
 
-    Ports: ``flange``, ``support`` (with ``use_support``), ``excitation`` (RealInput [1], with
-    ``use_excitation_input``), ``heat_port`` (with ``use_heat_port``). Parameters:
-    ``tau_nominal`` [N.m] >= 0 (the peak braking torque at excitation 1), ``w_nominal`` [rad/s]
-    > 0 (the speed of the peak at ``T_ref``), ``constant_excitation`` [1] (default 1),
-    ``T_ref`` [K] > 0 (default 293.15), ``alpha20`` [1/K] (the material's temperature
-    coefficient at 20 degC, default 0: no temperature dependence; copper 3.92e-3), ``T`` [K] > 0
-    (the fixed disc temperature without the heat port, default 293.15)."""
+    Parameters:
+        tau_nominal: Peak braking torque. Unit `N.m`; required; must be non-negative.
+        w_nominal: Speed of the peak torque. Unit `rad/s`; required; must be positive.
+        constant_excitation: Excitation without the input (1: full torque). Unit `1`; default
+            `1.0`.
+        T_ref: Reference temperature of w_nominal. Unit `K`; default `293.15`; must be positive.
+        alpha20: Temperature coefficient of the disc material at 20 degC. Unit `1/K`; default
+            `0.0`.
+        T: Disc temperature without the heat port. Unit `K`; default `293.15`; must be positive.
+        use_support: True: a support flange carries the reaction torque. Build-time option;
+            default `False`.
+        use_excitation_input: True: the excitation is the input 'excitation'. Build-time option;
+            one of `False`, `True`; default `False`.
+        use_heat_port: True: the loss flows out of a heat port (heat_port) as heat. Build-time
+            option; one of `False`, `True`; default `False`.
+
+    Ports:
+        - `flange` (Flange): driven flange.
+        - `heat_port` (HeatPort): the element's loss leaves here as heat (heat_port.Q_flow =
+            -loss_power); only with `use_heat_port=True`; must be connected.
+        - `support` (Support): housing; only with `use_support=True`; must be connected.
+        - `excitation` (RealInput, 1): excitation (1: full torque); only with
+            `use_excitation_input=True`; must be connected.
+    """
 
     tau_nominal = Parameter(description="peak braking torque", unit="N.m", nonnegative=True)
     w_nominal = Parameter(description="speed of the peak torque", unit="rad/s", positive=True)
@@ -213,7 +283,16 @@ class EddyCurrentTorque(SpeedDependentLoad):
 class PartialMotion(PartialOneFlangeAndSupport):
     """A source that imposes the flange's motion relative to the support: ``phi =
     flange.phi - support.phi`` [rad]; ``tau = -flange.tau`` [N.m] is whatever torque that takes,
-    and the source supplies ``tau der(phi)`` [W]."""
+    and the source supplies ``tau der(phi)`` [W].
+
+    Parameters:
+        use_support: True: a support flange carries the reaction torque. Build-time option;
+            default `False`.
+
+    Ports:
+        - `flange` (Flange): driven flange.
+        - `support` (Support): housing; only with `use_support=True`; must be connected.
+    """
 
     fixes_motion = True  # the flange's motion is prescribed (read by gearlib.checks)
     phi = Variable("rad", "angle of the flange relative to the support", start="phi_start",
@@ -231,8 +310,19 @@ class PartialMotion(PartialOneFlangeAndSupport):
 class ConstantSpeed(PartialMotion):
     """MSL ConstantSpeed: ``w = der(phi) = w_fixed`` whatever the torque.
 
-    Ports: ``flange``, ``support`` (with ``use_support``). Parameters: ``w_fixed`` [rad/s],
-    ``phi_start`` [rad] (the start angle, fixed if given; MSL leaves it free, default 0)."""
+    ``phi_start`` is the start angle, fixed if given (MSL leaves it free).
+
+    Parameters:
+        w_fixed: Fixed speed. Unit `rad/s`; required.
+        phi_start: Start angle relative to the support (fixed if given). Unit `rad`; default:
+            not given.
+        use_support: True: a support flange carries the reaction torque. Build-time option;
+            default `False`.
+
+    Ports:
+        - `flange` (Flange): driven flange.
+        - `support` (Support): housing; only with `use_support=True`; must be connected.
+    """
 
     w_fixed = Parameter(description="fixed speed", unit="rad/s")
     phi_start = Parameter(None, "rad", "start angle relative to the support (fixed if given)")
@@ -244,8 +334,27 @@ class ConstantSpeed(PartialMotion):
 
 class PartialReference(PartialMotion):
     """A motion source that follows a reference input, exactly or through a filter (MSL
-    Speed/Position): option ``exact``, parameter ``f_crit`` [Hz] > 0 (the filter's critical
-    frequency, ``w_crit = 2 pi f_crit`` [rad/s]; unused with ``exact``)."""
+    Speed/Position).
+
+    With ``exact=False`` the filter's critical frequency is ``w_crit = 2 pi f_crit`` [rad/s];
+    ``f_crit`` is unused with ``exact=True``.
+
+    Parameters:
+        f_crit: Critical frequency of the input filter (exact=False). Unit `Hz`; default `50.0`;
+            must be positive.
+        phi_start: Start angle relative to the support (fixed if given). Unit `rad`; default:
+            not given.
+        w_start: Start speed relative to the support (fixed if given; exact=False). Unit
+            `rad/s`; default: not given.
+        use_support: True: a support flange carries the reaction torque. Build-time option;
+            default `False`.
+        exact: True: follow the input exactly; False: through the filter. Build-time option; one
+            of `False`, `True`; default `False`.
+
+    Ports:
+        - `flange` (Flange): driven flange.
+        - `support` (Support): housing; only with `use_support=True`; must be connected.
+    """
 
     exact = Option(False, "True: follow the input exactly; False: through the filter",
                    choices=(False, True))
@@ -307,9 +416,24 @@ class Speed(PartialReference):
       fails with a ``StructureError`` (a high-index constraint) that names this source and
       suggests ``exact=False``. Into a flange without inertia (a damper) any input works.
 
-    Ports: ``flange``, ``support`` (with ``use_support``), input ``w_ref`` [rad/s]. Parameters:
-    ``f_crit`` [Hz] > 0 (default 50), ``phi_start`` [rad], ``w_start`` [rad/s] (fixed if given),
-    option ``exact`` (default False)."""
+    Parameters:
+        f_crit: Critical frequency of the input filter (exact=False). Unit `Hz`; default `50.0`;
+            must be positive.
+        phi_start: Start angle relative to the support (fixed if given). Unit `rad`; default:
+            not given.
+        w_start: Start speed relative to the support (fixed if given; exact=False). Unit
+            `rad/s`; default: not given.
+        use_support: True: a support flange carries the reaction torque. Build-time option;
+            default `False`.
+        exact: True: follow the input exactly; False: through the filter. Build-time option; one
+            of `False`, `True`; default `False`.
+
+    Ports:
+        - `flange` (Flange): driven flange.
+        - `w_ref` (RealInput, rad/s): reference speed relative to the support; must be
+            connected.
+        - `support` (Support): housing; only with `use_support=True`; must be connected.
+    """
 
     w_ref = RealInput("rad/s", "reference speed relative to the support")
 
@@ -339,9 +463,24 @@ class Position(PartialReference):
       ``der(phi_ref)``: the input must be a constant or a state of the model, as for
       :class:`Speed`.
 
-    Ports: ``flange``, ``support`` (with ``use_support``), input ``phi_ref`` [rad]. Parameters:
-    ``f_crit`` [Hz] > 0 (default 50), ``phi_start`` [rad], ``w_start`` [rad/s] (fixed if given),
-    option ``exact`` (default False)."""
+    Parameters:
+        f_crit: Critical frequency of the input filter (exact=False). Unit `Hz`; default `50.0`;
+            must be positive.
+        phi_start: Start angle relative to the support (fixed if given). Unit `rad`; default:
+            not given.
+        w_start: Start speed relative to the support (fixed if given; exact=False). Unit
+            `rad/s`; default: not given.
+        use_support: True: a support flange carries the reaction torque. Build-time option;
+            default `False`.
+        exact: True: follow the input exactly; False: through the filter. Build-time option; one
+            of `False`, `True`; default `False`.
+
+    Ports:
+        - `flange` (Flange): driven flange.
+        - `phi_ref` (RealInput, rad): reference angle relative to the support; must be
+            connected.
+        - `support` (Support): housing; only with `use_support=True`; must be connected.
+    """
 
     phi_ref = RealInput("rad", "reference angle relative to the support")
 
@@ -361,12 +500,25 @@ class Position(PartialReference):
 
 class Accelerate(PartialMotion):
     """MSL Accelerate: ``a = der(w) = a_ref``, ``w = der(phi)``, ``phi = flange.phi -
-    support.phi``, ``tau = -flange.tau``; ``phi`` and ``w`` are states starting from
-    ``phi_start`` and ``w_start`` (fixed if given, otherwise 0 as in MSL unless the driven flange
-    fixes them).
+    support.phi``, ``tau = -flange.tau``.
 
-    Ports: ``flange``, ``support`` (with ``use_support``), input ``a_ref`` [rad/s2]. Parameters:
-    ``phi_start`` [rad], ``w_start`` [rad/s]."""
+    ``phi`` and ``w`` are states starting from ``phi_start`` and ``w_start`` (fixed if given,
+    otherwise 0 as in MSL unless the driven flange fixes them).
+
+    Parameters:
+        phi_start: Start angle relative to the support (fixed if given). Unit `rad`; default:
+            not given.
+        w_start: Start speed relative to the support (fixed if given). Unit `rad/s`; default:
+            not given.
+        use_support: True: a support flange carries the reaction torque. Build-time option;
+            default `False`.
+
+    Ports:
+        - `flange` (Flange): driven flange.
+        - `a_ref` (RealInput, rad/s2): reference acceleration relative to the support; must be
+            connected.
+        - `support` (Support): housing; only with `use_support=True`; must be connected.
+    """
 
     phi_start = Parameter(None, "rad", "start angle relative to the support (fixed if given)")
     w_start = Parameter(None, "rad/s", "start speed relative to the support (fixed if given)")

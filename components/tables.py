@@ -139,9 +139,24 @@ class CombiTable1Ds(_Table):
     """1-D table of one input (MSL ``Tables.CombiTable1Ds``).
 
     ``table``: rows ``[u_i, v_i2, v_i3, ...]``, at least two rows, ``u_i`` strictly increasing.
-    ``columns``: the 1-based table columns to interpolate (default ``(2,)``), one output each:
-    ports ``y1``, ``y2``, ... (``tab.y1``, or ``tab["y1"]`` to connect). Interpolation and
-    extrapolation: module docstring. Ports: ``u`` (input, unit of the first column), ``y<k>``.
+    ``columns``: the 1-based table columns to interpolate, one output each: ports ``y1``, ``y2``,
+    ... (``tab.y1``, or ``tab["y1"]`` to connect). Interpolation and extrapolation: module
+    docstring.
+
+    Parameters:
+        table: The table (a list of rows; see the class docstring). Build-time option; default
+            `None`.
+        smoothness: Interpolation: 'linear' or 'continuous_derivative' (C1). Build-time option;
+            one of `'linear'`, `'continuous_derivative'`; default `'linear'`.
+        extrapolation: Outside the table: 'hold_last_point' or 'linear'. Build-time option; one
+            of `'hold_last_point'`, `'linear'`; default `'hold_last_point'`.
+        columns: 1-based indices of the interpolated table columns. Build-time option; default
+            `(2,)`.
+
+    Ports:
+        - `u` (RealInput, 1): abscissa; must be connected.
+        - `y1`, `y2`, ... (RealOutput, the unit of the table's columns): one output per entry of
+            `columns`, in order.
     """
 
     columns = Option((2,), "1-based indices of the interpolated table columns")
@@ -193,8 +208,21 @@ class CombiTable2Ds(_Table):
 
     ``table``: MSL's layout, ``table[0][0]`` unused, ``table[0][1:]`` the ``u2`` abscissae,
     ``table[1:][0]`` the ``u1`` abscissae (both strictly increasing, at least two each),
-    ``table[i][j]`` the value at ``(u1_i, u2_j)``. Ports: inputs ``u1``, ``u2``, output ``y``.
-    Interpolation (bilinear or C1 bicubic) and extrapolation: module docstring.
+    ``table[i][j]`` the value at ``(u1_i, u2_j)``. Interpolation (bilinear or C1 bicubic) and
+    extrapolation: module docstring.
+
+    Parameters:
+        table: The table (a list of rows; see the class docstring). Build-time option; default
+            `None`.
+        smoothness: Interpolation: 'linear' or 'continuous_derivative' (C1). Build-time option;
+            one of `'linear'`, `'continuous_derivative'`; default `'linear'`.
+        extrapolation: Outside the table: 'hold_last_point' or 'linear'. Build-time option; one
+            of `'hold_last_point'`, `'linear'`; default `'hold_last_point'`.
+
+    Ports:
+        - `u1` (RealInput, 1): first abscissa (rows); must be connected.
+        - `u2` (RealInput, 1): second abscissa (columns); must be connected.
+        - `y` (RealOutput, 1): interpolated value.
     """
 
     u1 = RealInput("1", "first abscissa (rows)")

@@ -70,12 +70,20 @@ class ConditionalHeatPort(Component):
     """Partial class of a lossy element with an optional heat port (module docstring).
 
     Defined in subclasses: ``loss()``, the element's loss power [W] (an expression of its own
-    symbols, ``>= 0`` for a passive element). Given in this class: the option
-    ``use_heat_port`` (default False); with it the required port ``heat_port``
-    (:class:`gearlib.HeatPort`) and the variable ``loss_power`` [W], and the equations
-    ``heat_port_equations()`` (``loss_power = loss()``, ``heat_port.Q_flow = -loss_power``),
-    which the subclass's ``equations()`` includes. ``dissipated_power()`` is ``loss()`` without
-    the port and 0 with it (the heat is then counted in the thermal network)."""
+    symbols, ``>= 0`` for a passive element). Given in this class: with ``use_heat_port=True`` the
+    required port ``heat_port`` and the variable ``loss_power`` [W], and the equations
+    ``heat_port_equations()`` (``loss_power = loss()``, ``heat_port.Q_flow = -loss_power``), which
+    the subclass's ``equations()`` includes. ``dissipated_power()`` is ``loss()`` without the port
+    and 0 with it (the heat is then counted in the thermal network).
+
+    Parameters:
+        use_heat_port: True: the loss flows out of a heat port (heat_port) as heat. Build-time
+            option; one of `False`, `True`; default `False`.
+
+    Ports:
+        - `heat_port` (HeatPort): the element's loss leaves here as heat (heat_port.Q_flow =
+            -loss_power); only with `use_heat_port=True`; must be connected.
+    """
 
     use_heat_port = Option(False, "True: the loss flows out of a heat port (heat_port) as heat",
                            choices=(False, True))
@@ -101,13 +109,19 @@ class ConditionalHeatPort(Component):
 
 # ---- components -----------------------------------------------------------------------------
 class HeatCapacitor(Component):
-    """Lumped heat capacity (MSL ``HeatCapacitor``): ``T = port.T``, ``C der(T) =
-    port.Q_flow``.
+    """Lumped heat capacity (MSL ``HeatCapacitor``): ``T = port.T``, ``C der(T) = port.Q_flow``.
 
-    Port: ``port``. Parameters: ``C`` [J/K] > 0 (``c_p m``), ``T0`` [K] > 0 the initial
-    temperature (fixed; default 293.15 K = 20 degC). Variables ``T`` [K] (a state), ``der_T``
-    [K/s]. Stores ``C (T - T0)`` [J]. Provides its network's reference (its temperature is a
-    state)."""
+    ``C = c_p m``; ``T0`` is the initial temperature (fixed). The variables ``T`` [K] (a state) and
+    ``der_T`` [K/s] are in the results. Stores ``C (T - T0)`` [J]. Provides its network's
+    reference (its temperature is a state).
+
+    Parameters:
+        C: Heat capacity (c_p m). Unit `J/K`; required; must be positive.
+        T0: Initial temperature (fixed). Unit `K`; default `293.15`; must be positive.
+
+    Ports:
+        - `port` (HeatPort): heat flows in here.
+    """
 
     provides_reference = True  # read by gearlib.checks
     C = Parameter(description="heat capacity (c_p m)", unit="J/K", positive=True)
@@ -138,10 +152,18 @@ class _Element1D(Component):
 
 
 class ThermalConductor(_Element1D):
-    """Lumped thermal conductor (MSL ``ThermalConductor``): ``Q_flow = G dT``, ``dT =
-    port_a.T - port_b.T``, ``port_a.Q_flow = Q_flow = -port_b.Q_flow``.
+    """Lumped thermal conductor (MSL ``ThermalConductor``): ``Q_flow = G dT``, ``dT = port_a.T -
+    port_b.T``, ``port_a.Q_flow = Q_flow = -port_b.Q_flow``.
 
-    Ports: ``port_a``, ``port_b``. Parameter: ``G`` [W/K] >= 0 (``k A / L`` for a slab)."""
+    ``G = k A / L`` for a slab.
+
+    Parameters:
+        G: Thermal conductance. Unit `W/K`; required; must be non-negative.
+
+    Ports:
+        - `port_a` (HeatPort): hot side (Q_flow > 0 flows from here to port_b).
+        - `port_b` (HeatPort): cold side.
+    """
 
     G = Parameter(description="thermal conductance", unit="W/K", nonnegative=True)
     port_a = HeatPort("hot side (Q_flow > 0 flows from here to port_b)")
@@ -155,8 +177,14 @@ class Convection(_Element1D):
     """Linear convection between a solid and a fluid (MSL ``Convection``): ``Q_flow = Gc dT``,
     ``dT = solid.T - fluid.T``, ``solid.Q_flow = Q_flow = -fluid.Q_flow``.
 
-    Ports: ``solid``, ``fluid``, ``Gc`` (RealInput [W/K], the convective conductance ``h A``,
-    e.g. from a fan speed)."""
+    The input ``Gc`` is the convective conductance ``h A`` (for example from a fan speed).
+
+
+    Ports:
+        - `solid` (HeatPort): solid side.
+        - `fluid` (HeatPort): fluid side.
+        - `Gc` (RealInput, W/K): convective thermal conductance; must be connected.
+    """
 
     solid = HeatPort("solid side")
     fluid = HeatPort("fluid side")
@@ -169,9 +197,15 @@ class Convection(_Element1D):
 class FixedTemperature(Component):
     """Fixed temperature boundary (MSL ``FixedTemperature``): ``port.T = T``.
 
-    Port: ``port``. Parameter: ``T`` [K] > 0. The heat flowing into it, ``port.Q_flow`` [W],
-    leaves the model: declared as dissipated power (negative while the boundary heats the
-    model). Provides its network's reference."""
+    The heat flowing into it, ``port.Q_flow`` [W], leaves the model: declared as dissipated power
+    (negative while the boundary heats the model). Provides its network's reference.
+
+    Parameters:
+        T: Fixed temperature. Unit `K`; required; must be positive.
+
+    Ports:
+        - `port` (HeatPort): boundary.
+    """
 
     provides_reference = True  # read by gearlib.checks
     T = Parameter(description="fixed temperature", unit="K", positive=True)
@@ -187,7 +221,13 @@ class FixedTemperature(Component):
 class PrescribedTemperature(Component):
     """Temperature boundary from a signal (MSL ``PrescribedTemperature``): ``port.T = T``.
 
-    Ports: ``port``, ``T`` (RealInput [K]). Energy as :class:`FixedTemperature`."""
+    Energy as :class:`FixedTemperature`.
+
+
+    Ports:
+        - `T` (RealInput, K): prescribed temperature; must be connected.
+        - `port` (HeatPort): boundary.
+    """
 
     provides_reference = True  # read by gearlib.checks
     T = RealInput("K", "prescribed temperature")
@@ -201,14 +241,22 @@ class PrescribedTemperature(Component):
 
 
 class PrescribedHeatFlow(Component):
-    """Heat flow rate from a signal into the model (MSL ``PrescribedHeatFlow``):
-    ``port.Q_flow = -Q_flow (1 + alpha (port.T - T_ref))``, so a positive ``Q_flow`` heats the
-    component it is connected to.
+    """Heat flow rate from a signal into the model (MSL ``PrescribedHeatFlow``): ``port.Q_flow =
+    -Q_flow (1 + alpha (port.T - T_ref))``, so a positive ``Q_flow`` heats the component it is
+    connected to.
 
-    Ports: ``port``, ``Q_flow`` (RealInput [W]). Parameters: ``T_ref`` [K] > 0 (default
-    293.15), ``alpha`` [1/K] (default 0: no temperature dependence), as MSL's. Supplies
-    ``-port.Q_flow`` [W]. It does not fix a temperature: its network needs a capacitor or a
-    temperature boundary."""
+    ``alpha = 0`` is no temperature dependence, as MSL's. Supplies ``-port.Q_flow`` [W]. It does
+    not fix a temperature: its network needs a capacitor or a temperature boundary.
+
+    Parameters:
+        T_ref: Reference temperature of the temperature dependence. Unit `K`; default `293.15`;
+            must be positive.
+        alpha: Temperature coefficient of the heat flow rate. Unit `1/K`; default `0.0`.
+
+    Ports:
+        - `Q_flow` (RealInput, W): heat flow rate into the model at T_ref; must be connected.
+        - `port` (HeatPort): heat leaves the source here.
+    """
 
     T_ref = Parameter(293.15, "K", "reference temperature of the temperature dependence",
                       positive=True)
@@ -224,8 +272,13 @@ class PrescribedHeatFlow(Component):
 
 
 class TemperatureSensor(Component):
-    """Absolute temperature (MSL ``TemperatureSensor``): ``T = port.T`` [K], ``port.Q_flow =
-    0``. Ports: ``port``, ``T`` (RealOutput [K])."""
+    """Absolute temperature (MSL ``TemperatureSensor``): ``T = port.T`` [K], ``port.Q_flow = 0``.
+
+
+    Ports:
+        - `port` (HeatPort): measured port.
+        - `T` (RealOutput, K): absolute temperature.
+    """
 
     port = HeatPort("measured port")
     T = RealOutput("K", "absolute temperature")
@@ -236,8 +289,15 @@ class TemperatureSensor(Component):
 
 class HeatFlowSensor(Component):
     """Heat flow rate through an ideal cut (MSL ``HeatFlowSensor``): ``port_a.T = port_b.T``,
-    ``port_a.Q_flow + port_b.Q_flow = 0``, ``Q_flow = port_a.Q_flow`` [W] (positive from
-    port_a to port_b). Ports: ``port_a``, ``port_b``, ``Q_flow`` (RealOutput [W])."""
+    ``port_a.Q_flow + port_b.Q_flow = 0``, ``Q_flow = port_a.Q_flow`` [W] (positive from port_a to
+    port_b).
+
+
+    Ports:
+        - `port_a` (HeatPort): heat enters here (Q_flow > 0).
+        - `port_b` (HeatPort): heat leaves here.
+        - `Q_flow` (RealOutput, W): heat flow rate from port_a to port_b.
+    """
 
     port_a = HeatPort("heat enters here (Q_flow > 0)")
     port_b = HeatPort("heat leaves here")

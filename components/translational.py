@@ -145,6 +145,15 @@ class _TranslationalElement(Component):
 
 # ---- partial classes ------------------------------------------------------------------------
 class PartialTwoFlanges(_TranslationalElement):
+    """Two translational flanges, ``flange_a`` and ``flange_b``: the base of the two-flange elements
+    (defined in subclasses: their equations).
+
+
+    Ports:
+        - `flange_a` (TransFlange): left flange.
+        - `flange_b` (TransFlange): right flange.
+    """
+
     flange_a = TransFlange("left flange")
     flange_b = TransFlange("right flange")
 
@@ -152,7 +161,13 @@ class PartialTwoFlanges(_TranslationalElement):
 class PartialCompliant(PartialTwoFlanges):
     """Two flanges coupled by a force ``f`` that depends on their relative motion:
     ``s_rel = flange_b.s - flange_a.s``, ``v_rel = der(s_rel)``, ``flange_b.f = f``,
-    ``flange_a.f = -f``."""
+    ``flange_a.f = -f``.
+
+
+    Ports:
+        - `flange_a` (TransFlange): left flange.
+        - `flange_b` (TransFlange): right flange.
+    """
 
     compliant = True  # read by gearlib.checks (friction on a massless node)
     s_rel = Variable("m", "relative position flange_b.s - flange_a.s", nominal=1e-3)
@@ -170,7 +185,16 @@ class PartialCompliant(PartialTwoFlanges):
 
 class PartialOneFlangeAndSupport(_TranslationalElement):
     """A flange and an optional support; without ``use_support`` the support is the fixed frame
-    (at ``s = 0``)."""
+    (at ``s = 0``).
+
+    Parameters:
+        use_support: True: a support flange carries the reaction force. Build-time option;
+            default `False`.
+
+    Ports:
+        - `flange` (TransFlange): driven flange.
+        - `support` (TransSupport): housing; only with `use_support=True`; must be connected.
+    """
 
     use_support = Option(False, "True: a support flange carries the reaction force")
     flange = TransFlange("driven flange")
@@ -186,7 +210,16 @@ class PartialOneFlangeAndSupport(_TranslationalElement):
 
 class PartialForce(PartialOneFlangeAndSupport):
     """A force ``f = force()`` [N] driving the flange: ``flange.f = -f``, ``v = der(flange.s) -
-    der(support.s)`` [m/s], ``supplied_power = f v`` [W] (negative where it acts as a load)."""
+    der(support.s)`` [m/s], ``supplied_power = f v`` [W] (negative where it acts as a load).
+
+    Parameters:
+        use_support: True: a support flange carries the reaction force. Build-time option;
+            default `False`.
+
+    Ports:
+        - `flange` (TransFlange): driven flange.
+        - `support` (TransSupport): housing; only with `use_support=True`; must be connected.
+    """
 
     v = Variable("m/s", "speed of the flange relative to the support", nominal=10.0)
     f = Variable("N", "accelerating force on the flange (= -flange.f)")
@@ -210,7 +243,12 @@ class PartialForce(PartialOneFlangeAndSupport):
 class Fixed(Component):
     """Flange fixed in the housing at position ``s0`` [m]: ``flange.s = s0``.
 
-    Port: ``flange``. Parameter: ``s0`` [m] (default 0)."""
+    Parameters:
+        s0: Fixed position. Unit `m`; default `0.0`.
+
+    Ports:
+        - `flange` (TransFlange): fixed flange.
+    """
 
     fixes_motion = True  # read by gearlib.checks
     s0 = Parameter(0.0, "m", "fixed position")
@@ -221,16 +259,25 @@ class Fixed(Component):
 
 
 class Mass(PartialTwoFlanges):
-    """Sliding mass ``m`` [kg] of length ``L`` [m], its position ``s`` at its centre:
+    """Sliding mass ``m`` [kg] of length ``L`` [m], its position ``s`` at its centre.
 
     ``flange_a.s = s - L/2``, ``flange_b.s = s + L/2``, ``v = der(s)``, ``a = der(v)``,
     ``m a = flange_a.f + flange_b.f``.
 
     A positive force into ``flange_a`` (a source or a mass pushing from the left) accelerates
-    it in the positive direction. Ports: ``flange_a``, ``flange_b``. Parameters: ``m`` [kg] > 0,
-    ``L`` [m] (default 0), ``s0`` [m] and ``v0`` [m/s] fix the initial position and speed when
-    given. Stored energy ``m v^2 / 2`` [J]. No gravity acts on it (a grade is the
-    :class:`RoadLoad`'s)."""
+    it in the positive direction. ``s0`` and ``v0`` fix the initial position and speed when given.
+    Stores ``m v^2 / 2`` [J]. No gravity acts on it (a grade is the :class:`RoadLoad`'s).
+
+    Parameters:
+        m: Mass. Unit `kg`; required; must be positive.
+        L: Length (flange_b.s - flange_a.s). Unit `m`; default `0.0`.
+        s0: Initial position of the centre (fixed if given). Unit `m`; default: not given.
+        v0: Initial speed (fixed if given). Unit `m/s`; default: not given.
+
+    Ports:
+        - `flange_a` (TransFlange): left flange.
+        - `flange_b` (TransFlange): right flange.
+    """
 
     inertial = True  # read by gearlib.checks; both flanges move rigidly together
     rigid_groups = (("flange_a", "flange_b"),)
@@ -258,8 +305,16 @@ class Mass(PartialTwoFlanges):
 class Spring(PartialCompliant):
     """Linear translational spring: ``f = c (s_rel - s_rel0)``.
 
-    Ports: ``flange_a``, ``flange_b``. Parameters: ``c`` [N/m] > 0, ``s_rel0`` [m] (unstretched
-    length, default 0). Stored energy ``c (s_rel - s_rel0)^2 / 2`` [J]."""
+    Stores ``c (s_rel - s_rel0)^2 / 2`` [J].
+
+    Parameters:
+        c: Spring constant. Unit `N/m`; required; must be positive.
+        s_rel0: Unstretched length. Unit `m`; default `0.0`.
+
+    Ports:
+        - `flange_a` (TransFlange): left flange.
+        - `flange_b` (TransFlange): right flange.
+    """
 
     c = Parameter(description="spring constant", unit="N/m", positive=True)
     s_rel0 = Parameter(0.0, "m", "unstretched length")
@@ -274,9 +329,20 @@ class Spring(PartialCompliant):
 class Damper(PartialCompliant, ConditionalHeatPort):
     """Linear translational damper: ``f = d v_rel``.
 
-    Ports: ``flange_a``, ``flange_b``, ``heat_port`` (with ``use_heat_port``). Parameter: ``d``
-    [N.s/m] >= 0. Dissipates ``d v_rel^2`` [W], which with ``use_heat_port=True`` flows out of
-    ``heat_port`` (:class:`~gearlib.components.thermal.ConditionalHeatPort`)."""
+    Dissipates ``d v_rel^2`` [W], which with ``use_heat_port=True`` flows out of ``heat_port``
+    (:class:`~gearlib.components.thermal.ConditionalHeatPort`).
+
+    Parameters:
+        d: Damping constant. Unit `N.s/m`; required; must be non-negative.
+        use_heat_port: True: the loss flows out of a heat port (heat_port) as heat. Build-time
+            option; one of `False`, `True`; default `False`.
+
+    Ports:
+        - `flange_a` (TransFlange): left flange.
+        - `flange_b` (TransFlange): right flange.
+        - `heat_port` (HeatPort): the element's loss leaves here as heat (heat_port.Q_flow =
+            -loss_power); only with `use_heat_port=True`; must be connected.
+    """
 
     d = Parameter(description="damping constant", unit="N.s/m", nonnegative=True)
 
@@ -291,9 +357,22 @@ class Damper(PartialCompliant, ConditionalHeatPort):
 class SpringDamper(PartialCompliant, ConditionalHeatPort):
     """Spring and damper in parallel: ``f = c (s_rel - s_rel0) + d v_rel``.
 
-    Ports: ``flange_a``, ``flange_b``. Parameters: ``c`` [N/m] > 0, ``d`` [N.s/m] >= 0
-    (default 0), ``s_rel0`` [m] (default 0). Stores ``c (s_rel - s_rel0)^2 / 2`` [J],
-    dissipates ``d v_rel^2`` [W] (out of ``heat_port`` with ``use_heat_port=True``)."""
+    Stores ``c (s_rel - s_rel0)^2 / 2`` [J], dissipates ``d v_rel^2`` [W] (out of ``heat_port``
+    with ``use_heat_port=True``).
+
+    Parameters:
+        c: Spring constant. Unit `N/m`; required; must be positive.
+        d: Damping constant. Unit `N.s/m`; default `0.0`; must be non-negative.
+        s_rel0: Unstretched length. Unit `m`; default `0.0`.
+        use_heat_port: True: the loss flows out of a heat port (heat_port) as heat. Build-time
+            option; one of `False`, `True`; default `False`.
+
+    Ports:
+        - `flange_a` (TransFlange): left flange.
+        - `flange_b` (TransFlange): right flange.
+        - `heat_port` (HeatPort): the element's loss leaves here as heat (heat_port.Q_flow =
+            -loss_power); only with `use_heat_port=True`; must be connected.
+    """
 
     c = Parameter(description="spring constant", unit="N/m", positive=True)
     d = Parameter(0.0, "N.s/m", "damping constant", nonnegative=True)
@@ -313,11 +392,20 @@ class SpringDamper(PartialCompliant, ConditionalHeatPort):
 
 # ---- sources --------------------------------------------------------------------------------
 class Force(PartialOneFlangeAndSupport):
-    """Force ``f`` [N] from a signal, driving the flange: ``flange.f = -f`` (and ``support.f =
-    f`` with ``use_support``).
+    """Force ``f`` [N] from a signal, driving the flange: ``flange.f = -f`` (and ``support.f = f``
+    with ``use_support``).
 
-    Ports: ``f`` (RealInput [N]), ``flange``, ``support`` (with ``use_support``). Supplies
-    ``f (der(flange.s) - der(support.s))`` [W]."""
+    Supplies ``f (der(flange.s) - der(support.s))`` [W].
+
+    Parameters:
+        use_support: True: a support flange carries the reaction force. Build-time option;
+            default `False`.
+
+    Ports:
+        - `flange` (TransFlange): driven flange.
+        - `f` (RealInput, N): driving force; must be connected.
+        - `support` (TransSupport): housing; only with `use_support=True`; must be connected.
+    """
 
     f = RealInput("N", "driving force")
 
@@ -329,11 +417,20 @@ class Force(PartialOneFlangeAndSupport):
 
 
 class ConstantForce(PartialForce):
-    """MSL ConstantForce: ``f = f_constant`` [N] driving the flange (``flange.f = -f``),
-    whatever the speed: it accelerates in the positive direction and brakes the reverse motion.
+    """MSL ConstantForce: ``f = f_constant`` [N] driving the flange (``flange.f = -f``), whatever
+    the speed: it accelerates in the positive direction and brakes the reverse motion.
 
-    Ports: ``flange``, ``support`` (with ``use_support``). Parameter: ``f_constant`` [N]
-    (negative: a load in the positive direction of motion)."""
+    A negative ``f_constant`` is a load in the positive direction of motion.
+
+    Parameters:
+        f_constant: Driving force. Unit `N`; required.
+        use_support: True: a support flange carries the reaction force. Build-time option;
+            default `False`.
+
+    Ports:
+        - `flange` (TransFlange): driven flange.
+        - `support` (TransSupport): housing; only with `use_support=True`; must be connected.
+    """
 
     f_constant = Parameter(description="driving force", unit="N")
 
@@ -348,10 +445,20 @@ class QuadraticSpeedDependentForce(PartialForce):
     ``force_direction=False``; ``v`` relative to the support.
 
     With ``f_nominal < 0`` and ``force_direction=False`` it is an aerodynamic drag ``-k v |v|``,
-    ``k = -f_nominal / v_nominal^2`` [N.s2/m2]. Ports: ``flange``, ``support`` (with
-    ``use_support``). Parameters: ``f_nominal`` [N] (negative: a load in the positive direction
-    of motion), ``v_nominal`` [m/s] > 0, option ``force_direction`` (default True). Supplies
-    ``f v`` [W]."""
+    ``k = -f_nominal / v_nominal^2`` [N.s2/m2]. Supplies ``f v`` [W].
+
+    Parameters:
+        f_nominal: Force at v = v_nominal. Unit `N`; required.
+        v_nominal: Nominal speed. Unit `m/s`; required; must be positive.
+        use_support: True: a support flange carries the reaction force. Build-time option;
+            default `False`.
+        force_direction: True: the same force direction for both directions of motion.
+            Build-time option; one of `True`, `False`; default `True`.
+
+    Ports:
+        - `flange` (TransFlange): driven flange.
+        - `support` (TransSupport): housing; only with `use_support=True`; must be connected.
+    """
 
     compliant = True  # a speed-dependent force, like a damper (read by gearlib.checks)
     f_nominal = Parameter(description="force at v = v_nominal", unit="N")
@@ -372,31 +479,47 @@ def _grade_check(value):
 
 
 class RoadLoad(PartialOneFlangeAndSupport, ConditionalHeatPort):
-    """Driving resistance of a road vehicle, acting against its motion on the flange:
+    """Driving resistance of a road vehicle, acting against its motion on the flange.
 
     ``F = m_vehicle g (c_r cos(grade) tanh(v / v_eps) + sin(grade)) + rho_air c_d area v |v| / 2``,
     ``flange.f = F`` (the force on the vehicle is ``-F``), ``v = der(flange.s) - der(support.s)``.
 
     The three terms: rolling resistance (``c_r`` times the normal load ``m g cos(grade)``), the
-    downhill component of the weight (``grade > 0``: uphill in the positive direction) and
-    aerodynamic drag. ``v_eps`` [m/s] regularises the rolling resistance's ``sign(v)`` at
-    standstill: below ``|v| ~ v_eps`` it acts like a stiff viscous damper (``m g c_r / v_eps``
-    [N.s/m]) instead of a stuck/sliding friction, so a vehicle on a slope with ``tan(grade) <
-    c_r`` creeps downhill at ``v ~ v_eps atanh(tan(grade) / c_r)`` rather than standing still.
-    Choose ``v_eps`` well below the speeds of interest (default 0.01 m/s); smaller values make
-    the standstill stiffer for the integrator.
-
-    Ports: ``flange``, ``support`` (with ``use_support``). Parameters: ``m_vehicle`` [kg] > 0,
-    ``c_r`` [1] >= 0 (rolling resistance coefficient, default 0.01), ``rho_air`` [kg/m3] >= 0
-    (default 1.2), ``c_d`` [1] >= 0 (drag coefficient, default 0.3), ``area`` [m2] >= 0 (frontal
-    area, default 2.0), ``grade`` [rad] in (-pi/2, pi/2) (default 0), ``g`` [m/s2] > 0 (default
-    9.80665), ``v_eps`` [m/s] > 0 (default 0.01).
+    downhill component of the weight (``grade > 0``: uphill in the positive direction; ``grade``
+    within (-pi/2, pi/2)) and aerodynamic drag. ``v_eps`` regularises the rolling resistance's
+    ``sign(v)`` at standstill: below ``|v| ~ v_eps`` it acts like a stiff viscous damper (``m g c_r
+    / v_eps`` [N.s/m]) instead of a stuck/sliding friction, so a vehicle on a slope with
+    ``tan(grade) < c_r`` creeps downhill at ``v ~ v_eps atanh(tan(grade) / c_r)`` rather than
+    standing still. Choose ``v_eps`` well below the speeds of interest; smaller values make the
+    standstill stiffer for the integrator.
 
     Energy: the grade term is conservative, ``stored_energy = m g sin(grade) (flange.s -
     support.s)`` [J] (the potential energy, zero at ``s = 0``); rolling resistance and drag
     dissipate ``dissipated_power = (m g c_r cos(grade) tanh(v / v_eps) + rho c_d area |v| v / 2)
     v >= 0`` [W], which with ``use_heat_port=True`` flows out of ``heat_port``
     (:class:`~gearlib.components.thermal.ConditionalHeatPort`; the grade term stays stored).
+
+    Parameters:
+        m_vehicle: Vehicle mass (for the weight). Unit `kg`; required; must be positive.
+        c_r: Rolling resistance coefficient. Unit `1`; default `0.01`; must be non-negative.
+        rho_air: Density of air. Unit `kg/m3`; default `1.2`; must be non-negative.
+        c_d: Aerodynamic drag coefficient. Unit `1`; default `0.3`; must be non-negative.
+        area: Frontal area. Unit `m2`; default `2.0`; must be non-negative.
+        grade: Road inclination (positive: uphill in the positive direction). Unit `rad`;
+            default `0.0`.
+        g: Gravity acceleration. Unit `m/s2`; default `9.80665`; must be positive.
+        v_eps: Regularisation of the rolling resistance at standstill. Unit `m/s`; default
+            `0.01`; must be positive.
+        use_support: True: a support flange carries the reaction force. Build-time option;
+            default `False`.
+        use_heat_port: True: the loss flows out of a heat port (heat_port) as heat. Build-time
+            option; one of `False`, `True`; default `False`.
+
+    Ports:
+        - `flange` (TransFlange): driven flange.
+        - `heat_port` (HeatPort): the element's loss leaves here as heat (heat_port.Q_flow =
+            -loss_power); only with `use_heat_port=True`; must be connected.
+        - `support` (TransSupport): housing; only with `use_support=True`; must be connected.
     """
 
     compliant = True  # a speed-dependent force, like a damper (read by gearlib.checks)
@@ -436,7 +559,13 @@ class RoadLoad(PartialOneFlangeAndSupport, ConditionalHeatPort):
 
 # ---- sensors --------------------------------------------------------------------------------
 class PositionSensor(_TranslationalElement):
-    """Absolute position of a flange: ``s = flange.s`` [m], ``flange.f = 0``."""
+    """Absolute position of a flange: ``s = flange.s`` [m], ``flange.f = 0``.
+
+
+    Ports:
+        - `flange` (TransFlange): measured flange.
+        - `s` (RealOutput, m): absolute position.
+    """
 
     flange = TransFlange("measured flange")
     s = RealOutput("m", "absolute position")
@@ -446,7 +575,13 @@ class PositionSensor(_TranslationalElement):
 
 
 class SpeedSensor(_TranslationalElement):
-    """Absolute velocity of a flange: ``v = der(flange.s)`` [m/s], ``flange.f = 0``."""
+    """Absolute velocity of a flange: ``v = der(flange.s)`` [m/s], ``flange.f = 0``.
+
+
+    Ports:
+        - `flange` (TransFlange): measured flange.
+        - `v` (RealOutput, m/s): absolute velocity.
+    """
 
     flange = TransFlange("measured flange")
     v = RealOutput("m/s", "absolute velocity")
@@ -457,7 +592,14 @@ class SpeedSensor(_TranslationalElement):
 
 class ForceSensor(PartialTwoFlanges):
     """Force in a rigid cut between ``flange_a`` and ``flange_b``: ``flange_a.s = flange_b.s``,
-    ``f = flange_a.f = -flange_b.f`` [N]."""
+    ``f = flange_a.f = -flange_b.f`` [N].
+
+
+    Ports:
+        - `flange_a` (TransFlange): left flange.
+        - `flange_b` (TransFlange): right flange.
+        - `f` (RealOutput, N): cut force.
+    """
 
     rigid_groups = (("flange_a", "flange_b"),)  # read by gearlib.checks
     f = RealOutput("N", "cut force")
@@ -469,7 +611,14 @@ class ForceSensor(PartialTwoFlanges):
 
 class PowerSensor(PartialTwoFlanges):
     """Power flowing from ``flange_a`` to ``flange_b`` through a rigid cut: ``power = flange_a.f
-    der(flange_a.s)`` [W] (``flange_a.s = flange_b.s``, ``flange_b.f = -flange_a.f``)."""
+    der(flange_a.s)`` [W] (``flange_a.s = flange_b.s``, ``flange_b.f = -flange_a.f``).
+
+
+    Ports:
+        - `flange_a` (TransFlange): left flange.
+        - `flange_b` (TransFlange): right flange.
+        - `power` (RealOutput, W): power from flange_a to flange_b.
+    """
 
     rigid_groups = (("flange_a", "flange_b"),)  # read by gearlib.checks
     power = RealOutput("W", "power from flange_a to flange_b")
@@ -488,7 +637,22 @@ class PartialElementaryRotationalToTranslational(Component):
     the reactions ``supportR.tau = -flangeR.tau``, ``supportT.f = -flangeT.f``.
 
     ``phi = flangeR.phi - supportR.phi`` [rad] and ``s = flangeT.s - supportT.s`` [m] are the
-    motions relative to the supports."""
+    motions relative to the supports.
+
+    Parameters:
+        use_support_r: True: a rotational support carries the reaction torque. Build-time
+            option; default `False`.
+        use_support_t: True: a translational support carries the reaction force. Build-time
+            option; default `False`.
+
+    Ports:
+        - `flangeR` (Flange): rotational flange (shaft).
+        - `flangeT` (TransFlange): translational flange (rod, vehicle).
+        - `supportR` (Support): rotational housing; only with `use_support_r=True`; must be
+            connected.
+        - `supportT` (TransSupport): translational housing; only with `use_support_t=True`; must
+            be connected.
+    """
 
     rigid_groups = (("flangeR", "flangeT"),)  # read by gearlib.checks
     use_support_r = Option(False, "True: a rotational support carries the reaction torque")
@@ -514,16 +678,30 @@ class PartialElementaryRotationalToTranslational(Component):
 
 
 class IdealGearR2T(PartialElementaryRotationalToTranslational):
-    """Ideal gear from rotation to translation (rack and pinion, spindle), massless and lossless:
+    """Ideal gear from rotation to translation (rack and pinion, spindle), massless and lossless.
 
     ``flangeR.phi - supportR.phi = ratio (flangeT.s - supportT.s)``,
     ``0 = ratio flangeR.tau + flangeT.f``.
 
     ``ratio = w / v`` [rad/m] (a pinion of radius r: ``1 / r``; a spindle of lead p per turn:
-    ``2 pi / p``); negative reverses the direction. Ports: ``flangeR`` (rotational),
-    ``flangeT`` (translational), ``supportR`` (with ``use_support_r``), ``supportT`` (with
-    ``use_support_t``). Parameter: ``ratio`` [rad/m], nonzero. It neither stores nor dissipates:
-    ``flangeR.tau w + flangeT.f v = 0`` with the motions relative to the supports."""
+    ``2 pi / p``); negative reverses the direction. It neither stores nor dissipates:
+    ``flangeR.tau w + flangeT.f v = 0`` with the motions relative to the supports.
+
+    Parameters:
+        ratio: Transmission ratio w / v. Unit `rad/m`; required; must be non-zero.
+        use_support_r: True: a rotational support carries the reaction torque. Build-time
+            option; default `False`.
+        use_support_t: True: a translational support carries the reaction force. Build-time
+            option; default `False`.
+
+    Ports:
+        - `flangeR` (Flange): rotational flange (shaft).
+        - `flangeT` (TransFlange): translational flange (rod, vehicle).
+        - `supportR` (Support): rotational housing; only with `use_support_r=True`; must be
+            connected.
+        - `supportT` (TransSupport): translational housing; only with `use_support_t=True`; must
+            be connected.
+    """
 
     ratio = Parameter(description="transmission ratio w / v", unit="rad/m", nonzero=True)
 
@@ -535,15 +713,29 @@ class IdealGearR2T(PartialElementaryRotationalToTranslational):
 
 
 class IdealRollingWheel(PartialElementaryRotationalToTranslational):
-    """Ideal wheel rolling without slip, massless (add an Inertia on ``flangeR`` for the wheel):
+    """Ideal wheel rolling without slip, massless (add an Inertia on ``flangeR`` for the wheel).
 
     ``(flangeR.phi - supportR.phi) radius = flangeT.s - supportT.s``,
     ``0 = radius flangeT.f + flangeR.tau``.
 
     A driving torque ``T`` on the wheel shaft pushes the vehicle on ``flangeT`` with ``T /
-    radius``. Ports: ``flangeR`` (rotational), ``flangeT`` (translational), ``supportR`` (with
-    ``use_support_r``), ``supportT`` (with ``use_support_t``). Parameter: ``radius`` [m] > 0. It
-    neither stores nor dissipates."""
+    radius``. It neither stores nor dissipates.
+
+    Parameters:
+        radius: Wheel radius. Unit `m`; required; must be positive.
+        use_support_r: True: a rotational support carries the reaction torque. Build-time
+            option; default `False`.
+        use_support_t: True: a translational support carries the reaction force. Build-time
+            option; default `False`.
+
+    Ports:
+        - `flangeR` (Flange): rotational flange (shaft).
+        - `flangeT` (TransFlange): translational flange (rod, vehicle).
+        - `supportR` (Support): rotational housing; only with `use_support_r=True`; must be
+            connected.
+        - `supportT` (TransSupport): translational housing; only with `use_support_t=True`; must
+            be connected.
+    """
 
     radius = Parameter(description="wheel radius", unit="m", positive=True)
 

@@ -183,3 +183,77 @@ def test_the_command_lines_of_the_pages_parse():
     for ln in lines:
         args = shlex.split(ln.split(" #")[0])
         parser.parse_args(args[1:])
+
+
+# ---- the component reference: one docstring layout -------------------------------------------
+COMPONENT_MODULES = ["rotational", "sources", "friction", "lossy_gear", "backlash",
+                     "translational", "thermal", "electrical", "actuators", "loads", "blocks",
+                     "math_blocks", "tables"]
+
+
+def _component_classes():
+    import importlib
+    import inspect
+
+    from gearlib import Component
+    for name in COMPONENT_MODULES:
+        mod = importlib.import_module(f"gearlib.components.{name}")
+        for cls_name in mod.__all__:
+            cls = getattr(mod, cls_name)
+            if inspect.isclass(cls) and issubclass(cls, Component) and cls.__module__ == mod.__name__:
+                yield f"{name}.{cls_name}", cls
+
+
+def _sections(doc):
+    """{title: [(name or None, text)]} of a Google-style docstring's sections."""
+    out, title = {}, None
+    for line in doc.splitlines():
+        m = re.match(r"^(Parameters|Ports|Modes):$", line)
+        if m:
+            title = m.group(1)
+            out[title] = []
+        elif title and line.startswith("    ") and not line.startswith("        "):
+            item = re.match(r"^    (?:(\w+): |- )(.*)$", line)
+            assert item, (title, line)
+            out[title].append([item.group(1), item.group(2)])
+        elif title and line.startswith("        "):
+            out[title][-1][1] += " " + line.strip()
+        elif title and line.strip():
+            raise AssertionError(f"text after the {title} section: {line!r}")
+    return out
+
+
+@pytest.mark.parametrize("where,cls", list(_component_classes()), ids=lambda x: x if isinstance(x, str) else "")
+def test_component_docstrings_follow_one_layout(where, cls):
+    """A summary line, the equations, then ``Parameters`` (every parameter and option, with its
+    unit and default as declared), ``Ports`` (every port) and ``Modes`` (where the class has
+    modes), in that order and nothing after them."""
+    import inspect
+
+    from gearlib.connectors import ConnectorSpec
+    from gearlib.symbolic import REQUIRED, OptionSpec, ParameterSpec
+    doc = inspect.cleandoc(cls.__dict__.get("__doc__") or "")
+    assert doc and doc.splitlines()[0].strip(), f"{where}: no summary line"
+    sections = _sections(doc)
+    order = [t for t in ("Parameters", "Ports", "Modes") if t in sections]
+    assert [t for t in re.findall(r"^(Parameters|Ports|Modes):$", doc, re.M)] == order, where
+    decl = cls._declarations
+    params = {k: s for k, s in decl.items() if isinstance(s, (ParameterSpec, OptionSpec))}
+    listed = {name: text for name, text in sections.get("Parameters", [])}
+    assert set(listed) == set(params), (where, set(params) ^ set(listed))
+    for k, spec in params.items():
+        text = listed[k]
+        if isinstance(spec, ParameterSpec):
+            assert f"Unit `{spec.unit}`" in text, (where, k, text)
+            want = ("required" if spec.default is REQUIRED else "default: not given"
+                    if spec.default is None else f"default `{spec.default!r}`")
+        else:
+            assert "uild-time option" in text, (where, k, text)
+            want = "required" if spec.default is REQUIRED else f"default `{spec.default!r}`"
+        assert want in text, (where, k, text, want)
+    ports = [k for k, s in decl.items() if isinstance(s, ConnectorSpec)]
+    port_text = " ".join(text for _, text in sections.get("Ports", []))
+    for k in ports:
+        assert f"`{k}`" in port_text, (where, k)
+    has_modes = any("modes" in c.__dict__ for c in cls.__mro__[:-1] if c.__name__ != "Component")
+    assert ("Modes" in sections) == (has_modes or where == "lossy_gear.Gearbox"), where
