@@ -55,8 +55,9 @@ plugins:
             filters: ["!^_"]
             heading_level: 2
             merge_init_into_class: true
-            separate_signature: false
-            show_signature: false
+            show_signature: true
+            separate_signature: true
+            show_signature_annotations: true
             show_symbol_type_heading: true
             show_symbol_type_toc: true
             docstring_options:

@@ -201,36 +201,40 @@ class Tape:
 class Simulator:
     """Builds a model once and simulates it, possibly many times.
 
-    Parameters
-    ----------
-    model : Model or FlatSystem
-    rtol, atol : IDAS tolerances (``atol`` is scaled by each state's nominal value)
-    dt : spacing of the output grid [s]: the results hold a sample at each ``t_start + k dt``,
-        both sides of every event and breakpoint, and the end
-    grid : guard samples per integrator call (a call spans at most ``grid * dt``; a call of a
-        mode with guards that takes more internal steps than this is repeated over a shorter
-        span, so the guards are sampled at least as often as IDAS steps)
-    dense : keep every guard sample in the results, not only the output grid
-    event_tol : relative tolerance of invariants (scaled by their nominal values)
-    max_event_rate, event_window : more than ``max_event_rate * event_window`` mode switches
-        within ``event_window`` seconds of simulated time is chatter and stops the run (the
-        budget grows with the horizon: a steady limit cycle runs as long as asked)
-    max_events : a fixed budget of mode switches for the whole run (default: none)
-    zeno_window, zeno_count : more than ``zeno_count`` switches within ``zeno_window`` seconds
-        is Zeno behaviour (switching at one instant)
-    zeno_cycles : an element whose switching cycles (the time from a switch to the next-but-one
-        of the same element, compared with the cycle two switches earlier) shrink by at least
-        ``zeno_ratio`` ``zeno_cycles`` times in a row
-        accumulates geometrically: Zeno behaviour, reported with the extrapolated accumulation
-        time (0 disables this check)
-    energy : integrate supplied and dissipated energy (for the energy audit)
-    solver_options : extra IDAS options (e.g. ``{"max_multistep_order": 2}``), over
-        ``DEFAULT_SOLVER_OPTIONS``
-    jit : ``'auto'`` (the default, from ``GEARLIB_JIT``): integrators compiled with a C compiler
-        are taken from the on-disk cache, the others run on CasADi's virtual machine and are
-        compiled in the background for later runs; ``True``/``'on'``: compiled before the run;
-        ``False``/``'off'``: never compiled. Results are the same to the bit (see
-        :mod:`gearlib.jitcache`).
+    Args:
+        model (Model | FlatSystem): the model.
+        rtol: IDAS relative tolerance.
+        atol: IDAS absolute tolerance (scaled by each state's nominal value).
+        dt: spacing of the output grid [s]: the results hold a sample at each
+            ``t_start + k dt``, both sides of every event and breakpoint, and the end.
+        grid: guard samples per integrator call (a call spans at most ``grid * dt``; a call of
+            a mode with guards that takes more internal steps than this is repeated over a
+            shorter span, so the guards are sampled at least as often as IDAS steps).
+        dense: keep every guard sample in the results, not only the output grid.
+        event_tol: relative tolerance of invariants (scaled by their nominal values).
+        max_event_rate: more than ``max_event_rate * event_window`` mode switches within
+            ``event_window`` seconds of simulated time is chatter and stops the run (the budget
+            grows with the horizon: a steady limit cycle runs as long as asked).
+        event_window: the window of ``max_event_rate`` [s].
+        max_events: a fixed budget of mode switches for the whole run (default: none).
+        zeno_window: more than ``zeno_count`` switches within ``zeno_window`` seconds is Zeno
+            behaviour (switching at one instant).
+        zeno_count: see ``zeno_window``.
+        zeno_cycles: an element whose switching cycles (the time from a switch to the
+            next-but-one of the same element, compared with the cycle two switches earlier)
+            shrink by at least ``zeno_ratio`` ``zeno_cycles`` times in a row accumulates
+            geometrically: Zeno behaviour, reported with the extrapolated accumulation time (0
+            disables this check).
+        zeno_ratio: see ``zeno_cycles``.
+        energy: integrate supplied and dissipated energy (for the energy audit).
+        solver_options: extra IDAS options (e.g. ``{"max_multistep_order": 2}``), over
+            ``DEFAULT_SOLVER_OPTIONS``.
+        jit: ``'auto'`` (the default, from ``GEARLIB_JIT``): integrators compiled with a C
+            compiler are taken from the on-disk cache, the others run on CasADi's virtual
+            machine and are compiled in the background for later runs; ``True``/``'on'``:
+            compiled before the run; ``False``/``'off'``: never compiled. Results are the same
+            to the bit (see :mod:`gearlib.jitcache`).
+        max_steps: IDAS's maximum number of internal steps per integrator call.
     """
 
     def __init__(self, model, *, rtol=1e-8, atol=1e-10, dt=1e-3, grid=200, event_tol=1e-10,
