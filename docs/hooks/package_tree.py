@@ -12,6 +12,8 @@ from __future__ import annotations
 import pathlib
 import shutil
 
+from mkdocs.plugins import event_priority
+
 try:
     import tomllib
 except ImportError:  # Python 3.10: the docs extra installs tomli
@@ -46,6 +48,7 @@ def package_tree(root=ROOT, tree=TREE):
     return tree
 
 
+@event_priority(100)  # before mkdocstrings reads its paths
 def on_config(config):
     package_tree()
     return config
