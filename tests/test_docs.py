@@ -80,7 +80,8 @@ def test_compose_a_drivetrain(tmp_path, monkeypatch, capsys):
     assert (tmp_path / "launch.png").stat().st_size > 0
     for line in text_lines("tutorials/compose.md"):   # the event lines the page quotes
         assert line in out, line
-    assert f"common speed {w:.1f} rad/s" in out and "44.5 rad/s" in (DOCS / "tutorials/compose.md").read_text()
+    assert f"common speed {w:.1f} rad/s" in out
+    assert "44.5 rad/s" in (DOCS / "tutorials/compose.md").read_text()
 
 
 def test_sensitivities(tmp_path, monkeypatch, capsys):
@@ -120,7 +121,7 @@ def test_the_sensitivity_command_of_the_page_runs_and_prints_what_the_page_says(
     page = text_lines("tutorials/sensitivities.md")
     printed = [ln for ln in proc.stdout.splitlines() if ln.strip()]
     start = page.index(printed[0])
-    for got, want in zip(printed, page[start:start + len(printed)]):
+    for got, want in zip(printed, page[start:start + len(printed)], strict=True):
         if "=" in want:   # values to the 6 digits the page shows
             name, v = want.rsplit("=", 1)
             assert got.rsplit("=", 1)[0] == name
@@ -223,7 +224,8 @@ def _sections(doc):
     return out
 
 
-@pytest.mark.parametrize("where,cls", list(_component_classes()), ids=lambda x: x if isinstance(x, str) else "")
+@pytest.mark.parametrize("where,cls", list(_component_classes()),
+                         ids=lambda x: x if isinstance(x, str) else "")
 def test_component_docstrings_follow_one_layout(where, cls):
     """A summary line, the equations, then ``Parameters`` (every parameter and option, with its
     unit and default as declared), ``Ports`` (every port) and ``Modes`` (where the class has
