@@ -1,0 +1,89 @@
+"""Optimal control on a known mode sequence (gearlib/ocp): a driven inertia locks onto a load
+through a clutch whose normal force is the control.
+
+Closed form (docs/tutorials/optimise.md, "A lock with the least heat"): with slip s = w1 - w2,
+drive torque T_d on J1 and clutch torque tau = mu fn_max u (0 <= u <= 1) while sliding,
+s' = b - a tau with a = 1/J1 + 1/J2, b = T_d/J1, and the heat is
+int tau s dt = (b int s dt + s0^2 / 2) / a. With b > 0 it is least where the slip falls fastest:
+u = 1 until the lock at t* = s0 / (a mu fn_max - b), heat H* = (b s0 t* / 2 + s0^2 / 2) / a.
+After the lock the heat is 0 whatever the force, as long as it holds the clutch stuck:
+mu_s fn_max u >= J2 T_d / (J1 + J2)."""
+import numpy as np
+import pytest
+
+import gearlib
+from gearlib import Model
+from gearlib.components.blocks import Constant, TimeTable
+from gearlib.components.friction import Clutch
+from gearlib.components.rotational import ConstantTorque, Inertia
+from gearlib.ocp import MultiPhaseProblem
+from gearlib.ocp.check import resimulate
+
+J1, J2, W0, TD, MU, FN, PEAK = 1.0, 2.0, 10.0, 2.0, 0.5, 10.0, 1.1
+A, B = 1.0 / J1 + 1.0 / J2, TD / J1
+T_LOCK = W0 / (A * MU * FN - B)
+HEAT = (B * W0 * T_LOCK / 2 + W0 ** 2 / 2) / A
+T_END = 5.0
+
+
+def build(source):
+    m = Model("lock")
+    m.J1 = Inertia(J=J1, phi0=0.0, w0=W0)
+    m.J2 = Inertia(J=J2, phi0=0.0, w0=0.0)
+    m.drive = ConstantTorque(tau_constant=TD)
+    m.c = Clutch(mu_k=MU, cgeo=1.0, fn_max=FN, peak=PEAK)
+    m.f = source
+    m.connect(m.drive.flange, m.J1.flange_a)
+    m.connect(m.J1.flange_b, m.c.flange_a)
+    m.connect(m.c.flange_b, m.J2.flange_a)
+    m.connect(m.f.y, m.c.f_normalized)
+    return m
+
+
+def problem(u_guess, **kw):
+    sim = gearlib.Simulator(build(Constant(k=u_guess)), rtol=1e-10, atol=1e-12)
+    guess = sim.run(T_END, tape=True)
+    return MultiPhaseProblem(sim, guess, {"f.k": (0.0, 1.0)}, "c.tau*c.w_rel", intervals=10, **kw)
+
+
+def rebuild(profiles):
+    times, values = profiles["f.k"]
+    return build(TimeTable(times=list(times), values=list(values)))
+
+
+@pytest.fixture(scope="module")
+def optimum():
+    prob = problem(0.6)
+    return prob, prob.solve()
+
+
+def test_the_least_heat_lock_is_found_to_its_closed_form(optimum):
+    prob, r = optimum
+    assert r.success and r.status == "Solve_Succeeded"
+    assert r.phase_modes == ["[c=backward]", "[c=stuck]"]
+    assert r.objective == pytest.approx(HEAT, rel=1e-6)
+    assert r.phase_ends[0] == pytest.approx(T_LOCK, rel=1e-6) and r.phase_ends[1] == T_END
+    times, u = map(np.array, r.profiles["f.k"])
+    sliding = times < r.phase_ends[0] - 1e-9
+    np.testing.assert_allclose(u[sliding], 1.0, atol=1e-6)
+    # stuck: enough force to hold the torque the lock carries (the stiction path constraint)
+    hold = J2 * TD / (J1 + J2) / (PEAK * MU * FN)
+    assert np.all(u[~sliding] >= hold - 1e-6)
+
+
+def test_the_hybrid_engine_reproduces_the_optimum(optimum):
+    prob, r = optimum
+    chk = resimulate(prob, r, rebuild, T_END, rtol=1e-10, atol=1e-12)
+    assert chk.same_modes and chk.objective_error < 1e-6
+    assert chk.max_phase_end_error < 1e-6
+
+
+def test_another_start_converges_to_the_same_optimum(optimum):
+    r = problem(0.8).solve()  # locks at 2.5 s instead of 4 s
+    assert r.success and r.objective == pytest.approx(optimum[1].objective, rel=1e-8)
+    assert r.phase_ends[0] == pytest.approx(T_LOCK, rel=1e-6)
+
+
+def test_a_deadline_before_the_fastest_lock_is_infeasible():
+    r = problem(0.6, deadlines={0: 0.9 * T_LOCK}).solve()
+    assert not r.success and "Infeasible" in r.status
