@@ -87,3 +87,18 @@ def test_another_start_converges_to_the_same_optimum(optimum):
 def test_a_deadline_before_the_fastest_lock_is_infeasible():
     r = problem(0.6, deadlines={0: 0.9 * T_LOCK}).solve()
     assert not r.success and "Infeasible" in r.status
+
+
+def test_the_chariot_with_its_clutch_voltages_as_controls_is_the_same_gearbox():
+    """model.build(schedule="controls"): each coil voltage from a Constant block (the controls
+    of gearlib.ocp) at the upshift's start values; up to the ramp at 3 s it is the paper's
+    model to integration accuracy."""
+    from gearlib.systems.chariot import SIM_OPTIONS, model, scenarios
+    paper = scenarios.run("upshift", gearlib.Simulator(model.build(), **SIM_OPTIONS), t_end=2.0)
+    sim = gearlib.Simulator(model.build(schedule="controls"), **SIM_OPTIONS)
+    assert {"v_low.k", "v_high.k"} <= set(sim.flat.param_index)
+    ctrl = scenarios.run("upshift", sim, t_end=2.0)
+    for name in ("load.w", "motor1.inductor.i", "clutch_low.tau", "coil_low.i"):
+        np.testing.assert_allclose(ctrl[name], paper[name], rtol=1e-7,
+                                   atol=1e-9 * np.max(np.abs(paper[name])))
+    assert [e.component for e in ctrl.events] == [e.component for e in paper.events] == []

@@ -19,7 +19,7 @@ import numpy as np
 from ..errors import GearlibError, did_you_mean
 from ..expressions import evaluate
 from .collocation import radau
-from .transcription import junction, mesh_guess, transcribe_phase
+from .transcription import graded_mesh, junction, mesh_guess, transcribe_phase
 
 
 @dataclass
@@ -49,10 +49,15 @@ class MultiPhaseProblem:
     signals whose integral over the run is minimised (e.g. the clutch heat rate
     ``"c.tau*c.w_rel"``); ``path``: {expression: (lower, upper)} at every collocation point;
     ``deadlines``: {phase index: latest end time [s]}; ``intervals``: mesh intervals per phase;
-    ``degree``: Radau points per interval. The last phase ends where the run ends."""
+    ``degree``: Radau points per interval; ``graded``: the first and last interval of each
+    phase as this fraction of it, the others growing geometrically towards the middle (for
+    boundary layers at switches; default: equal intervals); ``first_phase``: the guess's phase the problem starts
+    with, from the guess's state there (the phases before it, e.g. a steady state before an
+    engagement, are kept as they are). The last phase ends where the run ends."""
 
     def __init__(self, sim, guess, controls, integrand, *, control_signals=None, params=None,
-                 path=None, deadlines=None, intervals=20, degree=3):
+                 path=None, deadlines=None, intervals=20, degree=3, first_phase=0,
+                 graded=None):
         if getattr(guess, "tape", None) is None:
             raise GearlibError("MultiPhaseProblem needs a guess run recorded with tape=True")
         self.sim, self.res = sim, guess
@@ -67,13 +72,19 @@ class MultiPhaseProblem:
         self.ctrl_idx = [flat.param_index[n] for n in controls]
         self.pv, _ = flat.parameter_values(params)
         gm = guess.tape.sim.modes if guess.tape.sim is not None else self.m
-        self.phases = _phases(guess.tape.segments, gm, self.m)
+        phases = _phases(guess.tape.segments, gm, self.m)
+        if not 0 <= first_phase < len(phases):
+            raise GearlibError(f"first_phase {first_phase}: the guess has phases 0 to "
+                               f"{len(phases) - 1}")
+        self.phases = phases[first_phase:]
         self.integrand = integrand
         self.path = dict(path or {})
         self.deadlines = dict(deadlines or {})
         self.N, self.colloc = int(intervals), radau(degree)
+        self.mesh = graded_mesh(self.N, graded) if graded else None
         self._syms = {v.full_name: v.sym for v in flat.variables}
-        self._holds0 = _holds(guess.tape.segments[0], gm, self.m)
+        seg0 = next(s for s in guess.tape.segments if s.t0 >= self.phases[0]["t0"])
+        self._holds0 = _holds(seg0, gm, self.m)
 
     def _fn(self, dae, text):
         e = evaluate(text, self._lookup, on="casadi")
@@ -98,8 +109,9 @@ class MultiPhaseProblem:
         pv[self.ctrl_idx] = self.control_guess(t0)
         return x0, np.concatenate([pv, self._holds0]), t0
 
-    def build(self):
-        """The Opti problem and the phases' variables."""
+    def build(self, fix_controls=False):
+        """The Opti problem and the phases' variables (``fix_controls``: the controls held at
+        their guess, so that the problem only makes the guess consistent)."""
         opti = ca.Opti()
         x0, c0, t_start = self._start()
         x, c, t0 = ca.MX(ca.DM(x0)), ca.MX(ca.DM(c0)), ca.MX(t_start)
@@ -112,9 +124,13 @@ class MultiPhaseProblem:
             path = [(self._fn(dae, e), b[0], b[1]) for e, b in self.path.items()]
             guess = mesh_guess(self.res, dae, self.control_guess, phase["t0"], phase["t1"])
             ph = transcribe_phase(opti, dae, fns, self.N, self.colloc, t0, x, c, self.ctrl_idx,
-                                  (lo, hi), guess, self._fn(dae, self.integrand), path)
+                                  (lo, hi), guess, self._fn(dae, self.integrand), path,
+                                  self.mesh)
             if k > 0:  # controls continuous across a junction
                 opti.subject_to(ph.U[:, 0] == out[-1].U[:, -1])
+            if fix_controls and self.controls:
+                for i in range(1 if k > 0 else 0, self.N + 1):  # (the first: tied to before)
+                    opti.subject_to(ph.U[:, i] == opti.debug.value(ph.U[:, i], opti.initial()))
             cost = cost + ph.cost
             t_end = ph.t0 + ph.T
             if k in self.deadlines:
@@ -133,13 +149,27 @@ class MultiPhaseProblem:
         opti.minimize(cost)
         return opti, out
 
-    def solve(self, max_iter=300, tol=1e-9, print_level=0) -> OcpResult:
+    def solve(self, max_iter=300, tol=1e-9, print_level=0, consistent_start=False) -> OcpResult:
         """Solve with IPOPT (exact Hessians); returns :class:`OcpResult` (also when IPOPT did not
-        converge: its last iterate, ``success`` False)."""
-        opti, phases = self.build()
-        opti.solver("ipopt", {"print_time": False, "ipopt.sb": "yes"},
-                    {"max_iter": int(max_iter), "tol": tol, "print_level": int(print_level)})
+        converge: its last iterate, ``success`` False). ``consistent_start``: first solve with
+        the controls held at their guess (the guess made a consistent collocation trajectory),
+        then optimise from there."""
+        options = ({"print_time": False, "ipopt.sb": "yes"},
+                   {"max_iter": int(max_iter), "tol": tol, "print_level": int(print_level)})
         tic = _time.perf_counter()
+        start = None
+        if consistent_start:
+            first, _ = self.build(fix_controls=True)
+            first.minimize(0)
+            first.solver("ipopt", *options)
+            try:
+                start = first.solve().value(first.x)
+            except RuntimeError:
+                start = first.debug.value(first.x)
+        opti, phases = self.build()
+        if start is not None:
+            opti.set_initial(opti.x, start)
+        opti.solver("ipopt", *options)
         try:
             sol = opti.solve()
             val, ok = sol.value, True
@@ -157,7 +187,7 @@ class MultiPhaseProblem:
                 for i in range(self.N + 1):
                     if times and i == 0:
                         continue  # the junction's value is the phase before's last
-                    times.append(t0 + T * i / self.N)
+                    times.append(t0 + T * p.mesh[i])
                     values.append(float(U[k, i]))
             profiles[name] = (times, values)
         return OcpResult(str(st.get("return_status")), ok and bool(st.get("success")),

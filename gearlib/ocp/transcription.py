@@ -45,26 +45,45 @@ def constants(c_base, ctrl_idx, u):
     return ca.vertcat(*parts)
 
 
+def graded_mesh(N, first=1e-5):
+    """``N + 1`` mesh fractions of a phase from 0 to 1, the intervals growing geometrically from
+    ``first`` at both ends towards the middle: boundary layers at a phase's ends (a breakaway,
+    a lock through a steep Stribeck curve) are resolved without a fine mesh throughout."""
+    half = N // 2
+    if half < 2 or first * N >= 1.0:
+        return np.linspace(0.0, 1.0, N + 1)
+    lo, hi = 1.0, 1e3
+    for _ in range(200):  # the growth q with first * (q^half - 1) / (q - 1) = 1/2 (less the odd one)
+        q = 0.5 * (lo + hi)
+        total = first * (q ** half - 1.0) / (q - 1.0)
+        lo, hi = (q, hi) if total < 0.5 * (1.0 - (N % 2) * first * q ** half) else (lo, q)
+    w = first * q ** np.arange(half)
+    widths = np.concatenate([w, [1.0 - 2.0 * w.sum()] if N % 2 else [], w[::-1]])
+    return np.concatenate([[0.0], np.cumsum(widths / widths.sum())])
+
+
 def transcribe_phase(opti, dae, fns, N, colloc, t0, x0, c_base, ctrl_idx, u_bounds, guess,
-                     integrand=None, path=()):
+                     integrand=None, path=(), mesh=None):
     """Add phase ``dae``'s variables and constraints to ``opti``; returns :class:`PhaseVars`.
 
     ``fns``: the mode's ``ode`` and ``inv`` Functions; ``x0``: the start state (MX);
     ``c_base``: its constants; ``ctrl_idx``/``u_bounds``: the controls and their (lower, upper)
     bounds; ``guess(t) -> (x, z, u)`` numbers for the initial point; ``integrand``: a Function
     of (x, z, c, t, ts) whose integral adds to the cost; ``path``: (Function, lower, upper)
-    bounds on expressions at every point."""
+    bounds on expressions at every point; ``mesh``: the ``N + 1`` mesh fractions of the phase
+    (default: equal intervals)."""
     tau, C, B = colloc
+    mesh = np.linspace(0.0, 1.0, N + 1) if mesh is None else np.asarray(mesh, float)
     d = len(tau) - 1
     nx, nz, nu = dae.nx, dae.nz, len(ctrl_idx)
     ph = PhaseVars(T=opti.variable(), t0=t0)
     T0 = guess.duration
     opti.set_initial(ph.T, T0)
     opti.subject_to(ph.T >= 1e-6 * max(T0, 1e-3))
-    h = ph.T / N
     ph.U = opti.variable(nu, N + 1) if nu else ca.MX(0, N + 1)
+    ph.mesh = mesh
     for k in range(N + 1):
-        _, _, ug = guess(guess.t0 + T0 * k / N)
+        _, _, ug = guess(guess.t0 + T0 * mesh[k])
         if nu:
             opti.set_initial(ph.U[:, k], ug)
     if nu:
@@ -77,15 +96,17 @@ def transcribe_phase(opti, dae, fns, N, colloc, t0, x0, c_base, ctrl_idx, u_boun
         Zc = opti.variable(nz, d) if nz else ca.MX(0, d)
         ph.X.append(Xc)
         ph.Z.append(Zc)
-        ts = t0 + (i + 0.5) * h
+        h = ph.T * (mesh[i + 1] - mesh[i])
+        start = t0 + ph.T * mesh[i]
+        ts = start + 0.5 * h
         pts = [x_start] + [Xc[:, j] for j in range(d)]
         for j in range(1, d + 1):
-            tg = guess.t0 + T0 * (i + tau[j]) / N
+            tg = guess.t0 + T0 * (mesh[i] + (mesh[i + 1] - mesh[i]) * tau[j])
             xg, zg, _ = guess(tg)
             opti.set_initial(Xc[:, j - 1], xg)
             if nz:
                 opti.set_initial(Zc[:, j - 1], zg)
-            tj = t0 + (i + tau[j]) * h
+            tj = start + tau[j] * h
             u = ph.U[:, i] + (ph.U[:, i + 1] - ph.U[:, i]) * tau[j] if nu else ca.MX(0, 1)
             c = constants(c_base, ctrl_idx, u)
             xdot, alg = fns["ode"](pts[j], Zc[:, j - 1], c, tj, ts)
@@ -106,7 +127,7 @@ def transcribe_phase(opti, dae, fns, N, colloc, t0, x0, c_base, ctrl_idx, u_boun
     ph.z_end = ph.Z[-1][:, d - 1] if nz else ca.MX(0, 1)
     u_end = ph.U[:, N] if nu else ca.MX(0, 1)
     ph.c_end = constants(c_base, ctrl_idx, u_end)
-    ph.ts_end = t0 + (N - 0.5) * h
+    ph.ts_end = t0 + ph.T * 0.5 * (mesh[N - 1] + mesh[N])
     return ph
 
 

@@ -177,11 +177,14 @@ def clutches(m, P, heat_ports=False):
 
 
 def coils(m, P, schedule=None):
-    """The clutch coils and their voltage schedules (the paper's cross-ramp at ``t_shift``, or
-    ``schedule``'s knots)."""
+    """The clutch coils and their voltage schedules (the paper's cross-ramp at ``t_shift``,
+    ``schedule``'s knots, or with ``schedule="controls"`` a ``Constant`` block each, whose ``k``
+    an optimal control problem makes time-varying, :mod:`gearlib.ocp`)."""
     c = m.connect
     for side, clutch in (("low", m.clutch_low), ("high", m.clutch_high)):
-        if schedule is None:
+        if schedule == "controls":
+            tt = Constant(k=SCHEDULE[f"V_{side}_0"][0])
+        elif schedule is None:
             tt = TimeTable(times=[P["t_shift"], P["t_shift"] + P["t_ramp"]],
                            values=[P[f"V_{side}_0"], P[f"V_{side}_1"]])
         else:
