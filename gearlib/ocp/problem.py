@@ -51,9 +51,10 @@ class MultiPhaseProblem:
     ``deadlines``: {phase index: latest end time [s]}; ``intervals``: mesh intervals per phase;
     ``degree``: Radau points per interval; ``graded``: the first and last interval of each
     phase as this fraction of it, the others growing geometrically towards the middle (for
-    boundary layers at switches; default: equal intervals); ``first_phase``: the guess's phase the problem starts
-    with, from the guess's state there (the phases before it, e.g. a steady state before an
-    engagement, are kept as they are). The last phase ends where the run ends."""
+    boundary layers at switches; an even number of intervals; default: equal intervals);
+    ``first_phase``: the guess's phase the problem starts with, from the guess's state there
+    (the phases before it, e.g. a steady state before an engagement, are kept as they are).
+    The last phase ends where the run ends."""
 
     def __init__(self, sim, guess, controls, integrand, *, control_signals=None, params=None,
                  path=None, deadlines=None, intervals=20, degree=3, first_phase=0,
