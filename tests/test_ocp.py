@@ -102,3 +102,18 @@ def test_the_chariot_with_its_clutch_voltages_as_controls_is_the_same_gearbox():
         np.testing.assert_allclose(ctrl[name], paper[name], rtol=1e-7,
                                    atol=1e-9 * np.max(np.abs(paper[name])))
     assert [e.component for e in ctrl.events] == [e.component for e in paper.events] == []
+
+
+def test_smoothing_fixes_the_controls_the_objective_does_not_see():
+    """While the clutch is stuck the heat is 0 whatever the force that holds it: without
+    smoothing those control values are arbitrary within the stiction bound (they came out
+    between 0.87 and 0.92); a weight on the squared control steps holds them near the value at
+    the lock (full force), without a wiggle, and leaves the heat as it was."""
+    plain = problem(0.6).solve()
+    r = problem(0.6, smoothing=1e-3).solve()
+    assert r.success and r.objective == pytest.approx(HEAT, rel=1e-6)
+    times, u = map(np.array, r.profiles["f.k"])
+    stuck = u[times > r.phase_ends[0] + 1e-9]
+    t0, u0 = map(np.array, plain.profiles["f.k"])
+    assert np.ptp(stuck) < 0.2 * np.ptp(u0[t0 > plain.phase_ends[0] + 1e-9])
+    assert np.all(stuck > 0.99) and np.all(np.diff(stuck) <= 1e-9)

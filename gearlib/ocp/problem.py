@@ -54,11 +54,14 @@ class MultiPhaseProblem:
     boundary layers at switches; an even number of intervals; default: equal intervals);
     ``first_phase``: the guess's phase the problem starts with, from the guess's state there
     (the phases before it, e.g. a steady state before an engagement, are kept as they are).
+    ``smoothing``: the weight of the sum of squared control steps between mesh points added to
+    the objective (objective units per control unit squared; 0: none), which removes the
+    directions the objective does not see (a control while its clutch is stuck).
     The last phase ends where the run ends."""
 
     def __init__(self, sim, guess, controls, integrand, *, control_signals=None, params=None,
                  path=None, deadlines=None, intervals=20, degree=3, first_phase=0,
-                 graded=None):
+                 graded=None, smoothing=0.0):
         if getattr(guess, "tape", None) is None:
             raise GearlibError("MultiPhaseProblem needs a guess run recorded with tape=True")
         self.sim, self.res = sim, guess
@@ -83,6 +86,7 @@ class MultiPhaseProblem:
         self.deadlines = dict(deadlines or {})
         self.N, self.colloc = int(intervals), radau(degree)
         self.mesh = graded_mesh(self.N, graded) if graded else None
+        self.smoothing = float(smoothing)
         self._syms = {v.full_name: v.sym for v in flat.variables}
         seg0 = next(s for s in guess.tape.segments if s.t0 >= self.phases[0]["t0"])
         self._holds0 = _holds(seg0, gm, self.m)
@@ -133,6 +137,9 @@ class MultiPhaseProblem:
                 for i in range(1 if k > 0 else 0, self.N + 1):  # (the first: tied to before)
                     opti.subject_to(ph.U[:, i] == opti.debug.value(ph.U[:, i], opti.initial()))
             cost = cost + ph.cost
+            if self.smoothing and self.controls:
+                steps = ph.U[:, 1:] - ph.U[:, :-1]
+                cost = cost + self.smoothing * ca.sumsqr(steps)
             t_end = ph.t0 + ph.T
             if k in self.deadlines:
                 opti.subject_to(t_end <= self.deadlines[k])
