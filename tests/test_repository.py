@@ -158,3 +158,25 @@ def test_the_exemption_hides_only_the_benchmark_command_line():
     found = machine_paths(searchable("benchmarks/results.json", text))
     assert [(kind, snippet[:len(_T) + 10]) for kind, snippet, _ in found] == \
         [("a temporary directory as a data location", f"{_T}b/data.csv")]
+
+
+def test_every_package_folder_is_installed():
+    """pyproject.toml lists the packages a wheel installs: every folder with an __init__.py
+    under gearlib/, components/ and systems/ must be among them (an unlisted one is missing
+    from a non-editable install)."""
+    tomllib = pytest.importorskip("tomllib", reason="tomllib is in Python 3.11 and newer")
+    root = Path(__file__).resolve().parent.parent
+    config = tomllib.loads((root / "pyproject.toml").read_text())["tool"]["setuptools"]
+    listed = set(config["packages"])
+    dirs = {v: k for k, v in config["package-dir"].items()}
+    found = set()
+    for init in root.glob("*/**/__init__.py"):
+        rel = init.parent.relative_to(root).as_posix()
+        if rel.startswith((".", "build", "tests", "benchmarks", "docs")):
+            continue
+        top = next((d for d in sorted(dirs, key=len, reverse=True)
+                    if rel == d or rel.startswith(d + "/")), None)
+        if top is None:
+            continue
+        found.add(dirs[top] + rel[len(top):].replace("/", "."))
+    assert found and found <= listed, sorted(found - listed)
