@@ -117,3 +117,4 @@ def test_smoothing_fixes_the_controls_the_objective_does_not_see():
     t0, u0 = map(np.array, plain.profiles["f.k"])
     assert np.ptp(stuck) < 0.2 * np.ptp(u0[t0 > plain.phase_ends[0] + 1e-9])
     assert np.all(stuck > 0.99) and np.all(np.diff(stuck) <= 1e-9)
+

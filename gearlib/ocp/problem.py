@@ -122,7 +122,7 @@ class MultiPhaseProblem:
         x, c, t0 = ca.MX(ca.DM(x0)), ca.MX(ca.DM(c0)), ca.MX(t_start)
         lo = np.array([b[0] for b in self.controls.values()])
         hi = np.array([b[1] for b in self.controls.values()])
-        cost, out = 0, []
+        cost, out, fixed = 0, [], []
         for k, phase in enumerate(self.phases):
             dae = self.m.dae(phase["combo"])
             fns = {"ode": dae.fn("ode"), "inv": dae.fn("inv")}
@@ -133,9 +133,9 @@ class MultiPhaseProblem:
                                   self.mesh)
             if k > 0:  # controls continuous across a junction
                 opti.subject_to(ph.U[:, 0] == out[-1].U[:, -1])
-            if fix_controls and self.controls:
-                for i in range(1 if k > 0 else 0, self.N + 1):  # (the first: tied to before)
-                    opti.subject_to(ph.U[:, i] == opti.debug.value(ph.U[:, i], opti.initial()))
+            if fix_controls and self.controls:  # added last: the others keep their order
+                fixed += [ph.U[:, i] == opti.debug.value(ph.U[:, i], opti.initial())
+                          for i in range(1 if k > 0 else 0, self.N + 1)]  # (the first: tied)
             cost = cost + ph.cost
             if self.smoothing and self.controls:
                 steps = ph.U[:, 1:] - ph.U[:, :-1]
@@ -154,6 +154,8 @@ class MultiPhaseProblem:
                     opti.subject_to(con)
                 t0 = t_end
         opti.subject_to(out[-1].t0 + out[-1].T == self.phases[-1]["t1"])
+        for con in fixed:
+            opti.subject_to(con)
         opti.minimize(cost)
         return opti, out
 
