@@ -108,19 +108,11 @@ def transcribe_phase(opti, dae, fns, N, colloc, t0, x0, c_base, ctrl_idx, u_boun
                 opti.set_initial(Zc[:, j - 1], zg)
             tj = start + tau[j] * h
             u = ph.U[:, i] + (ph.U[:, i + 1] - ph.U[:, i]) * tau[j] if nu else ca.MX(0, 1)
-            c = constants(c_base, ctrl_idx, u)
-            xdot, alg = fns["ode"](pts[j], Zc[:, j - 1], c, tj, ts)
+            args = (pts[j], Zc[:, j - 1], constants(c_base, ctrl_idx, u), tj, ts)
             deriv = sum(C[r, j] * pts[r] for r in range(d + 1))
-            opti.subject_to(deriv == h * xdot)
-            if nz:
-                opti.subject_to(alg == 0)
-            if dae.inv.numel():
-                g = fns["inv"](pts[j], Zc[:, j - 1], c, tj, ts)[0]
-                opti.subject_to(g / ca.DM(dae.inv_nominal) >= 0)
-            for f, lo, hi in path:
-                opti.subject_to(opti.bounded(lo, f(pts[j], Zc[:, j - 1], c, tj, ts), hi))
+            _point(opti, dae, fns, args, deriv, h, path)
             if integrand is not None:
-                ph.cost = ph.cost + h * B[j] * integrand(pts[j], Zc[:, j - 1], c, tj, ts)
+                ph.cost = ph.cost + h * B[j] * integrand(*args)
             ph.times.append(tj)
         x_start = Xc[:, d - 1]
     ph.x_end = x_start
@@ -129,6 +121,21 @@ def transcribe_phase(opti, dae, fns, N, colloc, t0, x0, c_base, ctrl_idx, u_boun
     ph.c_end = constants(c_base, ctrl_idx, u_end)
     ph.ts_end = t0 + ph.T * 0.5 * (mesh[N - 1] + mesh[N])
     return ph
+
+
+def _point(opti, dae, fns, args, deriv, h, path):
+    """At one collocation point (``args`` = x, z, c, t, ts): the collocation equation (``deriv``
+    the state polynomial's derivative, times the interval ``h``), the algebraic equations, the
+    mode's invariants and the path bounds."""
+    xdot, alg = fns["ode"](*args)
+    opti.subject_to(deriv == h * xdot)
+    if dae.nz:
+        opti.subject_to(alg == 0)
+    if dae.inv.numel():
+        g = fns["inv"](*args)[0]
+        opti.subject_to(g / ca.DM(dae.inv_nominal) >= 0)
+    for f, lo, hi in path:
+        opti.subject_to(opti.bounded(lo, f(*args), hi))
 
 
 def junction(manager, dae_a, dae_b, ph, event_invariant, changed):
