@@ -369,8 +369,10 @@ class FlatSystem:
                                          f"and cannot be set; set the ones it depends on")
                 raise ParameterError(f"unknown parameter {name!r}" + did_you_mean(name, self.param_index))
             i = self.param_index[name]
-            pname, _, _, par = self.free[i]
+            pname, _, default, par = self.free[i]
             why = par.owner.unused_parameters().get(par.name)
+            if not why and (default is None or float(value) != float(default)):
+                why = self.unused_reason(pname)  # (its own value again changes nothing either)
             if why:
                 raise ParameterError(f"parameter {pname} ({par.owner.describe()}) does not take "
                                      f"effect: {why}")
@@ -411,9 +413,18 @@ class FlatSystem:
 
     def unused_free_parameters(self):
         """The free parameters nothing of the model uses (:func:`gearlib.parameter_use.unused`):
-        every derivative with respect to one is 0."""
-        from .parameter_use import unused
-        return unused(self)
+        every derivative with respect to one is 0, and setting one would change nothing."""
+        if "_unused" not in self.__dict__:
+            self._unused = parameter_use.unused(self)
+        return list(self._unused)
+
+    def unused_reason(self, name):
+        """Why setting the free parameter ``name`` would change nothing, or ""."""
+        if name not in self.unused_free_parameters():
+            return ""
+        return ("no equation, invariant, time event or start value of the model uses it (a "
+                "start value or an option that was not given when the component was built is "
+                "not part of the model: give it when building the component)")
 
 
 def _required_hint(comp, port):

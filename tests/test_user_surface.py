@@ -362,3 +362,28 @@ def test_calibrate_subcommand_writes_its_report_and_exit_code_follows_the_status
     # the reported fit is no worse than the start (Levenberg-Marquardt accepts only descents)
     assert abs(t["calibrated"] - 3.8) <= abs(t["uncalibrated"] - 3.8) + 1e-12
     assert "| `h_eff` |" in stdout
+
+
+def test_a_parameter_nothing_uses_is_refused_when_set_and_listed_so():
+    """A DCMotor built without i0 has no start current in its equations: setting i0 for a run
+    would change nothing, so it is refused, and the parameter table says why."""
+    from gearlib.components.electrical import ConstantVoltage, DCMotor, Ground
+    from gearlib.components.rotational import Inertia
+    from gearlib.flatten import FlatSystem
+    m = gearlib.Model("m")
+    m.src = ConstantVoltage(V=10.0)
+    m.g = Ground()
+    m.mot = DCMotor(R=1.0, L=0.01, k_emf=0.1, J=0.01)
+    m.load = Inertia(J=0.1, phi0=0.0, w0=0.0)
+    m.connect(m.src.p, m.mot.p)
+    m.connect(m.src.n, m.mot.n)
+    m.connect(m.src.n, m.g.p)
+    m.connect(m.mot.flange, m.load.flange_a)
+    flat = FlatSystem(m)
+    with pytest.raises(gearlib.ParameterError, match=r"mot\.i0 .* does not take effect: no "
+                                                     r"equation, invariant"):
+        gearlib.simulate(m, 0.1, params={"mot.i0": 2.0})
+    assert "mot.i0" in flat.unused_free_parameters() and "mot.R" not in \
+        flat.unused_free_parameters()
+    res = gearlib.simulate(m, 0.1, params={"mot.R": 2.0})  # a used one takes effect
+    assert res.final("load.w") < gearlib.simulate(m, 0.1).final("load.w")

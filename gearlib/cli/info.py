@@ -42,7 +42,8 @@ def parameter_table(spec, model=None):
     rows = []
     for name, _, value, par in flat.free:
         fixed = next((why for pat, why in spec.fixed.items() if fnmatch.fnmatchcase(name, pat)),
-                     None) or par.owner.unused_parameters().get(par.name)
+                     None) or par.owner.unused_parameters().get(par.name) or \
+            flat.unused_reason(name) or None
         rows.append({
             "name": name,
             "value": value,
