@@ -359,6 +359,7 @@ class FlatSystem:
         import numpy as np
         values = [0.0 if v is None else float(v) for _, _, v, _ in self.free]
         given = [v is not None for _, _, v, _ in self.free]
+        unused = None  # a set parameter nothing uses: refused after the components' own checks
         for (pname, _, v, par) in self.free:
             if v is not None and pname not in (overrides or {}):
                 par.spec.validate(f"parameter {pname} ({par.owner.describe()})", v)
@@ -371,11 +372,12 @@ class FlatSystem:
             i = self.param_index[name]
             pname, _, default, par = self.free[i]
             why = par.owner.unused_parameters().get(par.name)
-            if not why and (default is None or float(value) != float(default)):
-                why = self.unused_reason(pname)  # (its own value again changes nothing either)
             if why:
                 raise ParameterError(f"parameter {pname} ({par.owner.describe()}) does not take "
                                      f"effect: {why}")
+            if not unused and (default is None or float(value) != float(default)) and \
+                    self.unused_reason(pname):  # (its own value again changes nothing either)
+                unused = (pname, par)
             par.spec.validate(f"parameter {pname} ({par.owner.describe()})", value)
             values[i] = float(value)
             given[i] = True
@@ -389,6 +391,10 @@ class FlatSystem:
         else:
             bv = []
         self._check_values(pv, given, bv)
+        if unused:
+            pname, par = unused
+            raise ParameterError(f"parameter {pname} ({par.owner.describe()}) does not take "
+                                 f"effect: {self.unused_reason(pname)}")
         return pv, given
 
     def _check_values(self, pv, given, bv):
