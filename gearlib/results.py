@@ -112,7 +112,10 @@ class Results:
 
     def __contains__(self, name):
         if is_expression(name):
-            return all(n in self for n in expression_names(name))
+            try:
+                return all(n in self for n in expression_names(name))
+            except GearlibError:  # not a readable expression
+                return False
         return (name in self._index or name in self._derived or name in ("time", "time_s")
                 or (name.endswith(".mode") and name[:-5] in self._mode_index))
 

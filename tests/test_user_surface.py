@@ -232,7 +232,7 @@ def test_an_expression_of_signals_is_a_signal(lockup):
     np.testing.assert_array_equal(res["c.tau*c.w_rel"], res["c.tau"] * res["c.w_rel"])
     np.testing.assert_allclose(res["abs(J1.w - J2.w) * 60 / (2*pi)"],
                                np.abs(res["J1.w"] - res["J2.w"]) * 60 / (2 * np.pi))
-    assert "c.tau*c.w_rel" in res and "c.tau*nosuch" not in res
+    assert "c.tau*c.w_rel" in res and "c.tau*nosuch" not in res and "c.tau*" not in res
     with pytest.raises(gearlib.GearlibError, match="unknown function 'sqr'; did you mean sqrt"):
         res["sqr(J1.w)"]
     with pytest.raises(gearlib.GearlibError, match="not allowed"):
