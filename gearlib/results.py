@@ -181,16 +181,17 @@ class Results:
                 or t[-1] > self.time[-1] + 1e-9 * max(1.0, abs(self.time[-1])):
             raise GearlibError(f"resample: the times must increase within the run "
                                f"[{self.time[0]:g}, {self.time[-1]:g}] s")
-        k, w = _weights(self.time, t)
-        vals = np.column_stack([_interp(self[n], k, w) for n in self.names]) if self.names \
+        pos = _positions(self.time, t)
+        before = np.maximum(pos[0] - 1, 0)  # the sample at or before each time
+        vals = np.column_stack([_values(self[n], pos) for n in self.names]) if self.names \
             else np.zeros((len(t), 0))
-        modes = self._modes[np.maximum(k - 1, 0)]
+        modes = self._modes[before]
         out = Results(t, vals, self.names, self.units, modes, self.mode_names, self.events,
                       self.descriptions, self.parameters, self.stats, self.complete, self.message,
                       self.mode_labels)
         for n, v in self._derived.items():  # integer signals (codes) are held, not interpolated
             held = np.issubdtype(v.dtype, np.integer)
-            out._derived[n] = v[np.maximum(k - 1, 0)] if held else _interp(v, k, w)
+            out._derived[n] = v[before] if held else _values(v, pos)
         return out
 
     def to_pandas(self, columns=None):
@@ -209,16 +210,7 @@ class Results:
 
     def at(self, name, t):
         """Value of a signal at time ``t`` (linear interpolation; at an event, the value after)."""
-        y = self[name]
-        k = np.searchsorted(self.time, t, side="right")
-        if k <= 0:
-            return float(y[0])
-        if k >= len(self.time):
-            return float(y[-1])
-        t0, t1 = self.time[k - 1], self.time[k]
-        if t1 == t0:
-            return float(y[k])
-        return float(y[k - 1] + (y[k] - y[k - 1]) * (t - t0) / (t1 - t0))
+        return float(_values(self[name], _positions(self.time, np.array([float(t)])))[0])
 
     def final(self, name):
         return float(self[name][-1])
@@ -328,24 +320,28 @@ def _glob(pattern):
     return re.compile("".join(table.get(p, re.escape(p)) for p in parts))
 
 
-def _weights(time, t):
-    """For each of ``t``: the sample index k after it (``time[k-1] <= t < time[k]``) and the
-    interpolation weight of sample k (0 at an event or the ends)."""
+def _positions(time, t):
+    """Where the times ``t`` fall among the samples ``time`` (see :func:`_values`): the index
+    ``k`` of the sample after each (``time[k-1] <= t < time[k]``), the clipped pair's index, and
+    each time's offset from the sample before and that pair's span."""
     k = np.searchsorted(time, t, side="right")
-    k = np.clip(k, 1, len(time) - 1) if len(time) > 1 else np.ones_like(k)
-    if len(time) < 2:
-        return k, np.zeros(len(t))
-    t0, t1 = time[k - 1], time[k]
-    span = t1 - t0
-    w = np.where(span > 0, (t - t0) / np.where(span > 0, span, 1.0), 1.0)
-    return k, np.clip(w, 0.0, 1.0)
+    n = len(time)
+    kk = np.clip(k, 1, max(n - 1, 1))
+    if n < 2:
+        return k, kk, np.zeros(len(t)), np.zeros(len(t))
+    return k, kk, t - time[kk - 1], time[kk] - time[kk - 1]
 
 
-def _interp(y, k, w):
+def _values(y, pos):
+    """``y`` at the positions ``pos``: linear between samples, at an event (two samples at one
+    time) the value after, held beyond the ends."""
     y = np.asarray(y, dtype=float)
+    k, kk, dt, span = pos
     if len(y) < 2:
         return np.full(len(k), y[0] if len(y) else np.nan)
-    return y[k - 1] + (y[k] - y[k - 1]) * w
+    out = y[kk - 1] + (y[kk] - y[kk - 1]) * dt / np.where(span > 0, span, 1.0)
+    out = np.where(span > 0, out, y[kk])
+    return np.where(k <= 0, y[0], np.where(k >= len(y), y[-1], out))
 
 
 def write_columns(path, time, columns):

@@ -39,7 +39,7 @@ def add_parser(sub):
 
 def cmd_calibrate(args):
     from ..settings import parse_sets
-    from ..simulate import Simulator
+    from ..flatten import FlatSystem
     spec = system(args.system)
     if spec.calibrate is None:
         raise GearlibError(f"system {spec.name!r} has no calibration (the Chariot has)")
@@ -47,7 +47,7 @@ def cmd_calibrate(args):
         raise GearlibError(f"--max-iter {args.max_iter}: give at least 1 iteration")
     if args.json:
         check_output_file(args.json)
-    sets = parse_sets(args.set, Simulator(spec.build()).flat)
+    sets = parse_sets(args.set, FlatSystem(spec.build()))
     params = None if args.params is None else \
         [s.strip() for s in args.params.split(",") if s.strip()]
     rep, text = spec.calibrate(params=params, targets=args.targets, max_iter=args.max_iter,

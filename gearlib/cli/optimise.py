@@ -58,8 +58,8 @@ def cmd_optimise(args):
     if args.deadline is not None and not args.deadline > 0:
         raise GearlibError(f"--deadline {args.deadline:g}: give a time in seconds, > 0")
     check_output_folder(args.out)
-    from ..simulate import Simulator
-    parse_sets(args.set, Simulator(spec.build()).flat)  # names and values, before running
+    from ..flatten import FlatSystem
+    parse_sets(args.set, FlatSystem(spec.build()))  # names and values, before running
     result = spec.optimise(sc.name, objective=args.objective, deadline=args.deadline,
                            knots=args.knots, max_iter=args.max_iter, sets=args.set, out=args.out)
     unit = result.get("objective_unit", "")
