@@ -118,3 +118,24 @@ def test_smoothing_fixes_the_controls_the_objective_does_not_see():
     assert np.ptp(stuck) < 0.2 * np.ptp(u0[t0 > plain.phase_ends[0] + 1e-9])
     assert np.all(stuck > 0.99) and np.all(np.diff(stuck) <= 1e-9)
 
+
+
+@pytest.mark.xfail(strict=True, reason=(
+    "the Chariot upshift by collocation does not converge yet (measured 2026-12-22: 10 "
+    "intervals a phase, graded 1e-5, smoothing 0.01, consistent start: the held-control stage "
+    "converges in 167 iterations, the optimisation stays at 727 J with dual infeasibility 0.83 "
+    "and Hessian regularisation 1e4-1e5 after 200; other meshes end infeasible or in "
+    "restoration; the Stribeck velocity of 0.001 rad/s makes 2e-5-s boundary layers at every "
+    "breakaway and lock)"))
+def test_the_chariot_upshift_with_least_clutch_heat_converges():
+    from gearlib.systems.chariot import SIM_OPTIONS, model, scenarios
+    guess = scenarios.run("upshift", gearlib.Simulator(model.build(), **SIM_OPTIONS), tape=True)
+    sim = gearlib.Simulator(model.build(schedule="controls"), rtol=1e-8, atol=1e-10)
+    prob = MultiPhaseProblem(
+        sim, guess, {"v_low.k": (0.0, 24.0), "v_high.k": (0.0, 24.0)},
+        "clutch_low.tau*clutch_low.w_rel + clutch_high.tau*clutch_high.w_rel",
+        control_signals={"v_low.k": "v_low.y", "v_high.k": "v_high.y"},
+        path={"motor1.inductor.i": (-np.inf, 8.0)}, deadlines={1: 6.0}, intervals=10,
+        first_phase=1, graded=1e-5, smoothing=0.01)
+    r = prob.solve(max_iter=100, consistent_start=True)
+    assert r.success and r.objective <= 574.0  # the single-shooting optimiser's best point
