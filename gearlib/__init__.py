@@ -15,6 +15,15 @@ from .flatten import FlatSystem
 from .simulate import Simulator, simulate
 from .results import Results, Event
 
+
+
+def sweep(system, **options):
+    """Many runs of ``system`` over a design, as a pandas DataFrame:
+    :func:`gearlib.sweeps.sweep` (imported on first use: it needs the ``sweep`` extra)."""
+    from .sweeps import sweep as run
+    return run(system, **options)
+
+
 __version__ = "0.1.0"
 
 __all__ = [
@@ -23,5 +32,5 @@ __all__ = [
     "RealInput", "RealOutput", "Hold", "Invariant", "Mode", "ModeSet", "Periodic", "Pinned", "Q",
     "Quantity", "convert",
     "FlatSystem", "Simulator", "simulate", "Results", "Event", "GearlibError", "ModelError",
-    "ParameterError", "ConnectorError", "StructureError", "SimulationError", "EventBudgetError",
+    "ParameterError", "ConnectorError", "StructureError", "SimulationError", "EventBudgetError", "sweep",
 ]

@@ -16,9 +16,10 @@ from .errors import GearlibError
 class Scenario:
     """A named experiment on a system.
 
-    ``run(sim, params, t_end=None, **extra)`` returns Results (``t_end``: the end of the run,
-    None for the scenario's own); ``columns(res)`` the names of the CSV's columns, in order
-    (signals of ``res``; default: all of them); ``figure(res, path)`` writes the PNG (default: a quick plot).
+    ``run(sim, params, t_end=None, tape=False, **extra)`` returns Results (``t_end``: the end
+    of the run, None for the scenario's own; ``tape``: recorded for sensitivities);
+    ``columns(res)`` the names of the CSV's columns, in order (signals of ``res``; default: all
+    of them); ``figure(res, path)`` writes the PNG (default: a quick plot).
     """
     name: str
     description: str
@@ -28,6 +29,19 @@ class Scenario:
     #: ``sensitivity(sim, outputs, wrt, params, mode, t_end=None) -> {output: {"value", "d"}}``
     #: (optional)
     sensitivity: Callable = None
+    #: ``derivatives(sim, res, functionals, wrt, mode) -> {label: {"value", "d"}}`` of a run
+    #: made with ``tape=True`` (optional; what ``gearlib sweep --gradients`` uses)
+    derivatives: Callable = None
+
+
+@dataclass(frozen=True)
+class Metric:
+    """A named result of a scenario run. ``spec``: the functional it is (the grammar of
+    :func:`gearlib.sensitivity.parse`, ``{t_end}`` standing for the run's end), which gives it
+    exact derivatives; None: computed from the samples by ``SystemSpec.metric_values``."""
+    description: str
+    unit: str
+    spec: str = None
 
 
 @dataclass
@@ -51,6 +65,10 @@ class SystemSpec:
     calibrate: Callable = None
     #: its scenarios do not end by themselves: ``--t-end`` is required (a model file)
     needs_t_end: bool = False
+    #: named metrics of a run (``gearlib sweep --metric NAME``): name -> :class:`Metric`
+    metrics: dict = field(default_factory=dict)
+    #: ``metric_values(res, scenario_name) -> {name: value or None}`` of the metrics without spec
+    metric_values: Callable = None
 
     def scenario(self, name=None) -> Scenario:
         name = name or self.default_scenario or next(iter(self.scenarios), None)

@@ -139,13 +139,18 @@ def _file_scenario():
     from ..registry import Scenario
     from ..sensitivity import plain_scenario_sensitivity
 
-    def run(sim, params, t_end=None, **_):
-        return sim.run(t_end, params=params)
+    from ..sensitivity import sensitivity
+
+    def run(sim, params, t_end=None, tape=False, **_):
+        return sim.run(t_end, params=params, tape=tape)
 
     def sens(sim, outputs, wrt, params, mode, t_end=None):
         return plain_scenario_sensitivity(t_end)(sim, outputs, wrt, params, mode)
+
+    def derivatives(sim, res, outputs, wrt, mode):
+        return sensitivity(sim, res, outputs, wrt, mode=mode)
     return Scenario("run", "simulate from the model's start values to --t-end", run,
-                    sensitivity=sens)
+                    sensitivity=sens, derivatives=derivatives)
 
 
 def _load_module(path):

@@ -144,13 +144,19 @@ def sensitivity(name, sim, outputs, wrt, sets=None, mode="forward", fallback=Tru
 def sensitivity_analysis(name, sim, outputs, wrt, sets=None, t_end=None):
     """The :class:`gearlib.sensitivity.Sensitivity` of a taped scenario run, with the steady
     start's Jacobian, before it is run: ``(Sensitivity, results)``."""
+    res = run(name, sim, sets, t_end=t_end, tape=True)
+    return analysis_of(sim, res, outputs, wrt), res
+
+
+def analysis_of(sim, res, outputs, wrt):
+    """The :class:`gearlib.sensitivity.Sensitivity` of ``res``, a scenario run made with
+    ``tape=True``, including the dependence of its steady start on ``wrt``."""
     from gearlib.sensitivity import Functional, Sensitivity, parse
     from gearlib.steady import steady_state_jacobian
-    res = run(name, sim, sets, t_end=t_end, tape=True)
     smode, ss, params = res.start
     J0 = steady_state_jacobian(sim, smode, 0.0, ss, params, wrt)
     outs = [o if isinstance(o, Functional) else parse(o) for o in outputs]
-    return Sensitivity(sim, res, outs, wrt, signals=bind_signals(sim), x0_jacobian=J0), res
+    return Sensitivity(sim, res, outs, wrt, signals=bind_signals(sim), x0_jacobian=J0)
 
 
 def paper_mode(low, high):
@@ -175,6 +181,9 @@ def attach_signals(res):
                    "3 = III high locked, 4 = IV both locked")
     res.add_signal("motor_voltage_V", res["pid1.y"], "V", "armature voltage command of each "
                    "motor (the speed PID's output)")
+    res.add_signal("clutch_power_W", res["clutch_low.tau"] * res["clutch_low.w_rel"]
+                   + res["clutch_high.tau"] * res["clutch_high.w_rel"], "W",
+                   "heat flow of both clutch packs (friction torque times slip speed)")
     return res
 
 
