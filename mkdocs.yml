@@ -78,6 +78,7 @@ nav:
       - Sensitivities: tutorials/sensitivities.md
       - Optimise a shift: tutorials/optimise.md
       - Calibrate: tutorials/calibrate.md
+      - Sweeps and Monte Carlo: tutorials/sweeps.md
   - Component reference:
       - reference/components/index.md
       - rotational: reference/components/rotational.md
@@ -99,9 +100,11 @@ nav:
       - Results: reference/api/results.md
       - Sensitivities: reference/api/sensitivity.md
       - Optimisation: reference/api/optimise.md
+      - Sweeps: reference/api/sweeps.md
       - Errors: reference/api/errors.md
       - Units: reference/api/units.md
   - Derivatives and optimisation: optimisation.md
+  - Sweeps at scale: sweeps.md
   - What gearlib checks: checks.md
   - Performance: performance.md
   - Chariot validation:

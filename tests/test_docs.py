@@ -16,7 +16,7 @@ import pytest
 
 ROOT = pathlib.Path(__file__).resolve().parent.parent
 DOCS = ROOT / "docs"
-TUTORIALS = ["compose", "writing-a-component", "sensitivities", "optimise", "calibrate"]
+TUTORIALS = ["compose", "writing-a-component", "sensitivities", "optimise", "calibrate", "sweeps"]
 
 
 def blocks(page, lang):
@@ -157,6 +157,43 @@ def test_calibrate(tmp_path, monkeypatch, capsys):
     for line in text_lines("tutorials/calibrate.md"):
         if line.startswith("output_"):
             assert line in out, line
+
+
+def test_sweeps(tmp_path, monkeypatch, capsys):
+    """The grid's lock times and gradients are the closed form t_l = w0 J1 J2 / ((J1 + J2) T),
+    dt_l/dmu_k = -t_l / mu_k; the heat's gradient w.r.t. mu_k is zero; the DGSM measure is the
+    mean square of the gradient column; the page quotes what the blocks print."""
+    pytest.importorskip("distributed")
+    s = run_page("tutorials/sweeps.md", tmp_path, monkeypatch)
+    out = capsys.readouterr().out
+    t = s["table"]
+    t_l = 10.0 * t["J2.J"] / ((1.0 + t["J2.J"]) * 10.0 * t["c.mu_k"])
+    assert t["event:c@0:2=0"].to_numpy() == pytest.approx(t_l.to_numpy(), abs=1e-7)
+    assert t["d(event:c@0:2=0)/d(c.mu_k)"].to_numpy() == pytest.approx(
+        (-t_l / t["c.mu_k"]).to_numpy(), rel=1e-6)
+    assert np.abs(t["d(int:c.tau*c.w_rel@0:2)/d(c.mu_k)"]).max() < 1e-9
+    mc, dgsm = s["mc"], s["dgsm"].set_index("input")
+    assert dgsm.loc["c.mu_k", "nu"] == pytest.approx(
+        np.mean(mc["d(event:c@0:2=0)/d(c.mu_k)"] ** 2), rel=1e-12)
+    for block in blocks("tutorials/sweeps.md", "text")[:2]:  # what the Python blocks print
+        for line in block.splitlines():
+            assert line in out, line
+
+
+def test_the_sweep_command_of_the_page_prints_and_measures_what_the_page_says(tmp_path):
+    """The Chariot sweep over the load: the heats and settle times the page quotes."""
+    pytest.importorskip("distributed")
+    import pandas as pd
+    line = next(ln for b in blocks("tutorials/sweeps.md", "sh") for ln in b.splitlines()
+                if ln.startswith("gearlib sweep"))
+    p = subprocess.run([sys.executable, "-m", "gearlib.cli", *shlex.split(line)[1:]],
+                       cwd=tmp_path, capture_output=True, text=True, timeout=600)
+    assert p.returncode == 0, p.stderr
+    assert p.stdout.strip() == text_lines("tutorials/sweeps.md")[-1]
+    df = pd.read_csv(tmp_path / "sweep" / "sweep.csv")
+    page = (DOCS / "tutorials/sweeps.md").read_text()
+    for heat, settle in zip(df["clutch_heat_J"], df["output_settles_s"], strict=True):
+        assert f"{heat:.0f} J" in page and f"{settle:.2f} s" in page
 
 
 def test_getting_started(tmp_path, monkeypatch, capsys):

@@ -3,7 +3,6 @@ from __future__ import annotations
 
 import os
 import time
-import uuid
 from dataclasses import dataclass
 
 from ..errors import GearlibError, did_you_mean
@@ -12,7 +11,7 @@ from .execute import batch_size, check_stop, executor, stop_on_signals
 from .metrics import resolve, values
 from .progress import Progress
 from .store import Store
-from .study import _PREPARED, Study
+from .study import _PREPARED, Study, cache_key
 
 #: seconds between writes of the rows that arrived to the sweep's folder
 FLUSH_SECONDS = 5.0
@@ -57,7 +56,8 @@ def sweep(system, *, scenario=None, grid=(), sample=(), samples=None, design="mc
         prog = Progress(len(pts), len(done), _failed(store, done), quiet=progress is not None)
         rows = _Collector(store, prog, progress)
         _PREPARED.clear()
-        _PREPARED[study.token] = prep.prepared  # runs made here reuse the pilot's simulator
+        _PREPARED[cache_key(study)] = prep.prepared  # runs made here reuse the pilot's
+
         try:
             with stop_on_signals():
                 run(study, batches, rows.add)
@@ -100,7 +100,7 @@ def _prepare(system, scenario, grid, sample, samples, design, seed, metrics, gra
         raise GearlibError(f"{', '.join(clash)}: both set (--set) and swept; give it once")
     wanted, seconds = _pilot(spec, sc, sim, fixed, t_end, metrics)
     study = Study(text, sc.name, fixed, t_end, options, tuple(wanted), tuple(pts[0]), gradients,
-                  uuid.uuid4().hex)
+                  _version(text))
     return _Prepared(study, pts, _definition(study, axes, dists, samples, design, seed),
                      (spec, sc, sim), seconds)
 
@@ -113,6 +113,16 @@ def _system(system, scenario):
         text = os.path.abspath(path) + sep + func
     spec = find(text)
     return spec, spec.scenario(scenario), text
+
+
+def _version(text):
+    """A hash of a model file's text (empty for a registered system)."""
+    import hashlib
+    path = text.rpartition(":")[0] if ".py:" in text else ""
+    if not (path and os.path.isfile(path)):
+        return ""
+    with open(path, "rb") as fh:
+        return hashlib.sha256(fh.read()).hexdigest()[:16]
 
 
 def _options(spec, rtol):
@@ -176,7 +186,8 @@ def _pilot(spec, sc, sim, fixed, t_end, metrics):
 
 def _definition(study, axes, dists, samples, design, seed):
     """What makes two sweeps the same (for ``resume``), as JSON-able values."""
-    return {"system": study.system, "scenario": study.scenario, "sets": study.sets,
+    return {"system": study.system, "model_file_version": study.version,
+            "scenario": study.scenario, "sets": study.sets,
             "t_end": study.t_end, "rtol": study.options.get("rtol"),
             "grid": [[a.name, a.start, a.stop, a.n] for a in axes],
             "sample": [[s.name, s.kind, list(s.args)] for s in dists],

@@ -106,9 +106,16 @@ def client(workers=None, scheduler=None):
             c.close()
         return
     n = workers or os.cpu_count() or 1
-    with LocalCluster(n_workers=n, threads_per_worker=1, processes=True,
-                      dashboard_address=None, silence_logs=logging.ERROR) as cluster, \
-            Client(cluster) as c:
+    try:
+        cluster = LocalCluster(n_workers=n, threads_per_worker=1, processes=True,
+                               dashboard_address=None, silence_logs=logging.ERROR)
+    except RuntimeError as exc:
+        raise GearlibError(f"the local Dask cluster's {n} worker processes did not start "
+                           f"({exc}): each starts by importing the main script; from a script, "
+                           f"call gearlib.sweep under 'if __name__ == \"__main__\":' and run "
+                           f"it from a file (not from standard input), or give workers=0 "
+                           f"(--workers 0) to run here") from None
+    with cluster, Client(cluster) as c:
         yield c
 
 

@@ -2,7 +2,7 @@
 and picklable) and :func:`run_batch` (a list of design points -> a list of table rows).
 
 A worker builds the system, reduces its modes and makes its Simulator once per study (the
-module-level cache, keyed by the study's token) and reuses them for every run it is given.
+module-level cache, :func:`cache_key`) and reuses them for every run it is given.
 A run that fails, for any reason, is a row with ``status`` "failed" and its error; it never
 stops the batch.
 """
@@ -12,7 +12,7 @@ import math
 import os
 import socket
 import time
-from dataclasses import dataclass, field
+from dataclasses import dataclass
 
 from ..errors import GearlibError
 
@@ -28,8 +28,9 @@ class Study:
     it); ``scenario``; ``sets``: fixed parameter values {name: value} (declared units);
     ``t_end`` [s] or None for the scenario's; ``options``: Simulator options; ``wanted``: the
     metrics (:class:`gearlib.sweeps.metrics.Wanted`); ``inputs``: the names the design varies;
-    ``gradients``: exact derivatives of the functional metrics w.r.t. the inputs; ``token``:
-    the workers' cache key.
+    ``gradients``: exact derivatives of the functional metrics w.r.t. the inputs; ``version``:
+    a hash of the model file's text (so that a worker does not reuse a model built from another
+    version of the file, and a sweep is not resumed on another).
     """
     system: str
     scenario: str
@@ -39,15 +40,22 @@ class Study:
     wanted: tuple
     inputs: tuple
     gradients: bool = False
-    token: str = field(default="", compare=False)
+    version: str = ""
 
 
 _PREPARED: dict = {}
 
 
+def cache_key(study):
+    """What a built system depends on: the system (and its file's version), the scenario and
+    the Simulator options; sweeps that share it share a worker's built system."""
+    return (study.system, study.version, study.scenario, tuple(sorted(study.options.items())))
+
+
 def prepared(study):
     """``(SystemSpec, Scenario, Simulator)`` of ``study``, built once per process."""
-    hit = _PREPARED.get(study.token)
+    key = cache_key(study)
+    hit = _PREPARED.get(key)
     if hit is None:
         from ..cli.common import system
         from ..simulate import Simulator
@@ -55,7 +63,7 @@ def prepared(study):
         sc = spec.scenario(study.scenario)
         hit = (spec, sc, Simulator(spec.build(), **study.options))
         _PREPARED.clear()
-        _PREPARED[study.token] = hit
+        _PREPARED[key] = hit
     return hit
 
 
