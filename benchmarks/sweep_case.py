@@ -35,7 +35,8 @@ def _timed_sweep(n_runs, workers, t_end, log):
         total = time.perf_counter() - t1
     log(f"[sweep] {workers} worker(s): {n_runs} runs in {total:.1f} s")
     first, last = stamps[0], stamps[-1]
-    return df, total, (len(stamps) - 1) / (last - first) if last > first else None, startup
+    rate = (len(stamps) - 1) / (last - first) if last > first else None
+    return df, total, rate, startup
 
 
 def _plain(df, t_end):
@@ -74,4 +75,10 @@ def sweep_case(rec, n_runs=16, t_end=None, log=print):
         rec.add(case, "overhead_per_run_1_worker", 1.0 / rate1 / plain - 1.0, "1",
                 note="(seconds per run on 1 worker) / (a plain warm run) - 1")
     rec.add(case, "tables_equal_1_and_2_workers", bool(same), "bool")
+    for n, df, rate in ((1, one, rate1), (2, two, rate2)):
+        if rate:  # the workers' time outside the runs: Dask, pickling, the rows' transfer
+            busy = float(df["wall_s"].iloc[1:].mean()) * rate / n
+            rec.add(case, f"scheduling_overhead_{n}_worker{'s' if n > 1 else ''}", 1.0 - busy,
+                    "1", target="<= 0.05", met=1.0 - busy <= 0.05,
+                    note="1 - (mean run time on a worker) x throughput / workers")
     return rec

@@ -386,8 +386,9 @@ class FlatSystem:
             f = ca.Function("bound", [self.p], [self.bound_exprs])
             bv = np.array(f(pv)).ravel()
             for k, (name, _, _, par) in enumerate(self.bound):
-                par.spec.validate(f"parameter {name} ({par.owner.describe()}, computed from "
-                                  f"{parameter_use.sources_of_bound(self, k)})", float(bv[k]))
+                par.spec.validate(lambda k=k, name=name, par=par: (
+                    f"parameter {name} ({par.owner.describe()}, computed from "
+                    f"{parameter_use.sources_of_bound(self, k)})"), float(bv[k]))
         else:
             bv = []
         self._check_values(pv, given, bv)

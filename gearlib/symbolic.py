@@ -152,8 +152,18 @@ class ParameterSpec:
             return self
         return obj._params[self.name].sym
 
-    def validate(self, where: str, value: float):
-        """Raise ParameterError if the numeric ``value`` violates this declaration."""
+    def validate(self, where, value: float):
+        """Raise ParameterError if the numeric ``value`` violates this declaration; ``where``
+        names the parameter in the message (a string, or a function that makes it, called
+        only for a message)."""
+        if callable(where):
+            try:
+                self._check_value(value)
+            except ParameterError:
+                pass
+            else:
+                return
+            where = where()
         if isinstance(value, bool) or not isinstance(value, numbers.Real):
             raise ParameterError(f"{where} must be a real number, got {value!r}")
         v = float(value)
@@ -171,6 +181,9 @@ class ParameterSpec:
             msg = self.check(v)
             if msg:
                 raise ParameterError(f"{where} = {v:g} [{self.unit}]: {msg}")
+
+    def _check_value(self, value):
+        self.validate("", value)
 
 
 Parameter = ParameterSpec
