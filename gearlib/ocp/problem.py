@@ -130,7 +130,7 @@ class MultiPhaseProblem:
             guess = mesh_guess(self.res, dae, self.control_guess, phase["t0"], phase["t1"])
             ph = transcribe_phase(opti, dae, fns, self.N, self.colloc, t0, x, c, self.ctrl_idx,
                                   (lo, hi), guess, self._fn(dae, self.integrand), path,
-                                  self.mesh)
+                                  self.mesh, _invariant(dae, phase["event"]))
             if k > 0:  # controls continuous across a junction
                 opti.subject_to(ph.U[:, 0] == out[-1].U[:, -1])
             if fix_controls and self.controls:  # added last: the others keep their order

@@ -63,7 +63,7 @@ def graded_mesh(N, first=1e-5):
 
 
 def transcribe_phase(opti, dae, fns, N, colloc, t0, x0, c_base, ctrl_idx, u_bounds, guess,
-                     integrand=None, path=(), mesh=None):
+                     integrand=None, path=(), mesh=None, ending=None):
     """Add phase ``dae``'s variables and constraints to ``opti``; returns :class:`PhaseVars`.
 
     ``fns``: the mode's ``ode`` and ``inv`` Functions; ``x0``: the start state (MX);
@@ -71,7 +71,9 @@ def transcribe_phase(opti, dae, fns, N, colloc, t0, x0, c_base, ctrl_idx, u_boun
     bounds; ``guess(t) -> (x, z, u)`` numbers for the initial point; ``integrand``: a Function
     of (x, z, c, t, ts) whose integral adds to the cost; ``path``: (Function, lower, upper)
     bounds on expressions at every point; ``mesh``: the ``N + 1`` mesh fractions of the phase
-    (default: equal intervals)."""
+    (default: equal intervals); ``ending``: the index of the invariant whose zero ends the
+    phase, left out at the last point (the junction holds it at zero there: the same constraint
+    twice, as an equality and an inequality, has no unique multipliers)."""
     tau, C, B = colloc
     mesh = np.linspace(0.0, 1.0, N + 1) if mesh is None else np.asarray(mesh, float)
     d = len(tau) - 1
@@ -110,7 +112,8 @@ def transcribe_phase(opti, dae, fns, N, colloc, t0, x0, c_base, ctrl_idx, u_boun
             u = ph.U[:, i] + (ph.U[:, i + 1] - ph.U[:, i]) * tau[j] if nu else ca.MX(0, 1)
             args = (pts[j], Zc[:, j - 1], constants(c_base, ctrl_idx, u), tj, ts)
             deriv = sum(C[r, j] * pts[r] for r in range(d + 1))
-            _point(opti, dae, fns, args, deriv, h, path)
+            last = i == N - 1 and j == d
+            _point(opti, dae, fns, args, deriv, h, path, ending if last else None)
             if integrand is not None:
                 ph.cost = ph.cost + h * B[j] * integrand(*args)
             ph.times.append(tj)
@@ -123,17 +126,18 @@ def transcribe_phase(opti, dae, fns, N, colloc, t0, x0, c_base, ctrl_idx, u_boun
     return ph
 
 
-def _point(opti, dae, fns, args, deriv, h, path):
+def _point(opti, dae, fns, args, deriv, h, path, skip=None):
     """At one collocation point (``args`` = x, z, c, t, ts): the collocation equation (``deriv``
     the state polynomial's derivative, times the interval ``h``), the algebraic equations, the
-    mode's invariants and the path bounds."""
+    mode's invariants but ``skip`` and the path bounds."""
     xdot, alg = fns["ode"](*args)
     opti.subject_to(deriv == h * xdot)
     if dae.nz:
         opti.subject_to(alg == 0)
-    if dae.inv.numel():
+    keep = [k for k in range(dae.inv.numel()) if k != skip]
+    if keep:
         g = fns["inv"](*args)[0]
-        opti.subject_to(g / ca.DM(dae.inv_nominal) >= 0)
+        opti.subject_to(g[keep] / ca.DM(np.asarray(dae.inv_nominal, float)[keep]) >= 0)
     for f, lo, hi in path:
         opti.subject_to(opti.bounded(lo, f(*args), hi))
 
