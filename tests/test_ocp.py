@@ -120,13 +120,56 @@ def test_smoothing_fixes_the_controls_the_objective_does_not_see():
 
 
 
+def _low_clutch_after_breakaway(res):
+    """The off-going clutch's events ``[(time, to_mode)]`` and the least |slip| from 2 ms to 50
+    ms after its first breakaway."""
+    low = [(e.time, e.to_mode) for e in res.events if e.component == "clutch_low"]
+    t = np.linspace(low[0][0] + 2e-3, low[0][0] + 0.05, 400)
+    return low, float(np.min(np.abs([res.at("clutch_low.w_rel", x) for x in t])))
+
+
+def test_the_upshifts_off_going_clutch_all_but_sticks_again_after_its_breakaway():
+    """The mode sequence a collocation of the upshift is posed on. When the low clutch breaks
+    loose its friction falls from mu_s to mu_k (0.12 to 0.062) and the shafts spring back: its
+    slip turns back towards zero within about 10 ms. With the paper's ramp and the model's
+    Stribeck velocity (0.001 rad/s) it stays within 0.01 rad/s of sticking again without doing
+    so (three phases after the steady state); with 0.003 rad/s, or with a faster cross-ramp that
+    dissipates less heat, it sticks again for 1-3 ms (five phases). So a continuation in the
+    Stribeck velocity on the three-phase sequence leaves the hybrid engine's sequence, and
+    shifts with less heat than the ramp lie on another sequence."""
+    from gearlib.systems.chariot import SIM_OPTIONS, model, scenarios
+    heat = "clutch_low.tau*clutch_low.w_rel + clutch_high.tau*clutch_high.w_rel"
+    sim = gearlib.Simulator(model.build(), **SIM_OPTIONS)
+    paper = scenarios.run("upshift", sim)
+    low, gap = _low_clutch_after_breakaway(paper)
+    assert [m for _, m in low] == [-1] and 0.0 < gap < 0.01
+    wide = scenarios.run("upshift", sim, sets={"Omega_stb": 0.003})
+    low, _ = _low_clutch_after_breakaway(wide)
+    assert [m for _, m in low] == [-1, 0, -1] and low[2][0] - low[1][0] < 3e-3
+    fast = scenarios.run("upshift", gearlib.Simulator(model.build(schedule={
+        "low": ([3.0, 3.5], [24.0, 0.0]), "high": ([3.0, 3.5], [0.0, 24.0])}), **SIM_OPTIONS))
+    low, _ = _low_clutch_after_breakaway(fast)
+    assert [m for _, m in low] == [-1, 0, -1] and low[1][0] - low[0][0] < 0.015
+
+    def shift_heat(res):
+        t = np.asarray(res.time)
+        return np.trapezoid(res[heat][t >= 3.0], t[t >= 3.0])
+    assert shift_heat(fast) < 0.9 * shift_heat(paper)  # 620 J against 715 J
+
+
 @pytest.mark.xfail(strict=True, reason=(
-    "the Chariot upshift by collocation does not converge yet (measured 2026-12-22: 10 "
-    "intervals a phase, graded 1e-5, smoothing 0.01, consistent start: the held-control stage "
-    "converges in 167 iterations, the optimisation stays at 727 J with dual infeasibility 0.83 "
-    "and Hessian regularisation 1e4-1e5 after 200; other meshes end infeasible or in "
-    "restoration; the Stribeck velocity of 0.001 rad/s makes 2e-5-s boundary layers at every "
-    "breakaway and lock)"))
+    "the Chariot upshift by collocation does not converge (measured 2026-12-22: 10 intervals a "
+    "phase, graded 1e-5, smoothing 0.01, consistent start: Maximum_Iterations_Exceeded at 788 J "
+    "after 100 iterations; with 200 the held-control stage stops at 300 unconverged and the "
+    "optimisation at 698 J, dual infeasibility 0.81, Hessian regularisation 1e4-1e5. Not the "
+    "Stribeck velocity alone: with Omega_stb 0.1 or 1 rad/s it fails alike, and a continuation "
+    "0.1, 0.03, 0.01, 0.003, 0.001 rad/s warm-started in primal and dual ends every step at 100 "
+    "iterations (839, 770, 727, 915, 1567 J, the last in restoration). The equality Jacobian at "
+    "the guess has singular values from 1e8 (the stiff shafts, h k / J) down to 1.2e-5. From the "
+    "breakaway on (first_phase=2) it converged without the lock deadline (80 iterations, 519.6 "
+    "J) and not with it (520.1 J after 200). The guess's three phases pass within 0.006 rad/s of "
+    "a re-stick (the test above) and the shifts with less heat re-stick (five phases); posed on "
+    "those five from the single-shooting optimiser's 600-J schedule it ends infeasible)"))
 def test_the_chariot_upshift_with_least_clutch_heat_converges():
     from gearlib.systems.chariot import SIM_OPTIONS, model, scenarios
     guess = scenarios.run("upshift", gearlib.Simulator(model.build(), **SIM_OPTIONS), tape=True)
