@@ -13,7 +13,7 @@ Cases (``--cases``, default all):
   simulation time against N with fitted exponents;
 - ``output``: output size, peak memory and CSV time of long and stiff runs, each in a fresh
   process (``benchmarks/long_run.py``: 1000 s of two inertias, 1 s of a stiff undamped shaft);
-- ``sweep``: a 16-run Chariot upshift sweep on 1 and 2 Dask workers: throughput, speed-up,
+- ``sweep``: a 24-run Chariot upshift sweep on 1 and 2 Dask workers: throughput, speed-up,
   start-up, and the per-run overhead against plain warm runs (``benchmarks/sweep_case.py``);
 - ``optimise``: the Chariot upshift schedule optimisation (``benchmarks/optimise_case.py``:
   least clutch heat, lock-up by 6.5 s, 3 knots per clutch, at most 8 IPOPT iterations).
@@ -184,7 +184,8 @@ def _main(args):
         output_case(rec, log, t_end=10.0 if args.quick else 1000.0)
     if "sweep" in args.cases:
         from .sweep_case import sweep_case
-        sweep_case(rec, n_runs=4 if args.quick else 16, t_end=args.t_end, log=log)
+        sweep_case(rec, n_runs=4 if args.quick else 24, reps=1 if args.quick else 3,
+                   t_end=args.t_end, log=log)
     if "optimise" in args.cases:
         optimise_case(rec, log, args.opt_max_iter)
     rec.add("meta", "load_average_end", round(os.getloadavg()[0], 2), "1")
