@@ -367,3 +367,39 @@ def test_an_unreachable_scheduler_is_bad_input(model_file, tmp_path, capsys):
                 "--scheduler", "tcp://127.0.0.1:9", "--out", str(out)) == 2
     assert "cannot reach a Dask scheduler there" in capsys.readouterr().err
     assert not out.exists()
+
+
+def test_a_run_that_kills_its_worker_every_time_is_a_failed_row(model_file):
+    """A task whose run 2 ends its worker process each time: after Dask's allowed failures its
+    batch is split into single runs; run 2 is a failed row (KilledWorker), its neighbours in
+    the batch and the other batches are complete."""
+    import logging
+    from distributed import Client, LocalCluster
+    from gearlib.sweeps.api import _prepare
+    from gearlib.sweeps.execute import run_dask
+    from gearlib.sweeps.study import run_batch
+
+    def crashing(study, batch):
+        if any(run == 2 for run, _ in batch):
+            os._exit(3)
+        return run_batch(study, batch)
+    prep = _prepare(model_file, None, ["c.mu_k=0.4:0.8:6"], [], None, "mc", 0, [LOCK], False,
+                    (), 2.0, None)
+    todo = list(enumerate(prep.points))
+    rows = []
+    with LocalCluster(n_workers=2, threads_per_worker=1, processes=True,
+                      dashboard_address=None, silence_logs=logging.ERROR) as cluster, \
+            Client(cluster) as c:
+        run_dask(c, prep.study, [todo[:3], todo[3:]], rows.extend, task=crashing)
+    rows.sort(key=lambda r: r["run"])
+    assert [r["run"] for r in rows] == list(range(6))
+    assert [r["status"] for r in rows] == ["ok", "ok", "failed", "ok", "ok", "ok"]
+    assert rows[2]["error"].startswith("KilledWorker") and math.isnan(rows[2][LOCK])
+    assert rows[0][LOCK] == pytest.approx(lock_time(0.4, 1.0), abs=1e-7)
+
+
+def test_the_named_metrics_are_listed_with_their_units(capsys):
+    assert _cli("sweep", "chariot", "--list-metrics") == 0
+    out = capsys.readouterr().out
+    assert "clutch_heat_J" in out and "[J]" in out and "(has gradients)" in out
+    assert "output_settles_s" in out

@@ -51,7 +51,8 @@ def sweep(system, *, scenario=None, grid=(), sample=(), samples=None, design="mc
         done = store.open(prep.definition, resume) if store else set()
         todo = [(i, p) for i, p in enumerate(pts) if i not in done]
         n_workers = 1 if workers == 0 and not scheduler else (workers or os.cpu_count() or 1)
-        size = batch or batch_size(len(todo), n_workers, prep.seconds * (3 if gradients else 1))
+        cost = prep.seconds * (5 if gradients else 1)  # (forward sensitivities: 4-8 runs' worth)
+        size = batch or batch_size(len(todo), n_workers, cost)
         batches = [todo[i:i + size] for i in range(0, len(todo), size)]
         prog = Progress(len(pts), len(done), _failed(store, done), quiet=progress is not None)
         rows = _Collector(store, prog, progress)

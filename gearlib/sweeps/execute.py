@@ -119,12 +119,12 @@ def client(workers=None, scheduler=None):
         yield c
 
 
-def run_dask(c, study, batches, on_rows):
-    """Run the batches on the cluster of the client ``c``, calling ``on_rows`` as each
-    finishes (in the order they finish)."""
+def run_dask(c, study, batches, on_rows, task=run_batch):
+    """Run the batches on the cluster of the client ``c`` (``task(study, batch) -> rows``),
+    calling ``on_rows`` as each finishes (in the order they finish)."""
     from distributed import as_completed
     from distributed.scheduler import KilledWorker
-    pending = {c.submit(run_batch, study, b, pure=False): b for b in batches}
+    pending = {c.submit(task, study, b, pure=False): b for b in batches}
     done = as_completed(list(pending))
     for fut in done:
         b = pending.pop(fut)
@@ -133,7 +133,7 @@ def run_dask(c, study, batches, on_rows):
         except KilledWorker as exc:
             if len(b) > 1:  # find the run that kills its worker: one task per run
                 for point in b:
-                    f = c.submit(run_batch, study, [point], pure=False)
+                    f = c.submit(task, study, [point], pure=False)
                     pending[f] = [point]
                     done.add(f)
                 continue
