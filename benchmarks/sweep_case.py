@@ -55,7 +55,7 @@ def _measure(n_runs, reps, t_end, log):
         for n in (1, 2):
             t0 = time.perf_counter()
             cluster = stack.enter_context(LocalCluster(
-                n_workers=n, threads_per_worker=1, processes=True, dashboard_address=None,
+                n_workers=n, threads_per_worker=1, processes=True, dashboard_address=":0",
                 silence_logs=logging.ERROR))
             clients[n] = stack.enter_context(Client(cluster))
             gearlib.sweep("chariot", grid=_grid(n, 1.0), metrics=METRICS, t_end=t_end,

@@ -194,7 +194,7 @@ def test_a_worker_killed_in_mid_sweep_leaves_no_row_out(model_file):
     import logging
     grid = ["c.mu_k=0.4:0.8:6", "J2.J=0.5:1.5:4"]
     with LocalCluster(n_workers=2, threads_per_worker=1, processes=True,
-                      dashboard_address=None, silence_logs=logging.ERROR) as cluster, \
+                      dashboard_address=":0", silence_logs=logging.ERROR) as cluster, \
             Client(cluster) as c:
         pids = sorted(c.run(os.getpid).values())
         killed = []
@@ -353,7 +353,7 @@ def test_a_sweep_runs_on_an_existing_cluster_by_its_address(model_file):
     import logging
     from distributed import LocalCluster
     with LocalCluster(n_workers=1, threads_per_worker=1, processes=True,
-                      dashboard_address=None, silence_logs=logging.ERROR) as cluster:
+                      dashboard_address=":0", silence_logs=logging.ERROR) as cluster:
         df = gearlib.sweep(model_file, t_end=2.0, grid=["c.mu_k=0.4:0.8:3"], metrics=[LOCK],
                            scheduler=cluster.scheduler_address, progress=False)
     assert df[LOCK].to_numpy() == pytest.approx([lock_time(m, 1.0) for m in (0.4, 0.6, 0.8)],
@@ -388,7 +388,7 @@ def test_a_run_that_kills_its_worker_every_time_is_a_failed_row(model_file):
     todo = list(enumerate(prep.points))
     rows = []
     with LocalCluster(n_workers=2, threads_per_worker=1, processes=True,
-                      dashboard_address=None, silence_logs=logging.ERROR) as cluster, \
+                      dashboard_address=":0", silence_logs=logging.ERROR) as cluster, \
             Client(cluster) as c:
         run_dask(c, prep.study, [todo[:3], todo[3:]], rows.extend, task=crashing)
     rows.sort(key=lambda r: r["run"])

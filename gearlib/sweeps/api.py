@@ -47,10 +47,9 @@ def sweep(system, *, scenario=None, grid=(), sample=(), samples=None, design="mc
                     sets, t_end, rtol)
     study, pts = prep.study, prep.points
     store = Store(out) if out is not None else None
-    with executor(workers, scheduler) as run:  # (a scheduler it cannot reach: nothing written)
+    with executor(workers, scheduler) as (run, n_workers):  # (unreachable: nothing written)
         done = store.open(prep.definition, resume) if store else set()
         todo = [(i, p) for i, p in enumerate(pts) if i not in done]
-        n_workers = 1 if workers == 0 and not scheduler else (workers or os.cpu_count() or 1)
         cost = prep.seconds * (5 if gradients else 1)  # (forward sensitivities: 4-8 runs' worth)
         size = batch or batch_size(len(todo), n_workers, cost)
         batches = [todo[i:i + size] for i in range(0, len(todo), size)]
@@ -58,7 +57,6 @@ def sweep(system, *, scenario=None, grid=(), sample=(), samples=None, design="mc
         rows = _Collector(store, prog, progress)
         _PREPARED.clear()
         _PREPARED[cache_key(study)] = prep.prepared  # runs made here reuse the pilot's
-
         try:
             with stop_on_signals():
                 run(study, batches, rows.add)

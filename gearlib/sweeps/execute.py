@@ -75,13 +75,15 @@ def run_serial(study, batches, on_rows):
 
 @contextlib.contextmanager
 def executor(workers=None, scheduler=None):
-    """``run(study, batches, on_rows)``: in this process for ``workers=0`` without a scheduler,
-    else on the Dask cluster of :func:`client`."""
+    """``(run, n_workers)``, ``run(study, batches, on_rows)``: in this process for ``workers=0``
+    without a scheduler, else on the Dask cluster of :func:`client` (``n_workers``: its
+    workers when the sweep starts)."""
     if workers == 0 and not scheduler:
-        yield run_serial
+        yield run_serial, 1
         return
     with client(workers, scheduler) as c:
-        yield functools.partial(run_dask, c)
+        n = len(c.scheduler_info().get("workers", {})) or workers or os.cpu_count() or 1
+        yield functools.partial(run_dask, c), n
 
 
 @contextlib.contextmanager
@@ -107,8 +109,9 @@ def client(workers=None, scheduler=None):
         return
     n = workers or os.cpu_count() or 1
     try:
+        # (":0": the scheduler's HTTP server on a free port, beside any other local cluster)
         cluster = LocalCluster(n_workers=n, threads_per_worker=1, processes=True,
-                               dashboard_address=None, silence_logs=logging.ERROR)
+                               dashboard_address=":0", silence_logs=logging.ERROR)
     except RuntimeError as exc:
         raise GearlibError(f"the local Dask cluster's {n} worker processes did not start "
                            f"({exc}): each starts by importing the main script; from a script, "
