@@ -288,6 +288,16 @@ def test_a_bad_sweep_exits_2_names_the_mistake_and_writes_nothing(model_file, tm
     assert not out.exists()
 
 
+@pytest.mark.parametrize("t_end, message", [([], "give --t-end S"), (["--t-end", "-1"], "> 0")])
+def test_a_model_file_sweep_needs_the_end_of_its_runs(model_file, tmp_path, capsys, t_end,
+                                                      message):
+    out = tmp_path / "sw"
+    assert _cli("sweep", model_file, *t_end, "--grid", "J2.J=1:2:2", "--metric", "J2.w@1",
+                "--workers", "0", "--out", str(out)) == 2
+    assert message in capsys.readouterr().err
+    assert not out.exists()
+
+
 def test_the_command_line_refuses_another_sweep_in_the_same_folder(model_file, tmp_path, capsys):
     out = str(tmp_path / "sw")
     base = ["sweep", model_file, "--t-end", "2", "--metric", LOCK, "--workers", "0", "--out", out]

@@ -102,8 +102,6 @@ def _check(args):
         raise GearlibError(f"--batch {args.batch}: give 1 or more runs per task")
     if args.workers is not None and args.scheduler:
         raise GearlibError("--workers starts a local cluster, --scheduler uses another: give one")
-    if args.t_end is not None and not 0 < args.t_end < 1e9:
-        raise GearlibError(f"--t-end {args.t_end:g}: give the end of the run in seconds, > 0")
 
 
 def _list_metrics(spec):

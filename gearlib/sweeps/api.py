@@ -86,6 +86,11 @@ def _prepare(system, scenario, grid, sample, samples, design, seed, metrics, gra
     and, by a pilot run, the metrics."""
     from ..simulate import Simulator
     spec, sc, text = _system(system, scenario)
+    if t_end is None and spec.needs_t_end:
+        raise GearlibError(f"{spec.name}: a model file has no scenario that sets the end of the "
+                           f"run; give --t-end S (t_end= in Python)")
+    if t_end is not None and not 0 < t_end < 1e9:
+        raise GearlibError(f"--t-end {t_end:g}: give the end of the run in seconds, > 0")
     options = _options(spec, rtol)
     sim = Simulator(spec.build(), **options)
     fixed = _fixed_sets(spec, sim.flat, sets)
@@ -179,7 +184,7 @@ def _pilot(spec, sc, sim, fixed, t_end, metrics):
     try:
         values(wanted, res, spec, sc.name)
     except (GearlibError, KeyError) as exc:
-        raise GearlibError(f"--metric: {exc}") from None
+        raise GearlibError(f"--metric: {exc.args[0] if exc.args else exc}") from None
     return wanted, seconds
 
 
