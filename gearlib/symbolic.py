@@ -156,34 +156,25 @@ class ParameterSpec:
         """Raise ParameterError if the numeric ``value`` violates this declaration; ``where``
         names the parameter in the message (a string, or a function that makes it, called
         only for a message)."""
-        if callable(where):
-            try:
-                self._check_value(value)
-            except ParameterError:
-                pass
-            else:
-                return
-            where = where()
+        def name():
+            return where() if callable(where) else where
         if isinstance(value, bool) or not isinstance(value, numbers.Real):
-            raise ParameterError(f"{where} must be a real number, got {value!r}")
+            raise ParameterError(f"{name()} must be a real number, got {value!r}")
         v = float(value)
         if math.isnan(v) or math.isinf(v):
-            raise ParameterError(f"{where} = {v} is not finite")
+            raise ParameterError(f"{name()} = {v} is not finite")
         if self.positive and not v > 0:
-            raise ParameterError(f"{where} = {v:g} [{self.unit}] must be > 0")
+            raise ParameterError(f"{name()} = {v:g} [{self.unit}] must be > 0")
         if self.nonnegative and not v >= 0:
-            raise ParameterError(f"{where} = {v:g} [{self.unit}] must be >= 0")
+            raise ParameterError(f"{name()} = {v:g} [{self.unit}] must be >= 0")
         if self.nonzero and v == 0:
-            raise ParameterError(f"{where} must not be zero")
+            raise ParameterError(f"{name()} must not be zero")
         if self.integer and v != round(v):
-            raise ParameterError(f"{where} = {v:g} must be an integer")
+            raise ParameterError(f"{name()} = {v:g} must be an integer")
         if self.check is not None:
             msg = self.check(v)
             if msg:
-                raise ParameterError(f"{where} = {v:g} [{self.unit}]: {msg}")
-
-    def _check_value(self, value):
-        self.validate("", value)
+                raise ParameterError(f"{name()} = {v:g} [{self.unit}]: {msg}")
 
 
 Parameter = ParameterSpec

@@ -93,8 +93,8 @@ def _prepare(system, scenario, grid, sample, samples, design, seed, metrics, gra
         raise GearlibError(f"--t-end {t_end:g}: give the end of the run in seconds, > 0")
     options = _options(spec, rtol)
     sim = Simulator(spec.build(), **options)
-    fixed = _fixed_sets(spec, sim.flat, sets)
     unit_of = _unit_of(spec, sim.flat)
+    fixed = _fixed_sets(sim.flat, sets, unit_of)
     axes = [g if isinstance(g, designs.Axis) else designs.parse_grid(g, unit_of) for g in grid]
     dists = [s if isinstance(s, designs.Distribution) else designs.parse_sample(s, unit_of)
              for s in sample]
@@ -159,10 +159,9 @@ def _unit_of(spec, flat):
     return unit_of
 
 
-def _fixed_sets(spec, flat, sets):
+def _fixed_sets(flat, sets, unit_of):
     from ..settings import parse_sets
     fixed = dict(sets) if isinstance(sets, dict) else parse_sets(sets, flat)
-    unit_of = _unit_of(spec, flat)
     for name in fixed:
         unit_of(name)
     flat.parameter_values(fixed)

@@ -104,8 +104,7 @@ def measure(study, point):
     """``{column: value}`` of the metrics (and gradients) of the run at ``point``."""
     from .metrics import values
     spec, sc, sim = prepared(study)
-    params = {**study.sets, **point}
-    sim.flat.parameter_values(params)  # names and values checked before the run
+    params = {**study.sets, **point}  # (the run checks their names and values)
     extra = {} if study.t_end is None else {"t_end": study.t_end}
     res = sc.run(sim, params, tape=study.gradients, **extra)
     out = values(study.wanted, res, spec, sc.name)

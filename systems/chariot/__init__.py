@@ -7,6 +7,7 @@ components, ``scenarios`` the paper's up- and downshift; importing this package 
 from gearlib.registry import Metric, Scenario, SystemSpec, register
 
 from . import model, scenarios
+from .metrics import METRICS as SHIFT_METRICS
 from .parameters import PARAMETERS
 
 
@@ -58,6 +59,7 @@ METRICS = {
                                    "max:motor_current_A@3:{t_end}"),
     "final_output_speed_rpm": Metric("output speed at the end of the run", "rpm",
                                      "output_speed_rpm@{t_end}"),
+    **{n: Metric(d, u) for n, (d, u) in SHIFT_METRICS.items()},
 }
 
 
@@ -82,11 +84,3 @@ register(SystemSpec(
     metrics=METRICS,
     metric_values=_metric_values,
 ))
-
-
-def _shift_metrics():
-    from .metrics import METRICS as SHIFT
-    METRICS.update({n: Metric(d, u) for n, (d, u) in SHIFT.items()})
-
-
-_shift_metrics()

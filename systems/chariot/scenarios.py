@@ -17,6 +17,7 @@ import fnmatch
 import numpy as np
 
 from gearlib.components.friction import STUCK, FREE
+from gearlib.expressions import evaluate
 from gearlib.steady import steady_state
 from gearlib.units import convert
 
@@ -98,6 +99,10 @@ def run(name, sim, sets=None, t_end=None, tape=False):
     return res
 
 
+#: the heat flow of both clutch packs [W], an expression of the model's signals
+CLUTCH_POWER = "clutch_low.tau*clutch_low.w_rel + clutch_high.tau*clutch_high.w_rel"
+
+
 def signal(name):
     """The scenario's derived signals as expressions of model variables (for sensitivities and
     optimisation), in the CSV units; None for other names."""
@@ -113,8 +118,7 @@ def signal(name):
         "v_clutch_low_V": lambda: v["coil_supply_low.v"],
         "v_clutch_high_V": lambda: v["coil_supply_high.v"],
         # power dissipated in both clutches [W] and the output torque error to the load [N.m]
-        "clutch_power_W": lambda: (v["clutch_low.tau"] * v["clutch_low.w_rel"]
-                                   + v["clutch_high.tau"] * v["clutch_high.w_rel"]),
+        "clutch_power_W": lambda: evaluate(CLUTCH_POWER, v.__getitem__, on="casadi"),
         "torque_error_sq": lambda: (v["shaft_c2L.tau"] - v["dyno.tau"] * -1.0) ** 2,
     }
     f = exprs.get(name)
@@ -181,8 +185,7 @@ def attach_signals(res):
                    "3 = III high locked, 4 = IV both locked")
     res.add_signal("motor_voltage_V", res["pid1.y"], "V", "armature voltage command of each "
                    "motor (the speed PID's output)")
-    res.add_signal("clutch_power_W", res["clutch_low.tau"] * res["clutch_low.w_rel"]
-                   + res["clutch_high.tau"] * res["clutch_high.w_rel"], "W",
+    res.add_signal("clutch_power_W", res[CLUTCH_POWER], "W",
                    "heat flow of both clutch packs (friction torque times slip speed)")
     return res
 
